@@ -57,7 +57,6 @@ import hashlib
 import json
 import math
 import os
-import pickle
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -77,6 +76,9 @@ __all__ = [
     "aggregate",
     "evaluate_sequence",
     "load_or_train_models",
+    "load_protocol_models",
+    "protocol_models_cache_path",
+    "save_protocol_models",
     "naive_bayes_proba",
     "object_presence_holdout",
     "plot_summary",
@@ -200,27 +202,77 @@ def _cache_dir() -> Path:
     return Path(os.environ.get("SEMGRAPH_CACHE", Path.home() / ".cache" / "semgraph"))
 
 
-def load_or_train_models(cache: str | Path | None = None, **kwargs) -> ProtocolModels:
-    """:func:`train_protocol_models` with a pickle cache keyed by the arguments (``cache``: a folder;
-    default ``$SEMGRAPH_CACHE`` or ``~/.cache/semgraph``)."""
-    key = hashlib.sha1(json.dumps(sorted((k, v) for k, v in kwargs.items() if k != "progress"),
-                                  default=str).encode()).hexdigest()[:12]
+#: ``format`` tag of a saved :class:`ProtocolModels` file.
+MODELS_FORMAT = "semgraph-protocol-models"
+
+
+def _tree_digest(root: Path, patterns: Sequence[str]) -> str:
+    """sha256 over the relative names and contents of the files under ``root`` matching ``patterns``."""
+    h = hashlib.sha256()
+    if root.is_dir():
+        files = sorted({f for pat in patterns for f in root.rglob(pat) if f.is_file() and "__pycache__" not in f.parts})
+        for f in files:
+            h.update(str(f.relative_to(root)).encode() + b"\0")
+            h.update(hashlib.sha256(f.read_bytes()).digest())
+    return h.hexdigest()
+
+
+def protocol_models_cache_path(cache: str | Path | None = None, **kwargs) -> Path:
+    """Cache file of :func:`load_or_train_models` for ``kwargs``: keyed on the arguments, the semgraph source
+    code (every ``.py`` file and bundled ontology) and the training data (the COLD folder of the data root),
+    so a code or data change never reuses stale models."""
+    from semgraph.config import PACKAGE_DIR, data_root
+
+    root = data_root()
+    key = hashlib.sha256(json.dumps({
+        "args": sorted((k, v) for k, v in kwargs.items() if k != "progress"),
+        "code": _tree_digest(PACKAGE_DIR, ("*.py", "*.yaml")),
+        "data": _tree_digest(root / "cold", ("*",)) if root is not None else None,
+    }, default=str).encode()).hexdigest()[:16]
     folder = Path(cache) if cache is not None else _cache_dir()
-    path = folder / f"protocol_models_{key}.pkl"
+    return folder / f"protocol_models_{key}.skops"
+
+
+def save_protocol_models(models: ProtocolModels, path: str | Path) -> Path:
+    """Write ``models`` as a skops file (ontology as its YAML data in JSON, estimators as arrays; atomic)."""
+    from semgraph.ontology import ontology_to_dict
+    from semgraph.properties.model_io import write_model_file
+
+    payload = {"format": MODELS_FORMAT, "version": 1, "ontology_json": json.dumps(ontology_to_dict(models.ontology)),
+               "laser_models": dict(models.laser_models), "info_json": json.dumps(models.info, default=str)}
+    return write_model_file(payload, path)
+
+
+def load_protocol_models(path: str | Path, *, trusted: Sequence[str] = (), allow_pickle: bool = False) -> ProtocolModels:
+    """Read a file of :func:`save_protocol_models`; never runs code from the file (only trusted types are
+    built, see :mod:`semgraph.properties.model_io`).  ``allow_pickle=True`` also reads a pickled
+    :class:`ProtocolModels` -- only for a file you made yourself."""
+    from semgraph.ontology import ontology_from_dict
+    from semgraph.properties.model_io import ModelFileError, read_model_file
+
+    obj = read_model_file(path, trusted=trusted, allow_pickle=allow_pickle)
+    if allow_pickle and isinstance(obj, ProtocolModels):
+        return obj
+    if not isinstance(obj, dict) or obj.get("format") != MODELS_FORMAT or obj.get("version") != 1:
+        raise ModelFileError(f"{path}: not a semgraph protocol-models file (format {MODELS_FORMAT!r} version 1)")
+    onto = ontology_from_dict(json.loads(obj["ontology_json"]))
+    return ProtocolModels(onto, dict(obj["laser_models"]), json.loads(obj["info_json"]))
+
+
+def load_or_train_models(cache: str | Path | None = None, **kwargs) -> ProtocolModels:
+    """:func:`train_protocol_models` with a file cache (``cache``: a folder; default ``$SEMGRAPH_CACHE`` or
+    ``~/.cache/semgraph``) keyed by :func:`protocol_models_cache_path`.  Cache files are skops files read
+    with a trusted-types list, so a crafted file there cannot run code; an unreadable entry is retrained."""
+    from semgraph.properties.base import PropertyModelError
+
+    path = protocol_models_cache_path(cache, **kwargs)
     if path.exists():
         try:
-            with path.open("rb") as fh:
-                models = pickle.load(fh)
-            if isinstance(models, ProtocolModels):
-                return models
-        except (OSError, EOFError, pickle.UnpicklingError, AttributeError, ImportError):
-            pass  # a stale or truncated cache entry: retrain below
+            return load_protocol_models(path)
+        except (OSError, PropertyModelError, ValueError, KeyError):
+            pass  # a truncated, foreign or untrusted cache entry: retrain below and replace it
     models = train_protocol_models(**kwargs)
-    folder.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(f".tmp{os.getpid()}")
-    with tmp.open("wb") as fh:
-        pickle.dump(models, fh)
-    tmp.replace(path)
+    save_protocol_models(models, path)
     return models
 
 
@@ -621,7 +673,7 @@ def evaluate_sequence(job: Mapping[str, Any]) -> dict:
     """One protocol job (picklable, for :func:`~semgraph.evaluation.run_batch`).
 
     ``job`` keys: ``building``, ``sequence``, ``models`` (a :class:`ProtocolModels`) or ``models_path``
-    (its pickle), optional ``seed`` (0), ``max_steps``, ``assertion_probability`` (0),
+    (a file of :func:`save_protocol_models`; read without running code from it), optional ``seed`` (0), ``max_steps``, ``assertion_probability`` (0),
     ``probe_placeholders`` (True), ``world_appearance`` ("typical"), ``object_holdout`` (True), ``figures_dir`` (write the Fig. 6 / 7
     PNGs of this run there), ``map_path`` (save the map JSON there)."""
     for key in ("building", "sequence"):
@@ -632,8 +684,7 @@ def evaluate_sequence(job: Mapping[str, Any]) -> dict:
         path = job.get("models_path")
         if path is None:
             raise ProtocolError("job needs 'models' or 'models_path'")
-        with open(path, "rb") as fh:
-            models = pickle.load(fh)
+        models = load_protocol_models(path)
     srun = run_sequence(job["building"], job["sequence"], models, seed=int(job.get("seed", 0)),
                         max_steps=job.get("max_steps"), assertion_probability=float(job.get("assertion_probability", 0.0)),
                         probe_placeholders=bool(job.get("probe_placeholders", True)),

@@ -63,10 +63,13 @@ def test_user_model_protocol_and_sklearn_compat(tmp_path):
     assert m.score(X, y) == 1.0  # ClassifierMixin
     c = clone(m)
     assert c.get_params() == {"temperature": 0.5} and not c.is_fitted
-    path = m.save(tmp_path / "m.joblib")
+    path = m.save(tmp_path / "m.skops")
     loaded = NearestMean.load(path)
     assert np.allclose(loaded.predict_proba(X), p)
-    assert PropertyModel.load(path).property_name == "toy"
+    # through the base class, a user's class is only built when trusted (named or registered)
+    with pytest.raises(PropertyModelError, match="untrusted types.*NearestMean"):
+        PropertyModel.load(path)
+    assert PropertyModel.load(path, trusted=[f"{__name__}.NearestMean"]).property_name == "toy"
 
 
 def test_unfitted_and_bad_labels():
@@ -81,24 +84,34 @@ def test_unfitted_and_bad_labels():
 def test_load_rejects_foreign_files(tmp_path):
     import joblib
 
-    bad = tmp_path / "x.joblib"
-    joblib.dump({"something": 1}, bad)
+    from semgraph.properties.model_io import write_model_file
+
+    bad = tmp_path / "x.skops"
+    write_model_file({"something": 1}, bad)
     with pytest.raises(PropertyModelError, match="not a semgraph property model"):
         PropertyModel.load(bad)
-    txt = tmp_path / "t.joblib"
+    old = tmp_path / "old.joblib"
+    joblib.dump({"something": 1}, old)
+    with pytest.raises(PropertyModelError, match="allow_pickle=True"):
+        PropertyModel.load(old)
+    with pytest.raises(PropertyModelError, match="not a semgraph property model"):
+        PropertyModel.load(old, allow_pickle=True)  # an explicit trust flag reads it
+    txt = tmp_path / "t.skops"
     txt.write_text("hello")
-    with pytest.raises(PropertyModelError, match="cannot be read"):
+    with pytest.raises(PropertyModelError, match="not a skops model file"):
         PropertyModel.load(txt)
     with pytest.raises(FileNotFoundError):
-        PropertyModel.load(tmp_path / "missing.joblib")
+        PropertyModel.load(tmp_path / "missing.skops")
     X, y = _toy_data()
-    path = NearestMean().fit(X, y).save(tmp_path / "m.joblib")
+    path = NearestMean().fit(X, y).save(tmp_path / "m.skops")
 
     class Other(PropertyModel):
         pass
 
-    with pytest.raises(PropertyModelError, match="not a Other"):
+    with pytest.raises(PropertyModelError, match="untrusted types"):
         Other.load(path)
+    with pytest.raises(PropertyModelError, match="not a Other"):
+        Other.load(path, trusted=[f"{__name__}.NearestMean"])
 
 
 def test_registry_decorator_lookup_and_conflicts():

@@ -21,6 +21,10 @@ import time
 from pathlib import Path
 
 
+#: Steps of the short tour of ``semgraph demo --quick``.
+QUICK_STEPS = 120
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "demo",
@@ -33,6 +37,8 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed of the simulation")
     p.add_argument("--floorplan", help="another annotated floor-plan XML instead of the bundled one")
     p.add_argument("--max-steps", type=int, default=None, help="stop the tour after this many steps")
+    p.add_argument("--quick", action="store_true",
+                   help=f"a short tour ({QUICK_STEPS} steps, a few rooms; about a minute) to check an installation")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -49,7 +55,8 @@ def run(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # e.g. portals of the plan that do not touch
-        robot = demo_robot(args.floorplan, seed=args.seed, max_steps=args.max_steps)
+        max_steps = args.max_steps if args.max_steps is not None else (QUICK_STEPS if args.quick else None)
+        robot = demo_robot(args.floorplan, seed=args.seed, max_steps=max_steps)
     from semgraph.mapper import MapperConfig
 
     result = map_world(robot, MapperConfig(placeholder_every=100), progress=not args.quiet)

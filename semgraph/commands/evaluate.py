@@ -37,7 +37,7 @@ def register(subparsers) -> None:
     p.add_argument("--no-sampled-appearance", action="store_true",
                    help="skip the floor-6 test set whose rooms show appearances sampled from the ontology")
     p.add_argument("--ontology-source", choices=("learned", "office"), default="learned",
-                   help="ontology tables learned on floors 4/5/7 (default) or ontology/office.yaml as shipped")
+                   help="ontology tables learned on floors 4/5/7 (default) or semgraph/data/ontology/office.yaml as shipped")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("-o", "--out", default="benchmarks/results", help="output folder (default: %(default)s)")

@@ -1,6 +1,6 @@
-"""Common-sense knowledge for the conceptual map: the YAML ontology (schema in ``ontology/README.md``).
+"""Common-sense knowledge for the conceptual map: the YAML ontology (schema in ``semgraph/data/ontology/README.md``).
 
-* :func:`load_ontology` / :func:`save_ontology` -- ``load_ontology("office")`` reads ``ontology/office.yaml``;
+* :func:`load_ontology` / :func:`save_ontology` -- ``load_ontology("office")`` reads ``semgraph/data/ontology/office.yaml``;
 * :class:`Ontology` -- categories, taxonomy, property tables, objects, connectivity, assertion model, with
   accessors returning numpy arrays in a fixed category / value order;
 * :class:`OntologyError` -- invalid files (names the file, line and key path);

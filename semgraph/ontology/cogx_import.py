@@ -1,4 +1,4 @@
-"""Build the bundled ontologies (``ontology/office.yaml``, ``ontology/home.yaml``) from their sources, so
+"""Build the bundled ontologies (``semgraph/data/ontology/office.yaml``, ``semgraph/data/ontology/home.yaml``) from their sources, so
 that every number is traceable.
 
 Sources (``<data>/cogx``, see ``../shared/data/README.md``):

@@ -57,7 +57,7 @@ SHAPE_VALUES = ("elongated", "rectangular", "square")
 SIZE_VALUES = ("small", "medium", "large")
 DOORWAY_VALUES = ("doorway", "no_doorway")
 
-#: COLD room codes -> categories of ``ontology/office.yaml`` (codes not listed are dropped).
+#: COLD room codes -> categories of ``semgraph/data/ontology/office.yaml`` (codes not listed are dropped).
 COLD_TO_OFFICE: dict[str, str] = {
     "CR": "hallway",
     "AT": "anteroom",
@@ -74,7 +74,7 @@ COLD_TO_OFFICE: dict[str, str] = {
     "TR": "computer_lab",
 }
 
-#: Floor-plan labels -> categories of ``ontology/office.yaml`` (labels not listed are dropped).
+#: Floor-plan labels -> categories of ``semgraph/data/ontology/office.yaml`` (labels not listed are dropped).
 FLOORPLAN_TO_OFFICE: dict[str, str] = {
     "CORRIDOR": "hallway",
     "HALL": "hallway",

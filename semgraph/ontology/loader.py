@@ -1,7 +1,8 @@
-"""Load, validate and save ontology YAML files (schema: ``ontology/README.md``).
+"""Load, validate and save ontology YAML files (schema: ``semgraph/data/ontology/README.md``).
 
-* :func:`load_ontology` -- ``"office"`` (-> ``ontology/office.yaml`` via :func:`semgraph.config.ontology_dir`)
-  or a path; ``yaml.safe_load`` (the C loader when available), full validation, errors name the file, the
+* :func:`load_ontology` -- ``"office"`` (-> ``office.yaml`` in the first folder of
+  :func:`semgraph.config.ontology_search_path` that has it: ``SEMGRAPH_ONTOLOGY_PATH`` folders, then the
+  bundled package data ``semgraph/data/ontology/``) or a path; ``yaml.safe_load`` (the C loader when available), full validation, errors name the file, the
   line (via ``yaml.compose``, computed only when an error is raised) and the key path.
 * :func:`save_ontology` -- writes the data back; ``load -> save -> load`` gives an equal ontology and the saved
   data equals the data of the loaded file (comments are not kept).
@@ -433,21 +434,34 @@ def ontology_to_dict(onto: Ontology) -> dict:
 
 
 def ontology_path(name_or_path: str | Path) -> Path:
-    """``"office"`` -> ``<ontology_dir>/office.yaml``; a path (anything with a suffix or a separator) as is."""
+    """``"office"`` -> ``office.yaml`` in the first folder of the search path that holds it (user folders of
+    ``SEMGRAPH_ONTOLOGY_PATH``, then the bundled ``semgraph/data/ontology/``); a path (anything with a suffix
+    or a separator) as is.  When no folder has the name, the bundled location is returned (and loading it
+    reports the missing file with the available names)."""
     s = str(name_or_path)
     p = Path(s)
     if p.suffix in (".yaml", ".yml") or "/" in s or "\\" in s:
         return p
-    from semgraph.config import ontology_dir
+    from semgraph.config import ontology_search_path
 
-    return ontology_dir() / f"{s}.yaml"
+    folders = ontology_search_path()
+    for folder in folders:
+        for ext in (".yaml", ".yml"):
+            cand = folder / f"{s}{ext}"
+            if cand.is_file():
+                return cand
+    return folders[-1] / f"{s}.yaml"
 
 
 def available_ontologies() -> list[str]:
-    """Names of the bundled ontologies (``office``, ``home``, ...)."""
-    from semgraph.config import ontology_dir
+    """Names of the ontologies that can be loaded by name (user folders and the bundled ones)."""
+    from semgraph.config import ontology_search_path
 
-    return sorted(p.stem for p in ontology_dir().glob("*.yaml"))
+    names = set()
+    for folder in ontology_search_path():
+        if folder.is_dir():
+            names.update(p.stem for p in folder.glob("*.y*ml") if p.suffix in (".yaml", ".yml"))
+    return sorted(names)
 
 
 def _line_of(text: str, key_path: tuple) -> int | None:
@@ -487,7 +501,7 @@ def load_ontology(name_or_path: str | Path) -> Ontology:
     except FileNotFoundError:
         extra = ""
         if path.parent.is_dir():
-            extra = f" (available: {', '.join(sorted(p.stem for p in path.parent.glob('*.yaml')))})"
+            extra = f" (available: {', '.join(available_ontologies())})"
         raise FileNotFoundError(f"ontology file {path} does not exist{extra}") from None
     try:
         data = yaml.load(text, Loader=_SafeLoader)
@@ -542,6 +556,6 @@ def save_ontology(onto: Ontology, path: str | Path, validate: bool = True) -> Pa
     if validate:
         ontology_from_dict(data)
     path = Path(path)
-    header = f"# semgraph ontology '{onto.name}' (schema version {onto.schema_version}; see ontology/README.md)\n"
+    header = f"# semgraph ontology '{onto.name}' (schema version {onto.schema_version}; see semgraph/data/ontology/README.md)\n"
     path.write_text(header + dump_ontology(data), encoding="utf-8")
     return path

@@ -1,5 +1,5 @@
 """The ontology data model: room categories with a taxonomy, place properties, objects, connectivity and
-the human-assertion model (the schema is documented in ``ontology/README.md``).
+the human-assertion model (the schema is documented in ``semgraph/data/ontology/README.md``).
 
 All table accessors return numpy arrays in a fixed order: categories in :attr:`Ontology.categories`
 order (the order of the ``categories`` mapping in the YAML file), property values in the order of the
@@ -454,7 +454,7 @@ class Ontology:
         return self
 
     def to_dict(self) -> dict:
-        """The YAML data of this ontology (see ``ontology/README.md``)."""
+        """The YAML data of this ontology (see ``semgraph/data/ontology/README.md``)."""
         from semgraph.ontology.loader import ontology_to_dict
 
         return ontology_to_dict(self)

@@ -12,11 +12,14 @@ scikit-learn style classifier:
 * ``predict(X) -> (n_samples,)`` -- the most probable state names (provided by the base class);
 * ``save(path)`` / ``PropertyModel.load(path)`` -- persistence (format below).
 
-**File format** of :meth:`PropertyModel.save`: a joblib (pickle) file holding a ``dict`` with keys
-``"format"`` (``"semgraph-property-model"``), ``"version"`` (``1``), ``"property_name"``,
+**File format** of :meth:`PropertyModel.save`: a `skops <https://skops.readthedocs.io>`_ file (zip of a
+JSON schema and numpy arrays; :mod:`semgraph.properties.model_io`) holding a ``dict`` with keys
+``"format"`` (``"semgraph-property-model"``), ``"version"`` (``2``), ``"property_name"``,
 ``"class"`` (``"module:QualName"`` of the model class), ``"classes"`` (list of state names, or
-``None`` when unfitted) and ``"model"`` (the estimator object itself).  Like any pickle, load only
-files you trust.
+``None`` when unfitted) and ``"model"`` (the estimator object itself).  Loading never runs code from
+the file: only trusted types are built (scikit-learn, semgraph's models, registered models, the class
+``load`` is called on, and names passed in ``trusted=``).  Version-1 files (joblib pickles) are read
+only with ``allow_pickle=True``, for files you made yourself.
 
 The registry maps a property name to a model class so that the conceptual map can build and consume
 any model::
@@ -67,7 +70,9 @@ __all__ = [
 ]
 
 FORMAT_NAME = "semgraph-property-model"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+#: Versions :meth:`PropertyModel.load` reads (1: joblib pickle, only with ``allow_pickle=True``).
+READABLE_VERSIONS = (1, 2)
 
 
 class PropertyModelError(ValueError):
@@ -132,10 +137,9 @@ class PropertyModel(ClassifierMixin, BaseEstimator):
 
     # -- persistence ------------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
-        """Write the model to ``path`` (joblib file, format in the module docstring); return the path."""
-        import joblib
+        """Write the model to ``path`` (skops file, format in the module docstring; atomic); return the path."""
+        from semgraph.properties.model_io import write_model_file
 
-        path = Path(path)
         payload = {
             "format": FORMAT_NAME,
             "version": FORMAT_VERSION,
@@ -144,32 +148,31 @@ class PropertyModel(ClassifierMixin, BaseEstimator):
             "classes": [str(c) for c in self.classes_] if self.is_fitted else None,
             "model": self,
         }
-        path.parent.mkdir(parents=True, exist_ok=True)
-        joblib.dump(payload, path)
-        return path
+        return write_model_file(payload, path)
 
     @classmethod
-    def load(cls, path: str | Path) -> PropertyModel:
-        """Read a model written by :meth:`save`.
+    def load(cls, path: str | Path, *, trusted=(), allow_pickle: bool = False) -> PropertyModel:
+        """Read a model written by :meth:`save`; never runs code from the file.
 
-        Called on a subclass, the loaded model must be an instance of that subclass.
-        Raises :class:`PropertyModelError` when the file is not a semgraph property model.
+        Called on a subclass, the loaded model must be an instance of that subclass (and that class is
+        trusted).  ``trusted``: extra ``"module.QualName"`` types to accept; ``allow_pickle=True`` also reads
+        old joblib files -- only for files you made yourself.  Raises :class:`PropertyModelError` (or its
+        subclass :class:`~semgraph.properties.model_io.ModelFileError`) when the file is not a semgraph
+        property model or holds untrusted types, :class:`FileNotFoundError` when it is missing.
         """
-        import joblib
+        from semgraph.properties.model_io import read_model_file
 
         path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"property model file {path} does not exist")
-        try:
-            payload = joblib.load(path)
-        except Exception as exc:
-            raise PropertyModelError(f"{path}: cannot be read as a joblib property-model file ({exc})") from exc
+        extra = set(trusted)
+        if cls is not PropertyModel:
+            extra.add(f"{cls.__module__}.{cls.__qualname__}")
+        payload = read_model_file(path, trusted=extra, allow_pickle=allow_pickle)
         if not isinstance(payload, dict) or payload.get("format") != FORMAT_NAME:
             raise PropertyModelError(f"{path}: not a semgraph property model (missing format {FORMAT_NAME!r})")
-        if payload.get("version") != FORMAT_VERSION:
+        if payload.get("version") not in READABLE_VERSIONS:
             raise PropertyModelError(
                 f"{path}: unsupported property-model format version {payload.get('version')!r} "
-                f"(this semgraph reads version {FORMAT_VERSION})"
+                f"(this semgraph reads versions {', '.join(map(str, READABLE_VERSIONS))})"
             )
         model = payload.get("model")
         if not isinstance(model, cls):

@@ -1,4 +1,4 @@
-# semgraph ontology 'office' (schema version 1; see ontology/README.md)
+# semgraph ontology 'office' (schema version 1; see semgraph/data/ontology/README.md)
 schema_version: 1
 name: office
 description: 'Office environment of Pronobis & Jensfelt, ICRA 2012 (Sec. VII-A): 11 room categories, 3 shapes, 3 sizes, 7

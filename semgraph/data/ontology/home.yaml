@@ -1,4 +1,4 @@
-# semgraph ontology 'home' (schema version 1; see ontology/README.md)
+# semgraph ontology 'home' (schema version 1; see semgraph/data/ontology/README.md)
 schema_version: 1
 name: home
 description: 'Residential environment of Hwang et al., IEEE Access 2018 (Table 1): 8 room categories with household objects.'

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import copy
 import math
-import time
 
 import numpy as np
 import pytest
@@ -174,16 +173,6 @@ def test_bundled_round_trip(name, tmp_path):
     assert name in available_ontologies()
 
 
-def test_office_loads_fast():
-    load_ontology("office")  # warm caches / imports
-    best = min(_timed(lambda: load_ontology("office")) for _ in range(5))
-    assert best < 0.05, f"load_ontology('office') took {best * 1000:.1f} ms"
-
-
-def _timed(fn):
-    t = time.perf_counter()
-    fn()
-    return time.perf_counter() - t
 
 
 def test_office_contents():

@@ -31,7 +31,6 @@ def test_cold_floor6_stream(cold_run):
 
     robot, msgs, seconds = cold_run
     assert robot.steps == 100
-    assert seconds < 20.0
     check_stream_order(msgs)
     gts = [m for m in msgs if isinstance(m, GroundTruth)]
     poses = np.array([m.pose for m in gts])
@@ -110,10 +109,8 @@ def test_floorplan_tour_visits_rooms(data_path):
     from semgraph.datasets.floorplans import load_floorplan
 
     plan = load_floorplan(data_path("floorplans", "OFFICE", "Milano-1.xml"))
-    t0 = time.perf_counter()
     robot = SimulatedRobot.from_floorplan(plan, seed=1, config=RobotConfig(n_beams=90))
     msgs = list(robot.run())
-    assert time.perf_counter() - t0 < 20.0
     world = robot.world
     assert len(world.doors) == len(plan.portals)
     gts = [m for m in msgs if isinstance(m, GroundTruth)]

@@ -56,16 +56,21 @@ def map_world(robot, config: MapperConfig | None = None, *, progress: bool = Fal
     mapper = SemanticMapper(cfg)
     truth: dict[int, tuple[str | None, str | None]] = {}
     n = 0
-    stream = robot.run()
+    bar = None
     if progress:
         from tqdm import tqdm
 
-        stream = tqdm(stream, total=robot.steps * 4, desc="mapping", unit="msg")
-    for msg in stream:
+        # exact total: the robot emits one laser scan per step (the message count varies with detections)
+        bar = tqdm(total=robot.steps, desc="mapping", unit="step")
+    for msg in robot.run():
         if msg.kind == "ground_truth":
             truth[msg.step] = (msg.room_id, msg.room_category)
+        elif bar is not None and msg.kind == "laser_scan":
+            bar.update(1)
         mapper.process(msg)
         n += 1
+    if bar is not None:
+        bar.close()
     mapper.finish()
     return MappingRun(mapper, robot.world, truth, {"mapping": time.perf_counter() - t0}, n)
 

@@ -53,6 +53,7 @@ def run(args) -> int:
     t_start = time.perf_counter()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    print(f"semgraph demo: writing to {out.resolve()}", flush=True)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # e.g. portals of the plan that do not touch
         max_steps = args.max_steps if args.max_steps is not None else (QUICK_STEPS if args.quick else None)
@@ -63,7 +64,9 @@ def run(args) -> int:
     cmap = result.cmap
     scores = score_run(result)
     cmap.save(out / "semantic_map.json")
+    written = [out / "semantic_map.json"]
     (out / "scene_graph.json").write_text(json.dumps(to_spark_dsg(cmap), indent=1))
+    written.append(out / "scene_graph.json")
     truth = {room: cat for room, (_, cat) in room_ground_truth(result).items() if cat is not None}
     figures = []
     if not args.no_figures:
@@ -83,6 +86,7 @@ def run(args) -> int:
         "figures": [str(f) for f in figures],
     }
     (out / "report.json").write_text(json.dumps(report, indent=1))
+    written += [*figures, out / "report.json", out / "report.txt"]
     lines = [
         "semgraph demo -- simulated robot on the bundled office floor plan",
         f"world: {report['world']}",
@@ -101,7 +105,8 @@ def run(args) -> int:
         mark = "" if row["map"] == row["true_category"] else "  <-- wrong"
         lines.append(f"{row['room']:8s} {row['places']:6d}  {row['true_category']:18s} {row['map']:18s} "
                      f"{row['p_map']:7.3f} {row['p_true']:7.3f}{mark}")
-    lines += ["", "files: " + ", ".join(sorted(p.name for p in out.iterdir()))]
+    # exactly the files this run wrote (older files in the folder are not listed)
+    lines += ["", f"output folder: {out.resolve()}", "files: " + ", ".join(sorted(Path(p).name for p in written))]
     text = "\n".join(lines)
     (out / "report.txt").write_text(text + "\n")
     print(text)

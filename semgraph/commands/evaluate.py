@@ -40,7 +40,8 @@ def register(subparsers) -> None:
                    help="ontology tables learned on floors 4/5/7 (default) or semgraph/data/ontology/office.yaml as shipped")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
-    p.add_argument("-o", "--out", default="benchmarks/results", help="output folder (default: %(default)s)")
+    p.add_argument("-o", "--out", default=None,
+                   help="output folder (default: a new folder semgraph-eval-YYYYmmdd-HHMMSS in the current directory)")
     p.set_defaults(func=run)
 
 
@@ -54,8 +55,12 @@ def run(args) -> int:
         raise CLIError(f"--max-steps must be >= 1, got {args.max_steps}")
     if args.saarbrucken_per_map < 0:
         raise CLIError(f"--saarbrucken-per-map must be >= 0, got {args.saarbrucken_per_map}")
+    from semgraph.cli import fresh_folder
+
+    out = Path(args.out) if args.out else fresh_folder("semgraph-eval")
+    print(f"output folder: {out.resolve()}")
     try:
-        report, paths = run_evaluation(Path(args.out), quick=args.quick, workers=args.workers, ray_address=args.ray,
+        report, paths = run_evaluation(out, quick=args.quick, workers=args.workers, ray_address=args.ray,
                                        seed=args.seed, max_steps=args.max_steps, sequences=args.sequences,
                                        saarbrucken_per_map=args.saarbrucken_per_map,
                                        sampled_appearance=not args.no_sampled_appearance,

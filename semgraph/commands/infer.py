@@ -39,7 +39,8 @@ def register(subparsers) -> None:
         "convergence) on stderr.",
     )
     p.add_argument("model", help="model file: UAI (.uai, MARKOV or BAYES) or libDAI (.fg)")
-    p.add_argument("-o", "--output", required=True, help="output MAR file ('-' for stdout)")
+    p.add_argument("-o", "--output", default=None,
+                   help="output MAR file ('-' for stdout; default: MODEL_semgraph.MAR next to the model)")
     p.add_argument("--evid", default=None,
                    help="evidence file (UAI .evid, 2010 or 2014 form; default MODEL.evid if it exists)")
     p.add_argument("--no-evid", action="store_true", help="ignore evidence, even MODEL.evid")
@@ -98,6 +99,10 @@ def handler(args) -> int:
     from semgraph.cli import CLIError
 
     _check_options(args)
+    if args.output is None:
+        from semgraph.cli import output_next_to
+
+        args.output = str(output_next_to(args.model, "semgraph", ".MAR"))
     model = Path(args.model)
     if not model.is_file():
         raise CLIError(f"model file not found: {model}")

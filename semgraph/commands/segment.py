@@ -3,7 +3,9 @@
 Input is either a ROS ``map_server`` map (a YAML file naming the image, with ``resolution``,
 ``negate``, ``occupied_thresh``, ``free_thresh``) or a plain 8-bit image (white free, black
 occupied; pixels above ``--free-threshold`` are free).  Output is a 16-bit PNG of the same size
-and orientation as the map image: 0 = no room, 1..N rooms.
+and orientation as the map image: 0 = no room, 1..N rooms (default ``<map>_rooms.png`` next to the input),
+plus a colour preview ``<output>_preview.png`` (one colour per room over the grey map) that any image viewer
+shows -- the 16-bit label image itself looks black in a viewer.
 
 YAML maps are read with :func:`semgraph.slam.map_io.read_map` when that module is available; otherwise
 a minimal reader here applies the map_server rules (``p = (255 - v) / 255``, or ``v / 255`` with
@@ -23,7 +25,9 @@ def register(subparsers) -> None:
         description="Grid room segmentation (opening, distance transform, room cores, watershed growing).",
     )
     p.add_argument("map", help="map_server YAML file or 8-bit map image (white free, black occupied)")
-    p.add_argument("-o", "--output", required=True, help="output 16-bit label PNG (0 = no room, 1..N rooms)")
+    p.add_argument("-o", "--output", default=None,
+                   help="output 16-bit label PNG (0 = no room, 1..N rooms; default: MAP_rooms.png next to the map)")
+    p.add_argument("--no-preview", action="store_true", help="do not write the colour preview OUTPUT_preview.png")
     p.add_argument("--resolution", type=float, default=None,
                    help="metres per pixel for a plain image (default 0.05; YAML maps give their own)")
     p.add_argument("--free-threshold", type=int, default=250,
@@ -68,14 +72,32 @@ def _read_yaml_minimal(path: Path):
 
 
 def read_free_space(path: Path, resolution: float | None, free_threshold: int):
-    """(free mask ``(H, W)`` bool in image orientation, resolution m/px) of a YAML map or an image."""
-    import numpy as np
+    """(free mask ``(H, W)`` bool in image orientation, resolution m/px) of a YAML map or an image.
+
+    OpenCV failures (a header declaring more than OpenCV's 2^30-pixel limit, a truncated file) become a
+    :class:`~semgraph.cli.CLIError` naming the file."""
+    import cv2
 
     from semgraph.cli import CLIError
-    from semgraph.datasets.ipa import read_grey
 
     if not path.exists():
         raise CLIError(f"{path} does not exist")
+    try:
+        return _read_free_space(path, resolution, free_threshold)
+    except cv2.error as exc:
+        reason = str(exc).strip().splitlines()[-1].split("error: ")[-1]
+        if "CV_IO_MAX_IMAGE_PIXELS" in reason:
+            reason = "the image header declares more pixels than OpenCV reads (2^30); too large or corrupt"
+        raise CLIError(f"{path}: cannot read the map image: {reason}") from None
+    except MemoryError:
+        raise CLIError(f"{path}: the map image is too large to hold in memory") from None
+
+
+def _read_free_space(path: Path, resolution: float | None, free_threshold: int):
+    import numpy as np
+
+    from semgraph.datasets.ipa import read_grey
+
     if path.suffix.lower() in (".yaml", ".yml"):
         try:
             from semgraph.slam import map_io  # written by the SLAM layer; optional here
@@ -99,6 +121,9 @@ def handler(args: argparse.Namespace) -> int:
     from semgraph.topology.segmentation import SegmentationParams, segment_rooms
 
     free, res = read_free_space(Path(args.map), args.resolution, args.free_threshold)
+    out = Path(args.output) if args.output else Path(args.map).with_name(Path(args.map).stem + "_rooms.png")
+    if out.suffix.lower() != ".png":
+        raise CLIError(f"output {out} must be a .png file (16-bit labels)")
     if not free.any():
         raise CLIError(f"{args.map}: the map has no free cells")
     kw = {}
@@ -109,10 +134,31 @@ def handler(args: argparse.Namespace) -> int:
     seg = segment_rooms(free, res, SegmentationParams(**kw))
     if seg.n_rooms > 65535:
         raise CLIError(f"{seg.n_rooms} rooms do not fit a 16-bit label image")
-    out = Path(args.output)
-    if out.suffix.lower() != ".png":
-        raise CLIError(f"output {out} must be a .png file (16-bit labels)")
     if not cv2.imwrite(str(out), seg.labels.astype(np.uint16)):
         raise CLIError(f"could not write {out}")
-    print(f"{args.map}: {seg.n_rooms} rooms (core threshold {seg.delta:.2f} m, {res:g} m/px) -> {out}")
+    written = [out]
+    if not args.no_preview:
+        preview = out.with_name(out.stem + "_preview.png")
+        if not cv2.imwrite(str(preview), colour_preview(seg.labels, free)):
+            raise CLIError(f"could not write {preview}")
+        written.append(preview)
+    print(f"{args.map}: {seg.n_rooms} rooms (core threshold {seg.delta:.2f} m, {res:g} m/px) -> "
+          + ", ".join(str(p) for p in written))
     return 0
+
+
+def colour_preview(labels, free):
+    """BGR ``(H, W, 3)`` uint8 preview: each room a distinct colour (golden-ratio hues), free space outside
+    rooms light grey, obstacles dark grey."""
+    import cv2
+    import numpy as np
+
+    labels = np.asarray(labels)
+    n = int(labels.max()) if labels.size else 0
+    hues = (np.arange(n + 1) * 0.618033988749895 % 1.0 * 179).astype(np.uint8)
+    hsv = np.stack([hues, np.full(n + 1, 170, np.uint8), np.full(n + 1, 235, np.uint8)], axis=1)[None]
+    lut = cv2.cvtColor(hsv, cv2.COLOR_HSV2BGR)[0]
+    img = np.where(np.asarray(free)[..., None], np.uint8(220), np.uint8(60)).repeat(3, axis=2)
+    room = labels > 0
+    img[room] = lut[labels[room]]
+    return img

@@ -18,7 +18,8 @@ def register(subparsers) -> None:
         ),
     )
     p.add_argument("graph", help="input pose graph (.g2o, .graph/.toro, optionally .gz)")
-    p.add_argument("-o", "--output", required=True, help="output file (.g2o, or .graph/.toro for TORO)")
+    p.add_argument("-o", "--output", default=None,
+                   help="output file (.g2o, or .graph/.toro for TORO; default: GRAPH_optimised.<suffix> next to the input)")
     p.add_argument(
         "--robust", choices=["none", "huber", "cauchy"], default="none", help="robust kernel on loop closures"
     )
@@ -101,6 +102,9 @@ def handler(args: argparse.Namespace) -> int:
     print(f"time: {elapsed:.3f} s")
     out = pg.to_data()
     out.fixed = set(data.fixed)
-    write_graph(out, args.output, fmt=args.format)
-    print(f"wrote {args.output}")
+    from semgraph.cli import output_next_to
+
+    output = args.output or output_next_to(args.graph, "optimised")
+    write_graph(out, output, fmt=args.format)
+    print(f"wrote {output}")
     return 0 if converged else 1

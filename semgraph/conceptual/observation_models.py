@@ -9,7 +9,39 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.stats import binom, poisson
+
+# Poisson / Binomial pmfs are computed here with numpy (log-factorials) instead of scipy.stats: importing
+# scipy.stats costs ~1-3 s, which dominated the start-up of every `semgraph query` (issue 13).
+
+
+def _log_factorials(n_max: int) -> np.ndarray:
+    """``log(k!)`` for k = 0 .. n_max, ``(n_max + 1,)``."""
+    return np.concatenate([[0.0], np.cumsum(np.log(np.arange(1, n_max + 1, dtype=float)))])
+
+
+def _poisson_pmf(n: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    """P(N = n) for N ~ Poisson(lam), broadcasting ``n`` (ints >= 0) against ``lam`` (>= 0)."""
+    logf = _log_factorials(int(np.max(n)) if np.size(n) else 0)[n]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        log_p = np.where(n == 0, 0.0, n * np.log(lam)) - lam - logf
+    return np.exp(log_p)
+
+
+def _binom_pmf(k: int, n: np.ndarray, p: float) -> np.ndarray:
+    """P(K = k) for K ~ Binomial(n, p), ``n`` an int array (0 where k > n)."""
+    n = np.asarray(n)
+    out = np.zeros(n.shape)
+    ok = n >= k
+    if not ok.any():
+        return out
+    logf = _log_factorials(int(n.max()))
+    nn = n[ok]
+    log_comb = logf[nn] - logf[k] - logf[nn - k]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1 = 0.0 if k == 0 else k * np.log(p)
+        t2 = np.where(nn - k == 0, 0.0, (nn - k) * np.log1p(-p))
+    out[ok] = np.exp(log_comb + t1 + t2)
+    return out
 
 #: Default number of count states of an object variable minus one: counts 0 .. 15 and "16 or more".
 DEFAULT_MAX_COUNT = 16
@@ -25,8 +57,8 @@ def poisson_count_table(rates: np.ndarray, max_count: int = DEFAULT_MAX_COUNT) -
     if np.any(lam < 0) or not np.all(np.isfinite(lam)):
         raise ValueError(f"Poisson rates must be finite and >= 0, got {rates}")
     n = np.arange(max_count)[None, :]
-    head = poisson.pmf(n, lam)
-    tail = poisson.sf(max_count - 1, lam)  # P(N >= max_count)
+    head = _poisson_pmf(n, lam)
+    tail = np.clip(1.0 - head.sum(axis=1, keepdims=True), 0.0, 1.0)  # P(N >= max_count)
     table = np.concatenate([head, tail], axis=1)
     return table / table.sum(axis=1, keepdims=True)
 
@@ -62,7 +94,7 @@ def detection_likelihood(detected: int, true_positive: float, true_negative: flo
     for k in range(0, detected + 1):  # k true detections, detected - k false alarms
         m = detected - k
         p_fa = true_negative if m == 0 else (1.0 - true_negative) * (1.0 - r) * r ** (m - 1)
-        out += binom.pmf(k, n, true_positive) * p_fa
+        out += _binom_pmf(k, n, true_positive) * p_fa
     if not out.max() > 0:
         raise ValueError(
             f"{detected} detections are impossible under the detector model (tp={true_positive}, tn={true_negative})")

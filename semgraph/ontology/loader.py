@@ -36,6 +36,12 @@ from semgraph.ontology.schema import (
 __all__ = ["load_ontology", "save_ontology", "ontology_from_dict", "ontology_to_dict", "ontology_path", "available_ontologies"]
 
 _SafeLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+#: Size limits checked before any table is built (a 20 000-category file would need a 3.2 GB connectivity
+#: table): categories (concrete + abstract), values of one property, objects.
+MAX_CATEGORIES = 2000
+MAX_VALUES = 1000
+MAX_OBJECTS = 5000
 _SafeDumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 
 _TOP_KEYS = {
@@ -174,6 +180,13 @@ def ontology_from_dict(data: Any) -> Ontology:
     cats_raw = _mapping(top["categories"], ("categories",))
     if not cats_raw:
         raise _err("at least one category is required", "categories")
+    n_abs = len(top.get("abstract_categories") or {}) if isinstance(top.get("abstract_categories"), dict) else 0
+    if len(cats_raw) + n_abs > MAX_CATEGORIES:
+        raise _err(f"{len(cats_raw)} categories and {n_abs} abstract categories exceed the limit of {MAX_CATEGORIES} "
+                   f"(the connectivity table alone would hold {len(cats_raw) ** 2:,} entries)", "categories")
+    objs_top = top.get("objects")
+    if isinstance(objs_top, dict) and len(objs_top) > MAX_OBJECTS:
+        raise _err(f"{len(objs_top)} objects exceed the limit of {MAX_OBJECTS}", "objects")
     categories: dict[str, Category] = {}
     for cname, entry in cats_raw.items():
         kp = ("categories", cname)
@@ -249,6 +262,8 @@ def ontology_from_dict(data: Any) -> Ontology:
         kp = ("properties", pname)
         entry = _mapping(entry, kp, _PROP_KEYS, required=("values", "default"))
         values = _str_list(entry["values"], (*kp, "values"))
+        if len(values) > MAX_VALUES:
+            raise _err(f"{len(values)} values exceed the limit of {MAX_VALUES}", *kp, "values")
         if len(values) < 2:
             raise _err("a property needs at least 2 values", *kp, "values")
         if len(set(values)) != len(values):

@@ -50,7 +50,8 @@ def _incremental(data):
             else:
                 pg.add_loop_closure(e.i, e.j, e.measurement, information=e.information)
         pg.update(compute_error=False)
-    return pg, time.perf_counter() - t0
+    final = pg.update(extra_iterations=3)  # measured convergence check (one more update must not move the error)
+    return pg, final, time.perf_counter() - t0
 
 
 def pose_graph_figures() -> list[dict]:
@@ -71,10 +72,10 @@ def pose_graph_figures() -> list[dict]:
                  initial_error=res.initial_error, final_error=res.final_error, time_s=res.time_s,
                  rms_to_reference_m=rms_position_difference(est, ref_poses))
         )
-    pg, dt = _incremental(g2o)
+    pg, final, dt = _incremental(g2o)
     _, est = pg.poses_array()
     rows.append(
-        dict(graph="INTEL g2o", method="isam2 (pose by pose)", iterations=len(g2o.vertices), converged=True,
+        dict(graph="INTEL g2o", method="isam2 (pose by pose)", iterations=len(g2o.vertices), converged=final.converged,
              initial_error=pg.error(pg.initial_poses()), final_error=pg.error(), time_s=dt,
              rms_to_reference_m=rms_position_difference(est, ref_poses))
     )

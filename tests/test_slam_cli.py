@@ -82,3 +82,13 @@ def test_cli_writes_toro_and_rejects_bad_files(noisy_loop, tmp_path):
     bad.write_text("VERTEX_SE2 0 0 0 0\nEDGE_SE2 0 1 1 0 0 1 0 0 1 0\n")
     with pytest.raises(GraphFormatError, match="bad.g2o:2:"):
         _run([str(bad), "-o", str(tmp_path / "x.g2o")])
+
+
+@pytest.mark.parametrize("extra", [[], ["--incremental"]])
+def test_cli_empty_graph_is_a_clear_error(tmp_path, extra):
+    from semgraph.cli import CLIError
+
+    empty = tmp_path / "empty.g2o"
+    empty.write_text("# nothing here\n")
+    with pytest.raises(CLIError, match="empty.g2o: the graph has no vertices"):
+        _run([str(empty), "-o", str(tmp_path / "x.g2o"), *extra])

@@ -123,3 +123,20 @@ def test_writer_rejects_dangling_edges():
     d = PoseGraphData(vertices={0: np.zeros(3)}, edges=[Edge2D(0, 1, np.zeros(3), np.eye(3))])
     with pytest.raises(ValueError, match="0->1"):
         format_g2o(d)
+
+
+def test_vertex_id_beyond_64_bits_is_a_format_error():
+    with pytest.raises(GraphFormatError, match=r"x\.g2o:2: .*out of range"):
+        parse_graph_lines(["VERTEX_SE2 0 0 0 0", f"VERTEX_SE2 {2**64} 1 0 0"], source="x.g2o")
+    data = parse_graph_lines([f"VERTEX_SE2 {2**64 - 1} 1 0 0"], source="x.g2o")
+    assert 2**64 - 1 in data.vertices
+
+
+@pytest.mark.parametrize("damage", ["truncate", "garble"])
+def test_corrupt_gzip_names_file_and_line(tmp_path, damage):
+    raw = gzip.compress("".join(f"VERTEX_SE2 {i} {i} 0 0\n" for i in range(3000)).encode())
+    path = tmp_path / "broken.g2o.gz"
+    path.write_bytes(raw[: len(raw) // 2] if damage == "truncate" else raw[:12] + b"\xff" * 40 + raw[52:])
+    with pytest.raises(GraphFormatError, match=r"broken\.g2o\.gz:\d+: corrupt or truncated file") as exc:
+        read_graph(path)
+    assert exc.value.line >= 1

@@ -229,3 +229,21 @@ def test_alignment_helpers():
     np.testing.assert_allclose(align_2d(moved, poses, "lsq"), poses, atol=1e-12)
     assert rms_position_difference(moved, poses) < 1e-12
     assert rms_position_difference(poses + [1.0, 0, 0], poses, "lsq") < 1e-12
+
+
+def test_isam2_convergence_is_measured_not_assumed():
+    truth, odo, lcs = _square_world()
+    pg = _build(truth, odo, lcs)
+    unchecked = pg.update(compute_error=False)
+    assert unchecked.converged is None  # not checked -> not claimed
+    checked = pg.update(extra_iterations=3)
+    assert checked.converged is True and checked.iterations == 5
+
+
+def test_batch_converged_optimum_agrees_across_methods():
+    truth, odo, lcs = _square_world()
+    pg = _build(truth, odo, lcs)
+    res = pg.optimize(method="dogleg")
+    assert res.converged
+    # dogleg (converged, checked by one further iteration) and Gauss-Newton reach the same optimum
+    assert pg.optimize(method="gauss_newton", max_iterations=5).final_error == pytest.approx(res.final_error, abs=1e-6)

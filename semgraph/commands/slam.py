@@ -75,6 +75,10 @@ def handler(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     data = read_graph(args.graph)
+    if not data.vertices:
+        from semgraph.cli import CLIError
+
+        raise CLIError(f"{args.graph}: the graph has no vertices (VERTEX_SE2 / VERTEX2 records)")
     print(
         f"read {args.graph}: {len(data.vertices)} poses, {len(data.edges)} edges "
         f"({data.n_loop_closures} loop closures)"
@@ -85,7 +89,7 @@ def handler(args: argparse.Namespace) -> int:
             pg, res = _incremental(PoseGraph, data, args.robust, args.robust_k)
             initial_error = pg.error(pg.initial_poses())
             method = "isam2"
-            converged = True
+            converged = bool(res.converged)  # measured by the final update (see PoseGraph.update)
             iterations = len(data.vertices)
         else:
             pg = PoseGraph.from_data(data, robust=args.robust, robust_k=args.robust_k)

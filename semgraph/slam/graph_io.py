@@ -27,10 +27,11 @@ import gzip
 import io
 import math
 import warnings
+import zlib
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, TextIO
+from typing import Iterable, Iterator, TextIO
 
 import numpy as np
 
@@ -153,11 +154,35 @@ def _floats(fields: list[str], source: str, lineno: int, what: str) -> list[floa
     return out
 
 
+#: Largest vertex id: GTSAM keys are unsigned 64-bit integers.
+MAX_VERTEX_ID = 2**64 - 1
+
+
 def _int(tok: str, source: str, lineno: int, what: str) -> int:
     try:
-        return int(tok)
+        v = int(tok)
     except ValueError:
         raise GraphFormatError(f"{what}: id {tok!r} is not an integer", source, lineno) from None
+    if abs(v) > MAX_VERTEX_ID:
+        raise GraphFormatError(f"{what}: id {tok} is out of range (|id| must be <= 2^64 - 1)", source, lineno)
+    return v
+
+
+def _checked_lines(fh: TextIO, source: str, counter: list[int]) -> Iterator[str]:
+    """Lines of ``fh``; decompression / decoding failures become :class:`GraphFormatError` naming the line."""
+    while True:
+        try:
+            line = fh.readline()
+        except (EOFError, zlib.error, gzip.BadGzipFile, UnicodeDecodeError) as exc:
+            raise GraphFormatError(
+                f"corrupt or truncated file (failed reading line {counter[0] + 1}: {type(exc).__name__}: {exc})",
+                source,
+                counter[0] + 1,
+            ) from None
+        if not line:
+            return
+        counter[0] += 1
+        yield line
 
 
 def parse_graph_lines(
@@ -253,7 +278,8 @@ def read_graph(path: str | Path, dialect: str = "auto", unknown: str = "warn") -
     """Read a g2o or TORO 2-D pose graph (plain or ``.gz``); see :func:`parse_graph_lines`."""
     path = Path(path)
     with _open_text(path) as fh:
-        return parse_graph_lines(fh, source=str(path), dialect=dialect, unknown=unknown)
+        return parse_graph_lines(_checked_lines(fh, str(path), [0]), source=str(path), dialect=dialect,
+                                 unknown=unknown)
 
 
 def read_g2o(path: str | Path, unknown: str = "warn") -> PoseGraphData:

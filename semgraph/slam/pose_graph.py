@@ -94,7 +94,11 @@ class OptimizationResult:
         method: ``"lm"`` or ``"isam2"``.
         initial_error, final_error: graph error (0.5 * chi^2, robust loss applied) before / after.
         iterations: LM iterations (iSAM2: number of ``update`` calls in this step).
-        converged: False when LM stopped at ``max_iterations`` (a warning is also issued).
+        converged: batch: the optimiser stopped before ``max_iterations`` *and* one further
+            iteration from the result lowered the error by no more than the tolerances (checked,
+            a warning is issued otherwise).  iSAM2: one further relinearising ``update()`` without
+            new factors changed the graph error by at most ``tolerance`` (relative); ``None`` when
+            not checked (``check_convergence=False``).
         time_s: wall time of the optimisation in seconds.
     """
 
@@ -102,7 +106,7 @@ class OptimizationResult:
     initial_error: float
     final_error: float
     iterations: int
-    converged: bool
+    converged: bool | None
     time_s: float
 
 
@@ -412,15 +416,27 @@ class PoseGraph:
             ) from exc
         iterations = int(optimizer.iterations())
         self._estimate_source = method
+        final_error = float(self.graph.error(self._estimate))
         converged = iterations < max_iterations
+        if converged:
+            # measured check: one more iteration from the result must not lower the error by more
+            # than the tolerances (GTSAM also stops on a failed trust-region step)
+            check = make(self.graph, self._estimate, params)
+            try:
+                check.iterate()
+                gain = final_error - float(check.error())
+            except RuntimeError:
+                gain = 0.0
+            converged = gain <= max(absolute_error_tol, relative_error_tol * final_error)
         if not converged:
             warnings.warn(
-                f"{method} stopped after max_iterations={max_iterations} without converging",
+                f"{method} did not converge (stopped after {iterations} of max_iterations={max_iterations}; "
+                "a further iteration still lowers the error)",
                 RuntimeWarning,
                 stacklevel=2,
             )
         return OptimizationResult(
-            method, initial_error, float(self.graph.error(self._estimate)), iterations, converged, time.perf_counter() - t0
+            method, initial_error, final_error, iterations, converged, time.perf_counter() - t0
         )
 
     # ------------------------------------------------------------------ incremental
@@ -440,6 +456,8 @@ class PoseGraph:
         relinearize_skip: int = 1,
         factorization: str = "qr",
         compute_error: bool = True,
+        check_convergence: bool | None = None,
+        tolerance: float = 1e-6,
     ) -> OptimizationResult:
         """One incremental iSAM2 step with the factors and values added since the last ``update``.
 
@@ -448,6 +466,9 @@ class PoseGraph:
         (first call); ``factorization`` is ``"qr"`` (robust) or ``"cholesky"``.
         ``compute_error=False`` skips the two full-graph error evaluations (O(factors) each) and
         reports NaN errors -- use it when feeding thousands of poses one by one.
+        ``check_convergence`` (default: ``compute_error``) runs one more ``update()`` without new
+        factors and reports ``converged`` = the graph error changed by at most ``tolerance``
+        (relative); unchecked, ``converged`` is ``None``.
         """
         import gtsam
 
@@ -470,7 +491,17 @@ class PoseGraph:
         self._estimate = self._isam.calculateEstimate()
         self._estimate_source = "isam2"
         after = float(self.graph.error(self._estimate)) if compute_error else float("nan")
-        return OptimizationResult("isam2", before, after, 1 + int(extra_iterations), True, time.perf_counter() - t0)
+        iterations = 1 + int(extra_iterations)
+        converged: bool | None = None
+        if compute_error if check_convergence is None else check_convergence:
+            after = float(self.graph.error(self._estimate))
+            self._isam.update()
+            self._estimate = self._isam.calculateEstimate()
+            iterations += 1
+            settled = float(self.graph.error(self._estimate))
+            converged = abs(after - settled) <= tolerance * max(1.0, abs(after))
+            after = settled
+        return OptimizationResult("isam2", before, after, iterations, converged, time.perf_counter() - t0)
 
     def _current_values(self):
         """Best estimate where available, initial values for poses added since (a new ``gtsam.Values``)."""

@@ -1,0 +1,184 @@
+"""2-D laser scan registration: point-to-line ICP against a local point map (scipy ``cKDTree``).
+
+Conventions: points are ``(n, 2)`` arrays in metres; a pose is ``(x, y, theta)`` (metres, radians)
+in the world frame; a scan's points are in the robot (= laser) frame and map to the world as
+``R(theta) p + (x, y)``.
+
+:class:`PointMap` holds world points with unit normals estimated by PCA over each point's ``k``
+nearest neighbours (points whose neighbourhood is not line-like get no normal and are not used as
+targets).  :func:`match_scan` runs Gauss-Newton point-to-line ICP (Censi 2008; Segal et al. 2009) with
+Huber-weighted residuals and a correspondence gate that shrinks from ``max_distance`` to
+``min_distance``; it returns the registered pose with a covariance from the match:
+``sigma^2 (J^T J)^-1 * inflation`` with ``sigma`` the RMS point-to-line residual of the inliers
+(floored at ``min_sigma``), expressed in the world frame ``(x, y, theta)``.  :func:`world_to_body_covariance`
+turns it into the body-frame (GTSAM ``Pose2`` tangent) covariance used by between factors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+def scan_to_points(ranges, angles, max_range: float, min_range: float = 0.0) -> np.ndarray:
+    """Robot-frame ``(n, 2)`` end points of the beams with a real return (``min_range < r < max_range``)."""
+    r = np.asarray(ranges, dtype=np.float64).reshape(-1)
+    a = np.asarray(angles, dtype=np.float64).reshape(-1)
+    if r.shape != a.shape:
+        raise ValueError(f"ranges and angles must have the same length, got {r.shape} and {a.shape}")
+    ok = np.isfinite(r) & (r > max(min_range, 1e-6)) & (r < 0.999 * max_range)
+    return np.column_stack([r[ok] * np.cos(a[ok]), r[ok] * np.sin(a[ok])])
+
+
+def transform_points(pose, points: np.ndarray) -> np.ndarray:
+    """``(n, 2)`` robot-frame points -> world frame under ``pose``."""
+    x, y, th = (float(v) for v in pose)
+    c, s = np.cos(th), np.sin(th)
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    return np.column_stack([c * p[:, 0] - s * p[:, 1] + x, s * p[:, 0] + c * p[:, 1] + y])
+
+
+def world_to_body_covariance(pose, covariance: np.ndarray) -> np.ndarray:
+    """World-frame ``(x, y, theta)`` covariance of ``pose`` -> GTSAM body-frame (tangent) covariance."""
+    th = float(pose[2])
+    c, s = np.cos(th), np.sin(th)
+    a = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # R^T on the translation block
+    out = a @ np.asarray(covariance, dtype=np.float64) @ a.T
+    return 0.5 * (out + out.T)
+
+
+@dataclass
+class PointMap:
+    """World points ``(m, 2)`` with unit ``normals`` ``(m, 2)`` and a KD-tree over them."""
+
+    points: np.ndarray
+    normals: np.ndarray
+    tree: cKDTree
+
+    @classmethod
+    def from_points(cls, points: np.ndarray, k: int = 6, max_neighbour_distance: float = 0.6,
+                    max_flatness: float = 0.2) -> "PointMap":
+        """Estimate normals by PCA over the ``k`` nearest neighbours (within ``max_neighbour_distance``
+        metres); keep points whose smaller/larger eigenvalue ratio is below ``max_flatness``."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        if len(pts) < k:
+            return cls(np.zeros((0, 2)), np.zeros((0, 2)), cKDTree(np.zeros((0, 2))))
+        tree = cKDTree(pts)
+        d, idx = tree.query(pts, k=k, distance_upper_bound=max_neighbour_distance)
+        valid = np.isfinite(d)
+        idx = np.where(valid, idx, np.arange(len(pts))[:, None])
+        nb = pts[idx]  # (m, k, 2); missing neighbours repeat the point itself
+        cnt = valid.sum(1)
+        w = valid[..., None].astype(np.float64)
+        mean = (nb * w).sum(1) / np.maximum(cnt, 1)[:, None]
+        dv = (nb - mean[:, None, :]) * w
+        sxx = (dv[..., 0] ** 2).sum(1)
+        syy = (dv[..., 1] ** 2).sum(1)
+        sxy = (dv[..., 0] * dv[..., 1]).sum(1)
+        # closed-form eigen-decomposition of the 2x2 scatter matrix
+        tr, det = sxx + syy, sxx * syy - sxy**2
+        disc = np.sqrt(np.maximum(tr * tr / 4 - det, 0.0))
+        lmax, lmin = tr / 2 + disc, tr / 2 - disc
+        ang = 0.5 * np.arctan2(2 * sxy, sxx - syy)  # direction of the major axis
+        normals = np.column_stack([-np.sin(ang), np.cos(ang)])
+        keep = (cnt >= 3) & (lmin <= max_flatness * np.maximum(lmax, 1e-12))
+        pts, normals = pts[keep], normals[keep]
+        return cls(pts, normals, cKDTree(pts) if len(pts) else cKDTree(np.zeros((0, 2))))
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+
+@dataclass
+class ScanMatch:
+    """Result of :func:`match_scan`.
+
+    Attributes:
+        pose: registered world pose ``(3,)`` of the scan.
+        covariance: ``(3, 3)`` world-frame covariance of ``pose`` (m^2, rad^2).
+        inlier_fraction: fraction of the scan's points within ``inlier_distance`` of a map line.
+        rms: RMS point-to-line distance of those inliers (metres).
+        iterations: Gauss-Newton iterations run.
+        converged: the last step was below ``tolerance`` (not just ``max_iterations`` reached).
+        n_points: points of the scan used.
+    """
+
+    pose: np.ndarray
+    covariance: np.ndarray
+    inlier_fraction: float
+    rms: float
+    iterations: int
+    converged: bool
+    n_points: int
+
+    def max_std(self) -> float:
+        """Largest translational standard deviation (metres): large in degenerate (corridor) matches."""
+        return float(np.sqrt(max(np.linalg.eigvalsh(self.covariance[:2, :2]).max(), 0.0)))
+
+
+def match_scan(points: np.ndarray, target: PointMap, initial_pose, *, max_iterations: int = 30,
+               max_distance: float = 1.0, min_distance: float = 0.25, inlier_distance: float = 0.1,
+               huber: float = 0.05, tolerance: float = 1e-4, min_sigma: float = 0.01,
+               inflation: float = 4.0) -> ScanMatch | None:
+    """Register robot-frame ``points`` ``(n, 2)`` onto ``target`` starting at ``initial_pose``.
+
+    Returns ``None`` when fewer than 10 correspondences are found (nothing to match).  Distances in
+    metres; ``huber`` is the Huber threshold on point-to-line residuals; ``tolerance`` the step size
+    (metres + radians) below which the iteration has converged.
+    """
+    src = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(src) < 10 or len(target) < 10:
+        return None
+    pose = np.asarray(initial_pose, dtype=np.float64).reshape(3).copy()
+    gate = float(max_distance)
+    converged = False
+    it = 0
+    for it in range(1, int(max_iterations) + 1):
+        q = transform_points(pose, src)
+        d, j = target.tree.query(q, distance_upper_bound=gate)
+        ok = np.isfinite(d)
+        if ok.sum() < 10:
+            return None
+        qs, n, m = q[ok], target.normals[j[ok]], target.points[j[ok]]
+        r = np.einsum("ij,ij->i", qs - m, n)
+        rel = qs - pose[:2]  # R p
+        jac = np.column_stack([n[:, 0], n[:, 1], -rel[:, 1] * n[:, 0] + rel[:, 0] * n[:, 1]])
+        ar = np.abs(r)
+        w = np.where(ar <= huber, 1.0, huber / np.maximum(ar, 1e-12))
+        h = jac.T @ (jac * w[:, None])
+        g = jac.T @ (w * r)
+        try:
+            step = -np.linalg.solve(h + 1e-9 * np.eye(3), g)
+        except np.linalg.LinAlgError:
+            return None
+        pose += step
+        pose[2] = (pose[2] + np.pi) % (2 * np.pi) - np.pi
+        gate = max(min_distance, 0.7 * gate)
+        if np.abs(step[:2]).sum() + abs(step[2]) < tolerance and gate <= min_distance:
+            converged = True
+            break
+    # final statistics at the registered pose
+    q = transform_points(pose, src)
+    d, j = target.tree.query(q, distance_upper_bound=min_distance)
+    ok = np.isfinite(d)
+    if ok.sum() < 10:
+        return None
+    n, m = target.normals[j[ok]], target.points[j[ok]]
+    r = np.einsum("ij,ij->i", q[ok] - m, n)
+    inl = np.abs(r) <= inlier_distance
+    if inl.sum() < 10:
+        return None
+    rel = q[ok][inl] - pose[:2]
+    nn = n[inl]
+    jac = np.column_stack([nn[:, 0], nn[:, 1], -rel[:, 1] * nn[:, 0] + rel[:, 0] * nn[:, 1]])
+    sigma = max(float(np.sqrt(np.mean(r[inl] ** 2))), min_sigma)
+    h = jac.T @ jac
+    try:
+        cov = np.linalg.inv(h + 1e-9 * np.eye(3)) * sigma**2 * inflation
+    except np.linalg.LinAlgError:
+        return None
+    cov = 0.5 * (cov + cov.T)
+    return ScanMatch(pose, cov, float(inl.sum() / len(src)), float(np.sqrt(np.mean(r[inl] ** 2))), it,
+                     converged, len(src))

@@ -64,6 +64,9 @@ _FIXED_SLOTS: dict[str, int] = {
 }
 _FREE_SLOTS = tuple(i for i in range(len(_PALETTE)) if i not in _FIXED_SLOTS.values())
 
+#: Smallest font size (points) of the figures' text.
+FONT = 9
+
 #: Colour of the merged "other categories" slice of a pie.
 OTHER_COLOUR = (0.85, 0.85, 0.85)
 _OTHER = "other"
@@ -176,14 +179,55 @@ def _save(fig, path, dpi: int) -> None:
 
 
 def _room_colours(rooms: Sequence[str]) -> dict[str, tuple[float, float, float]]:
-    """Distinct colours per room (a qualitative palette different from the category colours)."""
+    """Distinct colours per room (a qualitative palette different from the category colours): ``tab20``
+    (dark shades first) for up to 20 rooms, else hues spaced by the golden ratio."""
+    import colorsys
+
     from matplotlib import colormaps
 
-    cm = colormaps["Set2" if len(rooms) <= 8 else "Set3" if len(rooms) <= 12 else "hsv"]
-    n = max(len(rooms), 1)
-    if getattr(cm, "N", 256) >= 256:
-        return {r: tuple(cm(i / n)[:3]) for i, r in enumerate(rooms)}
-    return {r: tuple(cm(i % cm.N)[:3]) for i, r in enumerate(rooms)}
+    if len(rooms) <= 20:
+        cm = colormaps["tab20"]
+        order = [2 * i for i in range(10)] + [2 * i + 1 for i in range(10)]
+        return {r: tuple(cm(order[i])[:3]) for i, r in enumerate(rooms)}
+    return {r: colorsys.hsv_to_rgb((0.58 + 0.618033988749895 * i) % 1.0, 0.65, 0.85) for i, r in enumerate(rooms)}
+
+
+def spread_boxes(centres: np.ndarray, half_w: np.ndarray, up: np.ndarray, down: np.ndarray,
+                 iterations: int = 2000, pull: float = 0.02) -> np.ndarray:
+    """Move label boxes apart until none overlap; returns the new ``(n, 2)`` centres.
+
+    Box ``i`` spans ``[x - half_w[i], x + half_w[i]] x [y - down[i], y + up[i]]`` (data units).  Each step
+    pushes every overlapping pair apart along the axis of smaller overlap (all pairs at once, half-step
+    relaxation); during the first half of the steps every box is also pulled back towards its original
+    centre by ``pull`` of the offset, so boxes stay near what they label, and the second half only
+    separates.  Boxes that do not overlap anything are never moved."""
+    p0 = np.asarray(centres, dtype=float).reshape(-1, 2)
+    p = p0.copy()
+    hw, up, down = (np.asarray(a, dtype=float) for a in (half_w, up, down))
+    n = len(p)
+    order = np.sign(np.arange(n)[None, :] - np.arange(n)[:, None]).astype(float)  # tie-break, antisymmetric
+    touched = np.zeros(n, dtype=bool)
+    for it in range(int(iterations)):
+        dx = p[None, :, 0] - p[:, None, 0]  # [i, j] = x_j - x_i
+        ox = hw[:, None] + hw[None, :] - np.abs(dx)
+        top, bot = p[:, 1] + up, p[:, 1] - down
+        oy = np.minimum(top[:, None], top[None, :]) - np.maximum(bot[:, None], bot[None, :])
+        hit = (ox > 1e-12) & (oy > 1e-12)
+        np.fill_diagonal(hit, False)
+        if not hit.any():
+            break
+        touched |= hit.any(axis=1)
+        cy = p[:, 1] + (up - down) / 2
+        dcy = cy[None, :] - cy[:, None]
+        along_x = hit & (ox < oy)
+        along_y = hit & ~(ox < oy)
+        sx = np.where(dx != 0, np.sign(dx), order)
+        sy = np.where(dcy != 0, np.sign(dcy), order)
+        p[:, 0] -= 0.5 * np.sum(np.where(along_x, sx * (ox / 2 + 1e-9), 0.0), axis=1)
+        p[:, 1] -= 0.5 * np.sum(np.where(along_y, sy * (oy / 2 + 1e-9), 0.0), axis=1)
+        if it < iterations // 2:
+            p[touched] += pull * (p0[touched] - p[touched])
+    return p
 
 
 # ----------------------------------------------------------------------------- map data
@@ -429,7 +473,7 @@ def plot_semantic_map(
         pts.append(traj)
     allp = np.vstack(pts)
     lo, hi = allp.min(axis=0), allp.max(axis=0)
-    fig = _new_figure(figsize or (9.0, 7.0))
+    fig = _new_figure(figsize or (11.0, 8.5))
     ax = fig.add_axes((0.05, 0.06, 0.68, 0.88))
     _draw_background(ax, background, max_background_px)  # the view is fitted to the map content
     span = float(max(hi[0] - lo[0], hi[1] - lo[1], 1.0))
@@ -474,11 +518,37 @@ def plot_semantic_map(
         ax.add_patch(Rectangle((x - side / 2, y - side / 2), side, side, facecolor="white", edgecolor=ccol[best],
                                lw=2.0, zorder=6))
         ax.text(x, y - side, f"{h}\np(room) {p_room:.2f}\n{best} {p_best:.2f}", ha="center", va="top",
-                fontsize=6, color="0.2", zorder=7)
+                fontsize=8, color="0.2", zorder=7)
+    # ---- pies and labels: move them apart where they would overlap, with a leader line to the room
+    label_fs = 8
+    labels: dict[str, str] = {}
+    for r in rooms:
+        map_cat = max(beliefs[r].items(), key=lambda kv: kv[1])[0]
+        labels[r] = f"{r}\n{map_cat} {beliefs[r][map_cat]:.2f}" if detailed else r
+        if r in gt and gt[r] != map_cat:
+            labels[r] += f"\ntruth: {gt[r]}"
+    ax_w_in, ax_h_in = 0.68 * fig.get_figwidth(), 0.88 * fig.get_figheight()
+    view = np.maximum(hi - lo + 2 * radius * 2.5, 1e-9)
+    m_per_pt = float(max(view[0] / ax_w_in, view[1] / ax_h_in)) / 72.0
+    n_lines = np.array([labels[r].count("\n") + 1 for r in rooms], dtype=float)
+    width = np.array([max(len(t) for t in labels[r].split("\n")) for r in rooms], dtype=float)
+    half_w = np.maximum(1.25 * radius, (width * 0.56 * label_fs + 6) * m_per_pt / 2)
+    down = 1.3 * radius + (n_lines * 1.2 * label_fs + 5) * m_per_pt
+    anchor = np.array([pos[r] for r in rooms], dtype=float)
+    spread = spread_boxes(anchor, half_w, np.full(len(rooms), 1.25 * radius), down)
+    centre = {r: (float(spread[i, 0]), float(spread[i, 1])) for i, r in enumerate(rooms)}
+    for i, r in enumerate(rooms):
+        if np.hypot(*(spread[i] - anchor[i])) > 0.3 * radius:
+            ax.plot([anchor[i, 0], spread[i, 0]], [anchor[i, 1], spread[i, 1]], color=rcol[r], lw=1.2, zorder=5)
+            ax.add_patch(Circle(tuple(anchor[i]), radius * 0.3, facecolor=rcol[r], edgecolor="0.15", lw=0.6,
+                                zorder=5))
+    lo = np.minimum(lo, (spread - np.stack([half_w, down], axis=1)).min(axis=0) + 2.5 * radius)
+    hi = np.maximum(hi, (spread + half_w[:, None]).max(axis=0) - 2.5 * radius)
+
     shown: list[str] = []
     has_other = False
     for r in rooms:
-        x, y = pos[r]
+        x, y = centre[r]
         angle = 90.0
         for c, frac in _pie_slices(beliefs[r], top_categories, min_fraction):
             has_other |= c == _OTHER
@@ -493,17 +563,16 @@ def plot_semantic_map(
                                    zorder=6))
             angle += sweep
         map_cat = max(beliefs[r].items(), key=lambda kv: kv[1])[0]
-        label = f"{r}\n{map_cat} {beliefs[r][map_cat]:.2f}" if detailed else r
         colour = "black"
         if r in gt:
-            ax.add_patch(Circle((x, y), radius * 1.18, facecolor="none", edgecolor=ccol[gt[r]], lw=3.0, zorder=5))
-            ok = gt[r] == map_cat
-            label += "" if ok else f"\ntruth: {gt[r]}"
-            colour = "darkgreen" if ok else "firebrick"
+            ax.add_patch(Circle((x, y), radius * 1.18, facecolor="none", edgecolor=ccol[gt[r]], lw=3.0, zorder=6))
+            colour = "darkgreen" if gt[r] == map_cat else "firebrick"
             if gt[r] not in shown:
                 shown.append(gt[r])
-        ax.text(x, y - radius * 1.3, label, ha="center", va="top", fontsize=7 if detailed else 6, color=colour, zorder=7,
-                bbox={"boxstyle": "round,pad=0.2", "facecolor": "white", "edgecolor": "none", "alpha": 0.75})
+        # the label's frame has the room's colour: the same colour as its place dots
+        ax.text(x, y - radius * 1.3, labels[r], ha="center", va="top", fontsize=label_fs, color=colour, zorder=7,
+                bbox={"boxstyle": "round,pad=0.2", "facecolor": "white", "edgecolor": rcol[r], "lw": 1.5,
+                      "alpha": 0.9})
     pad = radius * 2.5
     ax.set_xlim(lo[0] - pad, hi[0] + pad)
     ax.set_ylim(lo[1] - pad * 1.6, hi[1] + pad)
@@ -525,12 +594,14 @@ def plot_semantic_map(
         handles.append(Line2D([], [], color="black", lw=0.8, label="trajectory"))
     if pxy:
         handles.append(Line2D([], [], marker="o", ls="none", markerfacecolor="0.7", markeredgecolor="0.15",
-                              label="places (colour = room)"))
+                              label="places (colour = room,\nas the room label's frame)"))
+        handles.append(Line2D([], [], color="0.5", lw=1.2, marker="o", markersize=4, markevery=[0],
+                              label="pie moved off its room:\nline to the room's centre"))
     if phs:
         handles.append(Line2D([], [], marker="s", ls="none", markerfacecolor="white", markeredgecolor="0.3",
                               markeredgewidth=2.0, label="placeholder (edge = likely category)"))
-    fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.75, 0.94), fontsize=8, frameon=False,
-               title="room category", title_fontsize=9)
+    fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.75, 0.94), fontsize=9, frameon=False,
+               title="room category", title_fontsize=10)
     _save(fig, path, dpi)
     return fig
 
@@ -763,28 +834,30 @@ def plot_belief_evolution(
         keep = significant_columns(np.vstack(mats), float(min_change))
         room_data[r] = ([idx[j] for j in keep], [m[:, keep] for m in mats])
     n_ev = {r: len(room_data[r][0]) for r in sel_rooms}
-    col_w = min(1.0 + 0.16 * max(max(n_ev.values()), 6), 7.0)  # inches per room column
-    row_unit = 0.15 if style == "heatmap" else 0.28
-    block_h = row_unit * sum(heights) + 0.35 * (len(panels) - 1) + 0.2  # one room's panels (inches)
-    gap_h = 1.0  # x label of a grid row + the (two-line) titles of the next one
+    # the time axis is compressed when some room skips events (columns are not consecutive event indices)
+    compressed = any(np.any(np.diff(room_data[r][0]) > 1) for r in sel_rooms if len(room_data[r][0]) > 1)
+    col_w = min(1.4 + 0.2 * max(max(n_ev.values()), 6), 7.5)  # inches per room column
+    row_unit = 0.19 if style == "heatmap" else 0.32
+    block_h = row_unit * sum(heights) + 0.42 * (len(panels) - 1) + 0.25  # one room's panels (inches)
+    gap_h = 1.25  # x label of a grid row + the (two-line) titles of the next one
     show_triggers = len(events) <= 40 if show_triggers is None else bool(show_triggers)
     trig_lines = [f"{e['index']}: {_short(e['trigger'], 70)}" for e in events] if show_triggers else []
-    trig_cols = max(1, min(3, int((1.9 + col_w * n_cols) // 4.2)))
+    trig_cols = max(1, min(3, int((2.4 + col_w * n_cols) // 6.0)))
     trig_rows = math.ceil(len(trig_lines) / trig_cols) if trig_lines else 0
-    trig_h = 0.16 * trig_rows + (0.4 if trig_lines else 0.0)
-    fig_w = 1.9 + col_w * n_cols
-    fig_h = block_h * n_grid_rows + gap_h * (n_grid_rows - 1) + trig_h + 1.3
+    trig_h = 0.2 * trig_rows + (0.5 if trig_lines else 0.0)
+    fig_w = 2.4 + col_w * n_cols
+    fig_h = block_h * n_grid_rows + gap_h * (n_grid_rows - 1) + trig_h + 1.9
     fig = _new_figure((fig_w, fig_h))
-    top = 1.0 - 0.95 / fig_h
-    bottom = (trig_h + 0.45) / fig_h
-    outer = GridSpec(n_grid_rows, n_cols, figure=fig, left=1.7 / fig_w, right=1.0 - 0.15 / fig_w, top=top,
-                     bottom=bottom, hspace=gap_h / block_h, wspace=0.12)
+    top = 1.0 - 1.25 / fig_h
+    bottom = (trig_h + 0.75) / fig_h
+    outer = GridSpec(n_grid_rows, n_cols, figure=fig, left=2.2 / fig_w, right=1.0 - 0.15 / fig_w, top=top,
+                     bottom=bottom, hspace=gap_h / block_h, wspace=0.14)
     greys = colormaps["Greys"].with_extremes(bad=(1.0, 1.0, 0.85))
     final_map: dict[str, str] = {}
 
     for k, r in enumerate(sel_rooms):
         gr, gc = divmod(k, n_cols)
-        inner = outer[gr, gc].subgridspec(len(panels), 1, height_ratios=heights, hspace=0.35)
+        inner = outer[gr, gc].subgridspec(len(panels), 1, height_ratios=heights, hspace=0.42)
         first_ax = None
         for pi, (kind, name, labels) in enumerate(panels):
             ax = fig.add_subplot(inner[pi, 0], sharex=first_ax)
@@ -815,6 +888,8 @@ def plot_belief_evolution(
                                            edgecolor="tab:red", zorder=4, clip_on=False))
                 ax.set_yticks(range(len(labels)))
                 ax.set_ylim(len(labels) - 0.5, -0.5)
+                for j in np.nonzero(np.diff(np.asarray(idx)) > 1)[0]:  # skipped events: a thin gap marker
+                    ax.axvline(j + 0.5, color="tab:blue", lw=0.8, alpha=0.6, zorder=2)
             else:
                 if kind == "category":
                     data = np.nan_to_num(full, nan=0.0)
@@ -825,7 +900,7 @@ def plot_belief_evolution(
                         ax.plot(xs, data[labels.index(gt[r])], color="black", ls="--", lw=2.2, zorder=4)
                     ax.set_ylim(0.0, 1.0)
                     if gc == n_cols - 1 or k == len(sel_rooms) - 1:
-                        ax.legend(handles=[Patch(facecolor=ccol[c], label=c) for c in reversed(used_cats)], fontsize=6,
+                        ax.legend(handles=[Patch(facecolor=ccol[c], label=c) for c in reversed(used_cats)], fontsize=FONT,
                                   loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
                 else:
                     cm = colormaps["tab10"]
@@ -833,29 +908,29 @@ def plot_belief_evolution(
                         ax.plot(x, full[i], marker="o", ms=2.5, lw=1.2, color=cm(i % 10), label=lab)
                     ax.set_ylim(-0.03, 1.03)
                     if gc == n_cols - 1 or k == len(sel_rooms) - 1:
-                        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+                        ax.legend(fontsize=FONT, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
                 ax.set_xlim(-0.5, max(len(idx) - 0.5, 0.5))
                 ax.grid(alpha=0.3, lw=0.5)
             # labels
             section = {"category": "category", "property": str(name), "objects": "P(object)"}[kind]
             if gc == 0:
                 if style == "heatmap":
-                    ax.set_yticklabels(labels, fontsize=6)
+                    ax.set_yticklabels(labels, fontsize=FONT)
                     if kind == "category":
                         for tick, lab in zip(ax.get_yticklabels(), labels):
                             tick.set_color(tuple(0.75 * np.asarray(ccol[lab])))
-                ax.set_ylabel(section, fontsize=7, rotation=0 if style == "heatmap" else 90, ha="right",
-                              va="center", labelpad=52 if style == "heatmap" else 4)
+                ax.set_ylabel(section, fontsize=FONT + 1, rotation=0 if style == "heatmap" else 90, ha="right",
+                              va="center", labelpad=78 if style == "heatmap" else 4)
             elif style == "heatmap":
                 ax.set_yticklabels([])
-            ax.tick_params(axis="both", labelsize=6, length=2)
+            ax.tick_params(axis="both", labelsize=FONT, length=2)
             if style == "lines" and gc != 0:
                 ax.set_yticklabels([])
-            step = max(1, math.ceil(len(idx) / 14))
+            step = max(1, math.ceil(len(idx) / max(2, int(col_w / 0.45))))
             ax.set_xticks(x[::step])
             if pi == len(panels) - 1:
-                ax.set_xticklabels([str(v) for v in idx[::step]], fontsize=6)
-                ax.set_xlabel("inference event", fontsize=7)
+                ax.set_xticklabels([str(v) for v in idx[::step]], fontsize=FONT)
+                ax.set_xlabel("inference event" + (" (compressed)" if compressed else ""), fontsize=FONT + 1)
             else:
                 ax.tick_params(axis="x", labelbottom=False)
             if pi == 0:
@@ -865,21 +940,24 @@ def plot_belief_evolution(
                     ok = final_map.get(r) == gt[r]
                     head += "" if ok else f"\n(truth: {gt[r]})"
                     colour = "darkgreen" if ok else "firebrick"
-                ax.set_title(head, fontsize=8, color=colour)
+                ax.set_title(head, fontsize=FONT + 2, color=colour)
     if trig_lines:
         per = trig_rows
         for c in range(trig_cols):
             chunk = trig_lines[c * per:(c + 1) * per]
             if chunk:
-                fig.text(0.02 + c * 0.96 / trig_cols, (trig_h - 0.15) / fig_h, "\n".join(chunk), fontsize=5.5,
+                fig.text(0.02 + c * 0.96 / trig_cols, (trig_h - 0.15) / fig_h, "\n".join(chunk), fontsize=FONT,
                          va="top", ha="left", family="monospace")
-        fig.text(0.02, (trig_h - 0.05) / fig_h, "events (index: trigger)", fontsize=7, va="bottom", ha="left")
+        fig.text(0.02, (trig_h - 0.05) / fig_h, "events (index: trigger)", fontsize=FONT + 1, va="bottom", ha="left")
     note = ("darker = more probable, white dots = MAP value" if style == "heatmap" else
             "stacked category probabilities; one line per value / object")
     if gt:
         note += "; dashed = ground-truth category"
-    fig.suptitle(f"{title or 'Belief evolution over inference events'}\n", fontsize=10, y=1.0 - 0.08 / fig_h,
+    if compressed:
+        note += (f"\ncompressed time axis: per room only the events that changed its beliefs by more than "
+                 f"{float(min_change):g} are columns (ticks = event index; blue line = events skipped)")
+    fig.suptitle(f"{title or 'Belief evolution over inference events'}\n", fontsize=FONT + 4, y=1.0 - 0.08 / fig_h,
                  va="top")
-    fig.text(0.5, 1.0 - 0.38 / fig_h, note, fontsize=7, ha="center", va="top", color="0.3")
+    fig.text(0.5, 1.0 - 0.45 / fig_h, note, fontsize=FONT, ha="center", va="top", color="0.3")
     _save(fig, path, dpi)
     return fig

@@ -47,7 +47,13 @@ from semgraph.chaingraph.formats import (
     write_uai_evidence,
 )
 from semgraph.chaingraph.inference import exact_is_cheap, infer
-from semgraph.chaingraph.result import InconsistentEvidenceError, InferenceResult, NonConvergenceWarning
+from semgraph.chaingraph.result import (
+    InconsistentEvidenceError,
+    InferenceResult,
+    NonConvergenceWarning,
+    NoSupportError,
+    SupportWarning,
+)
 
 __all__ = [
     "AUTO_EXACT_MAX_TOTAL_ENTRIES",
@@ -69,6 +75,8 @@ __all__ = [
     "InconsistentEvidenceError",
     "InferenceResult",
     "NonConvergenceWarning",
+    "NoSupportError",
+    "SupportWarning",
     "Variable",
     "compile_graph",
     "exact_cost",

@@ -8,6 +8,12 @@ a heavy import). See that module for the conventions.
 import numba as nb
 import numpy as np
 
+#: Log messages are compared above this floor (an entry below e^-700 of its message's maximum counts
+#: as zero when measuring a change).
+LOG_FLOOR = -700.0
+#: Linear-domain message entries at or below this are recomputed in the log domain.
+TINY = 1e-280
+
 
 @nb.njit(cache=True, nogil=True)
 def _buffers(f_edge_ptr, edge_off):
@@ -118,7 +124,7 @@ def update_factor(
     underflow = False
     for i in range(a):
         for x in range(cards[i]):
-            if acc[i, x] > 0.0:
+            if acc[i, x] > TINY:
                 mx[i, x] = np.log(acc[i, x])
             else:
                 underflow = True
@@ -126,7 +132,7 @@ def update_factor(
         for x in range(cards[i]):
             acc[i, x] = 1.0 if mx[i, x] > -np.inf else 0.0
     if underflow:
-        # exact zeros or underflow: redo this factor in the log domain
+        # exact zeros or (near-)underflow: redo this factor in the log domain
         for i in range(a):
             for x in range(cards[i]):
                 acc[i, x] = 0.0
@@ -163,7 +169,8 @@ def update_factor(
                     break
                 idx[j] = 0
                 j -= 1
-    # write the new messages, normalised to max 0 (damped in the log domain)
+    # write the new messages, normalised to max 0 (damped in the log domain, then renormalised);
+    # change = max |new - old| of the log messages floored at LOG_FLOOR; -1 flags an all-zero message
     for i in range(a):
         e = e0 + i
         o = edge_off[e]
@@ -180,51 +187,38 @@ def update_factor(
                 best = val
             if M[o + x] > old_best:
                 old_best = M[o + x]
+        if best == -np.inf:
+            change[i] = -1.0  # no support: leave the old message, the caller stops
+            continue
+        for x in range(c):
+            acc[i, x] -= best
+        if damping > 0.0:
+            best = -np.inf
+            for x in range(c):
+                old = M[o + x] - old_best if old_best > -np.inf else -np.inf
+                val = acc[i, x]
+                if val > -np.inf and old > -np.inf:
+                    val = (1.0 - damping) * val + damping * old
+                elif old > -np.inf:
+                    val = old + np.log(damping)  # zero in the new message: linear mix of the two
+                elif val > -np.inf:
+                    val = val + np.log(1.0 - damping)
+                acc[i, x] = val
+                if val > best:
+                    best = val
+            for x in range(c):
+                acc[i, x] -= best
         ch = 0.0
         for x in range(c):
-            val = acc[i, x] - best if best > -np.inf else -np.inf
-            if damping > 0.0:
-                val = (1.0 - damping) * val + damping * (M[o + x] - old_best if old_best > -np.inf else -np.inf)
-            old = np.exp(M[o + x] - old_best) if old_best > -np.inf else 0.0
-            d = abs(np.exp(val) - old)
+            val = acc[i, x]
+            old = M[o + x] - old_best if old_best > -np.inf else -np.inf
+            av = val if val > LOG_FLOOR else LOG_FLOOR
+            bv = old if old > LOG_FLOOR else LOG_FLOOR
+            d = abs(av - bv)
             if d > ch:
                 ch = d
             M[o + x] = val
         change[i] = ch
-
-
-@nb.njit(cache=True, nogil=True)
-def belief_change(var_off, v_ptr, v_edges, edge_off, unary, M, core_vars, probs, n_in):
-    """Normalised beliefs of the core variables into ``probs``; returns the max change."""
-    diff = 0.0
-    p_off = 0
-    for ci in range(core_vars.shape[0]):
-        v = core_vars[ci]
-        vo = var_off[v]
-        c = var_off[v + 1] - vo
-        for x in range(c):
-            n_in[0, x] = unary[vo + x]
-        for k in range(v_ptr[v], v_ptr[v + 1]):
-            o2 = edge_off[v_edges[k]]
-            for x in range(c):
-                n_in[0, x] += M[o2 + x]
-        m = -np.inf
-        for x in range(c):
-            if n_in[0, x] > m:
-                m = n_in[0, x]
-        tot = 0.0
-        for x in range(c):
-            q = np.exp(n_in[0, x] - m) if m > -np.inf else 0.0
-            n_in[0, x] = q
-            tot += q
-        for x in range(c):
-            q = n_in[0, x] / tot if tot > 0.0 else np.nan
-            d = abs(q - probs[p_off + x])
-            if d > diff or d != d:
-                diff = d
-            probs[p_off + x] = q
-        p_off += c
-    return diff
 
 
 @nb.njit(cache=True, nogil=True)
@@ -245,11 +239,11 @@ def sweeps(
     lin_tab,
     unary,
     M,
-    core_vars,
-    probs,
 ):
-    """Run up to ``n_sweeps`` sweeps in random factor order; returns (sweeps done, last max
-    belief change, converged). ``probs`` holds the previous normalised core beliefs (updated)."""
+    """Run up to ``n_sweeps`` sweeps, each over every factor in a fresh random order; returns
+    (sweeps done, largest message change of the last sweep, converged, zero edge). Converged: a
+    whole sweep changed no message by ``tol`` or more. ``zero edge`` is the first edge whose new
+    message was all zero (the run stops there), -1 if none."""
     np.random.seed(seed)
     F = f_edge_ptr.shape[0] - 1
     n_in, acc, mx, idx, cards, change, ein = _buffers(f_edge_ptr, edge_off)
@@ -258,9 +252,11 @@ def sweeps(
     converged = False
     for sweep in range(n_sweeps):
         order = np.random.permutation(F)
+        diff = 0.0
         for oi in range(F):
+            f = order[oi]
             update_factor(
-                order[oi],
+                f,
                 damping,
                 max_mode,
                 f_edge_ptr,
@@ -282,12 +278,17 @@ def sweeps(
                 change,
                 ein,
             )
+            e0 = f_edge_ptr[f]
+            for i in range(f_edge_ptr[f + 1] - e0):
+                if change[i] < 0.0:
+                    return done, np.inf, False, e0 + i
+                if change[i] > diff:
+                    diff = change[i]
         done += 1
-        diff = belief_change(var_off, v_ptr, v_edges, edge_off, unary, M, core_vars, probs, n_in)
         if diff < tol:
             converged = True
             break
-    return done, diff, converged
+    return done, diff, converged, -1
 
 
 @nb.njit(cache=True, nogil=True)
@@ -312,8 +313,10 @@ def residual_queue(
 ):
     """Asynchronous residual-threshold BP: factors in a FIFO queue; an update whose message on
     an edge changed by more than ``eps`` queues the other factors of that edge's variable.
-    Returns (updates done, converged = queue emptied, largest change of the last update of
-    every factor updated, the factors still queued)."""
+    Returns (updates done, queue emptied, largest change of the last update of every factor
+    updated, the factors still queued, zero edge: the first edge whose new message was all zero,
+    -1 if none). An emptied queue is *not* proof of convergence (changes below ``eps`` may add up):
+    the caller verifies with a full sweep."""
     F = f_edge_ptr.shape[0] - 1
     n_in, acc, mx, idx, cards, change, ein = _buffers(f_edge_ptr, edge_off)
     queue = np.empty(F, dtype=np.int64)
@@ -328,6 +331,7 @@ def residual_queue(
             size += 1
             in_queue[f] = True
     updates = 0
+    zero_edge = -1
     while size > 0 and updates < max_updates:
         f = queue[head]
         head = (head + 1) % F
@@ -361,6 +365,9 @@ def residual_queue(
         a = f_edge_ptr[f + 1] - e0
         worst = 0.0
         for i in range(a):
+            if change[i] < 0.0:
+                zero_edge = e0 + i
+                break
             if change[i] > worst:
                 worst = change[i]
             if change[i] > eps:
@@ -372,13 +379,13 @@ def residual_queue(
                         size += 1
                         in_queue[g] = True
         last[f] = worst
+        if zero_edge >= 0:
+            break
     resid = 0.0
     for f in range(F):
-        if in_queue[f] and last[f] < eps:
-            last[f] = eps * 10.0  # still queued: not settled
         if last[f] > resid:
             resid = last[f]
     remaining = np.empty(size, dtype=np.int64)
     for k in range(size):
         remaining[k] = queue[(head + k) % F]
-    return updates, size == 0, resid, remaining
+    return updates, size == 0 and zero_edge < 0, resid, remaining, zero_edge

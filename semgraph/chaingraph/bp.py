@@ -43,12 +43,30 @@ from dataclasses import dataclass
 import numpy as np
 
 from semgraph.chaingraph import sequential_kernel as _sequential_kernel
-from semgraph.chaingraph.compiled import CompiledGraph, FactorGroup, compile_graph
+from semgraph.chaingraph.compiled import (
+    UNDERFLOW_LOG,
+    CompiledGraph,
+    FactorGroup,
+    compile_graph,
+    log_contract,
+    log_min_positive,
+    row_max,
+    row_min_finite,
+)
 from semgraph.chaingraph.factor import FactorError
 from semgraph.chaingraph.factor_graph import FactorGraph
-from semgraph.chaingraph.result import InconsistentEvidenceError, InferenceResult, NonConvergenceWarning
+from semgraph.chaingraph.result import (
+    InconsistentEvidenceError,
+    InferenceResult,
+    NonConvergenceWarning,
+    NoSupportError,
+    SupportWarning,
+)
 
 NEG_INF = -np.inf
+#: Log messages (normalised to max 0) are compared above this floor: an entry below e^-700 of its
+#: message's maximum counts as zero when measuring a change (same constant as the compiled kernel).
+LOG_FLOOR = -700.0
 SCHEDULES = ("parallel", "sequential", "residual")
 MODES = ("sum", "max")
 
@@ -165,6 +183,7 @@ class _State:
         self.M = np.zeros(cg.n_edge_states) if messages is None else messages
         core = cg.core_layout()
         self.core_states = core.states  # indices into the full variable-state array
+        self.core_layout_vars = core.vars  # full variable index of each core variable
         self.es = core.edge_state_core  # (n_edge_states,)
         self.core_offset = core.offset
         self.core_state_var = core.state_var
@@ -261,17 +280,36 @@ def _factor_messages(lin: np.ndarray, ex: list[np.ndarray], mode: str) -> list[n
 
 
 def _group_update(state: _State, g: FactorGroup, rows: np.ndarray | None, mode: str):
-    """Compute new log messages of group ``g`` (all rows or a subset).
+    """Compute new log messages of group ``g`` (all rows or a subset), normalised to a maximum of 0
+    (rows that are all ``-inf`` -- no support -- stay all ``-inf``).
 
-    The messages are left unnormalised: they are bounded anyway (each is the log of a contraction of
-    a table with max 1 and inputs with max 1, so <= log(card)), and constant offsets cancel in beliefs.
+    The contraction runs in the linear domain on inputs scaled to max 1; rows whose products could
+    underflow (smallest positive table entry times smallest positive inputs below ``e^-600``) are
+    recomputed exactly in the log domain, so a tiny-but-positive entry never becomes a false zero.
     """
     idx = g.edge_idx if rows is None else [ix[rows] for ix in g.edge_idx]
     lin = g.lin if rows is None else g.lin[rows]
-    ex = [_exp_scaled(state.var_to_factor(ix)) for ix in idx]
-    msgs = _factor_messages(lin, ex, mode)
+    n_in = [state.var_to_factor(ix) for ix in idx]
+    scaled = [n - row_max(n) for n in n_in]
+    msgs = _factor_messages(lin, [np.exp(x) for x in scaled], mode)
     with np.errstate(divide="ignore"):
-        return idx, [np.log(m) for m in msgs]
+        logs = [np.log(m) for m in msgs]
+    low = (g.log_tmin if rows is None else g.log_tmin[rows]).copy()
+    for x in scaled:
+        low += row_min_finite(x)
+    risky = np.nonzero(low < UNDERFLOW_LOG)[0]
+    if risky.size:
+        llog = g.log_lin[risky] if rows is None else g.log_lin[rows[risky]]
+        sub = [x[risky] for x in scaled]
+        for i in range(len(logs)):
+            logs[i][risky] = log_contract(llog, sub, i, mode)
+    return idx, [m - row_max(m) for m in logs]
+
+
+def _message_change(new: np.ndarray, old: np.ndarray) -> np.ndarray:
+    """``(K,)`` change of each (max-0 normalised) log message row: max |new - old| with both floored at
+    :data:`LOG_FLOOR` -- a relative change, so tiny entries count as much as large ones."""
+    return np.abs(np.maximum(new, LOG_FLOOR) - np.maximum(old, LOG_FLOOR)).max(axis=1)
 
 
 def _segment_probabilities(logb: np.ndarray, offset: np.ndarray, state_var: np.ndarray) -> np.ndarray:
@@ -292,36 +330,66 @@ def _var_probabilities(cg: CompiledGraph, logb: np.ndarray) -> np.ndarray:
 
 
 def _damp(new: np.ndarray, old: np.ndarray, damping: float) -> np.ndarray:
+    """Damped log messages ``(K, c)``: ``(1 - d) new + d old`` in the log domain, renormalised to max 0
+    (a state that is zero in only one of the two gets the linear mix of the two)."""
     if damping <= 0.0:
         return new
-    return (1.0 - damping) * new + damping * old
+    with np.errstate(invalid="ignore"):
+        out = (1.0 - damping) * new + damping * old
+    one = np.isneginf(new) ^ np.isneginf(old)
+    if one.any():
+        out = np.where(one, np.where(np.isneginf(new), old + np.log(damping), new + np.log1p(-damping)), out)
+    return out - row_max(out)
 
 
 # ---------------------------------------------------------------------------- schedules
-def _sweep_parallel(state: _State, opts: BPOptions, active: np.ndarray | None = None) -> None:
-    """One flooding sweep. With ``active`` (bool per BP factor), only those factors are updated
-    (all from the same old messages) and the beliefs are updated incrementally."""
+def _sweep_parallel(state: _State, opts: BPOptions, active: np.ndarray | None = None,
+                    apply: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """One flooding sweep: new messages of all BP factors (or, with ``active`` -- bool per BP factor --
+    only those) from the same old messages. Returns ``(edge change, zero edges)``: per edge the change
+    of its message (0 for edges not updated; see :func:`_message_change`) and a bool per edge marking
+    all-zero new messages. ``apply=False`` only measures (a verification pass): the state is left as
+    it was. With ``active`` the belief sums are updated incrementally."""
     cg = state.cg
-    if active is None:
-        M_new = np.empty_like(state.M)
-        for g in cg.groups:
-            idx, msgs = _group_update(state, g, None, opts.mode)
-            for ix, m in zip(idx, msgs):
-                M_new[ix] = m
-        state.M = _damp(M_new, state.M, opts.damping)
-        state.recompute_beliefs()
-        return
+    E = cg.num_edges
+    change = np.zeros(E)
+    zero = np.zeros(E, dtype=bool)
+    full = active is None
+    M_new = np.empty_like(state.M) if (full and apply) else None
     ixs, news = [], []
     for g in cg.groups:
-        rows = np.nonzero(active[g.rows])[0]
-        if rows.size == 0:
-            continue
-        idx, msgs = _group_update(state, g, None if rows.size == g.size else rows, opts.mode)
-        for ix, m in zip(idx, msgs):
-            ixs.append(ix.ravel())
-            news.append(_damp(m, state.M[ix], opts.damping).ravel())
-    if ixs:
-        _apply_messages(state, np.concatenate(ixs), np.concatenate(news))
+        if full:
+            rows = None
+        else:
+            rows = np.nonzero(active[g.rows])[0]
+            if rows.size == 0:
+                continue
+            if rows.size == g.size:
+                rows = None
+        idx, msgs = _group_update(state, g, rows, opts.mode)
+        for i, (ix, m) in enumerate(zip(idx, msgs)):
+            old = state.M[ix]
+            m = _damp(m, old, opts.damping)
+            edges = g.edges[i] if rows is None else g.edges[i][rows]
+            z = np.isneginf(m[:, 0]) & np.isneginf(m).all(axis=1)
+            if z.any():
+                zero[edges[z]] = True
+                m = np.where(z[:, None], old, m)  # keep the old message; the caller stops
+            change[edges] = _message_change(m, old)
+            if not apply:
+                continue
+            if M_new is not None:
+                M_new[ix] = m
+            else:
+                ixs.append(ix.ravel())
+                news.append(m.ravel())
+    if apply:
+        if M_new is not None:
+            state.M = M_new
+            state.recompute_beliefs()
+        elif ixs:
+            _apply_messages(state, np.concatenate(ixs), np.concatenate(news))
+    return change, zero
 
 
 def _apply_messages(state: _State, ix: np.ndarray, new: np.ndarray) -> None:
@@ -349,16 +417,6 @@ def _apply_messages(state: _State, ix: np.ndarray, new: np.ndarray) -> None:
     state.M_zero[ix] = nz
 
 
-def _subset_states(offset: np.ndarray, vars_: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Flat state indices of the segments ``vars_`` (in order) and the start of each segment."""
-    lo, hi = offset[vars_], offset[vars_ + 1]
-    lens = hi - lo
-    starts = np.zeros(vars_.shape[0], dtype=np.int64)
-    np.cumsum(lens[:-1], out=starts[1:])
-    states = np.repeat(lo - starts, lens) + np.arange(int(lens.sum()))
-    return states, starts
-
-
 def _factors_touching(state: _State, changed_core_vars: np.ndarray) -> np.ndarray:
     """Bool per BP factor: does the factor contain one of the changed (core) variables?"""
     F = state.cg.factor_ids.shape[0]
@@ -367,21 +425,10 @@ def _factors_touching(state: _State, changed_core_vars: np.ndarray) -> np.ndarra
     return active
 
 
-def _check_possible(probs: np.ndarray) -> np.ndarray:
-    """``probs`` unchanged, or :class:`InconsistentEvidenceError` when a NaN shows that some variable
-    has no possible state left (evidence contradicting the zero entries of the factors)."""
-    if np.isnan(probs).any():
-        raise InconsistentEvidenceError(
-            "belief propagation produced a variable with no possible state: "
-            "the evidence contradicts the zero entries of the factors"
-        )
-    return probs
-
-
 # ---------------------------------------------------------------------------- results
-def _leaf_cavities(cg: CompiledGraph, logb: np.ndarray) -> list[np.ndarray]:
-    """Per leaf group, the scaled cavity ``(K, c_anchor)`` of each anchor w.r.t. its leaf factor
-    (the anchor's belief divided by the leaf's message, 0 where the message is 0)."""
+def _leaf_log_cavities(cg: CompiledGraph, logb: np.ndarray) -> list[np.ndarray]:
+    """Per leaf group, the log cavity ``(K, c_anchor)`` of each anchor w.r.t. its leaf factor (the
+    anchor's belief divided by the leaf's message, -inf where the message is 0), scaled to max 0."""
     out = []
     for lg, msg in zip(cg.leaves, cg.leaf_message_log):
         ca = lg.signature[0]
@@ -389,24 +436,32 @@ def _leaf_cavities(cg: CompiledGraph, logb: np.ndarray) -> list[np.ndarray]:
         b = logb[idx]
         with np.errstate(invalid="ignore"):
             cav = np.where(np.isneginf(msg), NEG_INF, b - msg)
-        out.append(_exp_scaled(np.where(np.isnan(cav), NEG_INF, cav)))
+        cav = np.where(np.isnan(cav), NEG_INF, cav)
+        out.append(cav - row_max(cav))
     return out
 
 
 def _leaf_recovery(cg: CompiledGraph, logb: np.ndarray, mode: str) -> list[np.ndarray]:
     """Exact log marginals of leaf variables, written into ``logb`` in place (anchor beliefs must
-    already be final). Returns the cavities for :func:`_leaf_beliefs`."""
-    cavities = _leaf_cavities(cg, logb)
-    for lg, lu, ec in zip(cg.leaves, cg.leaf_unary_log, cavities):
+    already be final). Returns the (linear, max-1) cavities for :func:`_leaf_beliefs`. Rows whose
+    products could underflow are computed in the log domain."""
+    cavities = []
+    for lg, lu, lc in zip(cg.leaves, cg.leaf_unary_log, _leaf_log_cavities(cg, logb)):
         cx = lg.signature[1]
+        ec = np.exp(lc)
+        cavities.append(ec)
         if mode == "sum":
             q = np.matmul(ec[:, None, :], lg.lin)[:, 0, :]
         else:
             q = (lg.lin * ec[:, :, None]).max(axis=1)
         with np.errstate(divide="ignore"):
-            qlog = np.log(q) + lu
+            qlog = np.log(q)
+        risky = np.nonzero(log_min_positive(lg.lin) + row_min_finite(lc) < UNDERFLOW_LOG)[0]
+        if risky.size:
+            with np.errstate(divide="ignore"):
+                qlog[risky] = log_contract(np.log(lg.lin[risky]), [lc[risky], None], 1, mode)
         leaf_idx = cg.var_offset[lg.leaf_var][:, None] + np.arange(cx)[None, :]
-        logb[leaf_idx] = qlog
+        logb[leaf_idx] = qlog + lu
     return cavities
 
 
@@ -486,6 +541,32 @@ def _segment_argmax(cg: CompiledGraph, probs: np.ndarray) -> np.ndarray:
     within = np.arange(probs.shape[0]) - cg.var_offset[cg.state_var]
     pad[cg.state_var, within] = probs
     return pad.argmax(axis=1)
+
+
+def _support_status(cg: CompiledGraph, st: _State, core_probs: np.ndarray) -> str:
+    """Whether the model is known to have positive probability: ``"no zeros"`` (no BP table has a zero
+    entry, and every variable has a possible state, so it has), ``"verified"`` (the argmax decoding of
+    the beliefs has positive probability -- a witness; or the graph has no loop, so the BP beliefs, all
+    normalisable, are exact) or ``"unverified"``."""
+    if not any(g.has_zero for g in cg.groups):
+        return "no zeros"
+    if cg.core_is_forest():
+        return "verified (no loop: BP is exact)"
+    layout = cg.core_layout()
+    Vc = layout.vars.shape[0]
+    cards = np.diff(layout.offset)
+    pad = np.full((Vc, int(cards.max())), -1.0)
+    within = np.arange(core_probs.shape[0]) - layout.offset[layout.state_var]
+    pad[layout.state_var, within] = core_probs
+    state = np.zeros(cg.num_variables, dtype=np.int64)
+    state[layout.vars] = pad.argmax(axis=1)
+    if np.isneginf(cg.unary_log[cg.var_offset[layout.vars] + state[layout.vars]]).any():
+        return "unverified"
+    for g in cg.groups:
+        entry = g.lin[(np.arange(g.size),) + tuple(state[v] for v in g.var_idx)]
+        if (entry <= 0).any():
+            return "unverified"
+    return "verified"
 
 
 # ---------------------------------------------------------------------------- engine
@@ -579,94 +660,141 @@ class BeliefPropagation:
         st.recompute_beliefs()  # evidence may have changed the unary part
         eps = opts.tol * 0.1 if opts.frontier_eps is None else opts.frontier_eps
         deadline = None if opts.time_limit is None else t_start + opts.time_limit
-        probs = st.core_probabilities()
         iterations, residual, converged = 0, 0.0, False
         stop_reason = "max_iter"
+        local = (opts.schedule == "parallel" and opts.frontier and active is not None
+                 and active.sum() <= 0.5 * cg.factor_ids.shape[0])
         if not cg.groups:
             converged, stop_reason = True, "no loops: nothing to iterate"
-        elif opts.schedule == "residual":
+        elif active is not None and not active.any() and opts.schedule != "sequential":
+            # nothing changed since a run that converged (verified by a full pass)
+            converged, stop_reason = True, "converged (nothing changed since the last run)"
+            residual = float(getattr(st, "last_residual", 0.0))
+        elif opts.schedule == "residual" or local:
+            # residual-threshold updates; a warm start after a local change uses the same queue, so
+            # the update spreads only as far as messages keep changing (same fixed point as flooding)
             initial = np.arange(cg.factor_ids.shape[0]) if active is None else np.nonzero(active)[0]
             iterations, residual, converged, stop_reason = self._run_queue_kernel(opts, initial, deadline)
-            probs = st.core_probabilities()
-        elif (opts.schedule == "parallel" and opts.frontier and active is not None
-              and active.sum() <= 0.5 * cg.factor_ids.shape[0]):
-            # warm start after a local change: residual-threshold updates spread only as far as
-            # messages keep changing by more than tol (same fixed point as flooding)
-            iterations, residual, converged, stop_reason = self._run_queue_kernel(opts, np.nonzero(active)[0], deadline)
-            probs = st.core_probabilities()
-            stop_reason = stop_reason if stop_reason != "converged" else "converged (residual queue, warm start)"
+            if converged and local:
+                stop_reason = "converged (residual queue, warm start)"
         elif opts.schedule == "sequential":
             iterations, residual, converged, stop_reason = self._run_sequential_kernel(opts, deadline)
-            probs = st.core_probabilities()
         else:
-            use_frontier = opts.frontier and opts.schedule == "parallel"
-            if not use_frontier:
-                active = None
-            elif active is not None and not active.any():
-                converged, stop_reason = True, "converged"  # nothing changed since the last run
-            while not converged and iterations < opts.max_iter:
-                _sweep_parallel(st, opts, active)
-                iterations += 1
-                if active is not None and opts.schedule == "parallel":
-                    # local update: only variables of the updated factors can have changed
-                    touched = np.zeros(st.core_offset.shape[0] - 1, dtype=bool)
-                    touched[st.edge_core_var[active[cg.edge_factor]]] = True
-                    tv = np.nonzero(touched)[0]
-                    states, starts = _subset_states(st.core_offset, tv)
-                    logb = st.B_fin[states]
-                    if st.B_zero is not None:
-                        logb = np.where(st.B_zero[states] > 0.5, NEG_INF, logb)
-                    sv = np.repeat(np.arange(tv.shape[0]), np.diff(np.r_[starts, states.shape[0]]))
-                    sub = _segment_probabilities(logb, np.r_[starts, states.shape[0]], sv)
-                    _check_possible(sub)
-                    diff = np.abs(sub - probs[states])
-                    probs[states] = sub
-                    residual = float(diff.max()) if diff.size else 0.0
-                    if residual >= opts.tol:
-                        var_change = np.zeros(touched.shape[0])
-                        var_change[tv] = np.maximum.reduceat(diff, starts)
-                        active = _factors_touching(st, var_change > eps)
-                        if active.all():
-                            active = None
-                else:
-                    new_probs = _check_possible(st.core_probabilities())
-                    diff = np.abs(new_probs - probs)
-                    residual = float(diff.max()) if diff.size else 0.0
-                    probs = new_probs
-                    if use_frontier and residual >= opts.tol:
-                        var_change = np.maximum.reduceat(diff, st.core_offset[:-1])
-                        active = _factors_touching(st, var_change > eps)
-                        if active.all():
-                            active = None
-                if residual < opts.tol:
-                    converged, stop_reason = True, "converged"
-                    break
-                if deadline is not None and time.perf_counter() > deadline:
-                    stop_reason = "time_limit"
-                    break
+            iterations, residual, converged, stop_reason = self._run_parallel(
+                opts, active if opts.frontier else None, eps, deadline)
         st.recompute_beliefs()  # exact sums (the frontier updates them incrementally)
         st.u_core_seen = u_core
         st.last_converged = converged
-        if opts.schedule != "parallel" or not opts.frontier:
-            probs = st.core_probabilities()
+        st.last_residual = residual
+        probs = self._check_support(st.core_probabilities())
         result = self._result(opts, iterations, residual, converged, stop_reason, probs)
+        support = _support_status(cg, st, probs)
+        result.details["support"] = support
+        if support == "unverified":
+            result.log_z = float("nan")
+            warnings.warn(
+                "BP finished, but the model has zero entries and BP's decoding is an impossible "
+                "assignment: the model with its evidence may have zero probability (exact inference "
+                "decides); log Z is not reported",
+                SupportWarning,
+                stacklevel=2,
+            )
         result.seconds = time.perf_counter() - t_start
         if not converged:
             warnings.warn(
                 f"loopy BP did not converge: stopped on {stop_reason} after {iterations} iterations "
-                f"with residual {residual:.3g} > tol {opts.tol:g} ({opts.schedule} schedule)",
+                f"with message change {residual:.3g} >= tol {opts.tol:g} ({opts.schedule} schedule)",
                 NonConvergenceWarning,
                 stacklevel=2,
             )
         return result
 
+    # -------------------------------------------------------------- schedules
+    def _run_parallel(self, opts: BPOptions, active: np.ndarray | None, eps: float, deadline: float | None):
+        """Flooding sweeps. With the frontier, a sweep updates only factors next to a variable that
+        received a message changed by more than ``eps``; a frontier sweep that changes nothing by
+        ``tol`` is followed by a verification pass over every factor, and only a full pass whose
+        largest message change is below ``tol`` ends the run as converged."""
+        cg, st = self.compiled, self._state
+        iterations, residual = 0, np.inf
+        while iterations < opts.max_iter:
+            full = active is None
+            change, zero = _sweep_parallel(st, opts, active)
+            iterations += 1
+            self._raise_no_support(zero)
+            residual = float(change.max()) if change.size else 0.0
+            if residual < opts.tol:
+                if full:
+                    return iterations, residual, True, "converged"
+                change, zero = _sweep_parallel(st, opts, None, apply=False)  # verification pass
+                self._raise_no_support(zero)
+                residual = float(change.max()) if change.size else 0.0
+                if residual < opts.tol:
+                    return iterations, residual, True, "converged"
+                active = np.zeros(cg.factor_ids.shape[0], dtype=bool)
+                active[cg.edge_factor[change >= opts.tol]] = True  # factors whose messages are stale
+            elif opts.frontier:
+                changed_vars = np.zeros(st.core_offset.shape[0] - 1, dtype=bool)
+                changed_vars[st.edge_core_var[change > eps]] = True
+                active = _factors_touching(st, changed_vars)
+                if active.all():
+                    active = None
+            if deadline is not None and time.perf_counter() > deadline:
+                return iterations, residual, False, "time_limit"
+        return iterations, residual, False, "max_iter"
+
+    def _raise_no_support(self, zero_edges: np.ndarray | int) -> None:
+        """Stop with a clear error when a new message was all zero (``zero_edges``: bool per edge or
+        one edge index, -1 for none)."""
+        cg = self.compiled
+        if isinstance(zero_edges, np.ndarray):
+            hit = np.nonzero(zero_edges)[0]
+            if hit.size == 0:
+                return
+            edges = hit
+        else:
+            if zero_edges < 0:
+                return
+            edges = np.array([zero_edges])
+        names = sorted({cg.names[int(v)] for v in cg.edge_var[edges]})
+        fids = sorted({int(f) for f in cg.factor_ids[cg.edge_factor[edges]]})
+        self._state.last_converged = False
+        self._no_support(names, f"the message of factor(s) {fids[:5]} to it is all zero")
+
+    def _no_support(self, names: list[str], why: str) -> None:
+        shown = ", ".join(repr(n) for n in names[:5]) + (f" and {len(names) - 5} more" if len(names) > 5 else "")
+        if self.compiled.core_is_forest():
+            raise InconsistentEvidenceError(
+                f"the evidence has zero probability: no state of variable {shown} is possible ({why}; "
+                "the graph has no loop, so belief propagation is exact and this is proof)"
+            )
+        raise NoSupportError(
+            f"BP found no support for variable {shown} ({why}). On a graph with loops this does not "
+            "prove the evidence impossible; exact inference decides (method='exact' or 'auto')",
+            names,
+        )
+
+    def _check_support(self, core_probs: np.ndarray) -> np.ndarray:
+        """``core_probs``, or a clear error when some variable's belief is zero in every state."""
+        bad = np.isnan(core_probs)
+        if bad.any():
+            st = self._state
+            vars_ = np.unique(st.core_state_var[bad])
+            names = [self.compiled.names[int(v)] for v in st.core_layout_vars[vars_]]
+            st.last_converged = False
+            self._no_support(names, "the product of its messages is zero in every state")
+        return core_probs
+
     def _run_queue_kernel(self, opts: BPOptions, initial: np.ndarray, deadline: float | None):
         """Residual-threshold (queue) updates in the compiled kernel, in chunks for the time limit.
+        When the queue empties, a vectorised verification pass over every factor decides: converged
+        if no message would change by ``tol`` or more, else the stale factors are queued again.
         ``iterations`` counts factor updates divided by the number of factors (equivalent sweeps)."""
         cg, st = self.compiled, self._state
         arrays = cg.sequential_arrays()
         run_queue = _sequential_kernel.queue_kernel()
         M = np.ascontiguousarray(st.M, dtype=np.float64)
+        st.M = M
         unary = np.ascontiguousarray(cg.unary_log, dtype=np.float64)
         F = max(1, int(cg.factor_ids.shape[0]))
         budget = int(opts.max_iter) * F
@@ -674,45 +802,59 @@ class BeliefPropagation:
         queue = np.ascontiguousarray(initial, dtype=np.int64)
         chunk = 64 * F
         while done < budget:
-            n, ok, resid, queue = run_queue(
+            n, emptied, resid, queue, zero_edge = run_queue(
                 queue, min(chunk, budget - done), opts.tol, opts.damping, opts.mode == "max",
                 arrays["f_edge_ptr"], arrays["edge_var"], cg.edge_factor, arrays["edge_off"], arrays["var_off"],
                 arrays["v_ptr"], arrays["v_edges"], arrays["tab_ptr"], arrays["log_tab"], arrays["lin_tab"], unary, M,
             )
             done += int(n)
             residual = float(resid)
-            if ok:
-                converged, reason = True, "converged"
-                break
+            if zero_edge >= 0:
+                st.recompute_beliefs()
+                self._raise_no_support(int(zero_edge))
+            if emptied:
+                st.recompute_beliefs()
+                change, zero = _sweep_parallel(st, opts, None, apply=False)  # verification pass
+                self._raise_no_support(zero)
+                residual = float(change.max()) if change.size else 0.0
+                if residual < opts.tol:
+                    converged, reason = True, "converged"
+                    break
+                queue = np.ascontiguousarray(np.unique(cg.edge_factor[change >= opts.tol]), dtype=np.int64)
             if deadline is not None and time.perf_counter() > deadline:
                 reason = "time_limit"
                 break
+        if not converged and queue.size and residual < opts.tol:
+            residual = opts.tol  # stopped with factors still queued: not settled
         st.M = M
         st.recompute_beliefs()
-        _check_possible(st.core_probabilities())
         return int(np.ceil(done / F)), residual, converged, reason
 
     def _run_sequential_kernel(self, opts: BPOptions, deadline: float | None):
-        """Sequential sweeps in the compiled kernel, in chunks so the time limit is honoured."""
+        """Sequential sweeps in the compiled kernel, in chunks so the time limit is honoured.
+        Converged when one whole sweep (every factor, latest messages) changed no message by ``tol``."""
         cg, st = self.compiled, self._state
         arrays = cg.sequential_arrays()
         sweeps = _sequential_kernel.kernel()
-        probs = np.ascontiguousarray(st.core_probabilities(), dtype=np.float64).copy()
         M = np.ascontiguousarray(st.M, dtype=np.float64)
+        st.M = M
         unary = np.ascontiguousarray(cg.unary_log, dtype=np.float64)
         iterations, residual, converged, reason = 0, np.inf, False, "max_iter"
         chunk = 8
         while iterations < opts.max_iter:
             n = min(chunk, opts.max_iter - iterations)
             t0 = time.perf_counter()
-            done, diff, conv = sweeps(
+            done, diff, conv, zero_edge = sweeps(
                 n, opts.tol, opts.damping, opts.mode == "max", opts.seed + iterations,
                 arrays["f_edge_ptr"], arrays["edge_var"], arrays["edge_off"], arrays["var_off"],
                 arrays["v_ptr"], arrays["v_edges"], arrays["tab_ptr"], arrays["log_tab"], arrays["lin_tab"],
-                unary, M, arrays["core_vars"], probs,
+                unary, M,
             )
             iterations += int(done)
-            residual = float(_check_possible(np.asarray(diff)))
+            if zero_edge >= 0:
+                st.recompute_beliefs()
+                self._raise_no_support(int(zero_edge))
+            residual = float(diff)
             if conv:
                 converged, reason = True, "converged"
                 break

@@ -49,6 +49,29 @@ class FactorGroup:
     var_idx: list[np.ndarray]  # per axis: (K,) variable index
     edge_idx: list[np.ndarray]  # per axis: (K, c_i) flat edge-state indices
     edges: list[np.ndarray]  # per axis: (K,) edge index
+    log_tmin: np.ndarray | None = None  # (K,) log of the smallest positive entry of each scaled table
+    _log_lin: np.ndarray | None = None  # log(lin), built on first need
+
+    has_zero: bool | None = None  # some table entry is exactly 0 (a deterministic constraint)
+
+    def __post_init__(self) -> None:
+        if self.log_tmin is None:
+            self.log_tmin = log_min_positive(self.lin)
+        if self.has_zero is None:
+            self.has_zero = bool((self.lin == 0).any())
+
+    @property
+    def log_lin(self) -> np.ndarray:
+        """``log(lin)`` (``-inf`` at zero entries), cached; for the log-domain fallback."""
+        if self._log_lin is None:
+            self._log_lin = _safe_log(self.lin)
+        return self._log_lin
+
+    def table_changed(self, row: int) -> None:
+        """Row ``row`` of ``lin`` was replaced: refresh the cached derived arrays."""
+        self.log_tmin[row] = log_min_positive(self.lin[row:row + 1])[0]
+        self.has_zero = bool((self.lin == 0).any())
+        self._log_lin = None
 
     @property
     def arity(self) -> int:
@@ -291,6 +314,7 @@ class CompiledGraph:
                 lin, ls = _scale(f.table[None])
                 g.lin[r] = lin[0]
                 g.log_scale[r] = ls[0]
+                g.table_changed(r)
                 self.tables_changed = True
                 self.table_version += 1
                 return
@@ -332,6 +356,23 @@ class CompiledGraph:
                 full_to_core_var=full_to_core_var,
             )
         return self._core
+
+    def core_is_forest(self) -> bool:
+        """Whether the BP factors and their variables form a forest (no loop): then BP is exact."""
+        if getattr(self, "_forest", None) is None:
+            F, E = int(self.factor_ids.shape[0]), self.num_edges
+            core = self.core_layout()
+            Vc = int(core.vars.shape[0])
+            if E == 0:
+                self._forest = True
+            else:
+                from scipy.sparse import coo_matrix
+                from scipy.sparse.csgraph import connected_components
+
+                adj = coo_matrix((np.ones(E), (self.edge_factor, F + core.edge_core_var)), shape=(F + Vc, F + Vc))
+                n_comp, _ = connected_components(adj, directed=False)
+                self._forest = E == F + Vc - n_comp
+        return self._forest
 
     def factor_location(self, factor_id: int) -> tuple[str, int, int]:
         """Where a non-unary factor lives: ``("group", group index, row)`` or ``("leaf", ...)``."""
@@ -382,17 +423,69 @@ def _gather_rows(flat: np.ndarray, var_offset: np.ndarray, vars_: np.ndarray, ca
     return flat[idx]
 
 
+#: Linear-domain products whose log may fall below this are recomputed in the log domain (doubles
+#: underflow at about -745 and lose precision below about -708).
+UNDERFLOW_LOG = -600.0
+
+
+def log_min_positive(lin: np.ndarray) -> np.ndarray:
+    """Per stacked table (first axis), the log of its smallest positive entry (0 if none)."""
+    flat = lin.reshape(lin.shape[0], -1)
+    with np.errstate(divide="ignore"):
+        m = np.where(flat > 0, flat, np.inf).min(axis=1) if flat.size else np.ones(lin.shape[0])
+    return np.log(np.where(np.isfinite(m), m, 1.0))
+
+
+def row_max(x: np.ndarray) -> np.ndarray:
+    """``(K, 1)`` maximum of each row of a log array, 0 for rows that are all ``-inf``."""
+    mx = x.max(axis=1, keepdims=True)
+    return np.where(np.isfinite(mx), mx, 0.0)
+
+
+def row_min_finite(x: np.ndarray) -> np.ndarray:
+    """``(K,)`` minimum of the finite entries of each row of a log array (0 if none)."""
+    return np.where(np.isneginf(x), 0.0, x).min(axis=1)
+
+
+def log_contract(log_table: np.ndarray, log_inputs: list, out_axis: int, mode: str = "sum") -> np.ndarray:
+    """Exact log-domain factor message: ``log sum_{x \\ x_i} T(x) prod_{j != i} m_j(x_j)``
+    (``max`` for max-product) for stacked tables ``log_table`` ``(K, c_0, ..., c_{n-1})`` and log inputs
+    ``log_inputs[j]`` ``(K, c_j)`` (entry ``out_axis`` is ignored). Returns ``(K, c_out_axis)``; rows
+    without any possible configuration give ``-inf``."""
+    K, n = log_table.shape[0], log_table.ndim - 1
+    tot = log_table
+    for j in range(n):
+        if j != out_axis:
+            shape = [K] + [1] * n
+            shape[j + 1] = log_table.shape[j + 1]
+            tot = tot + log_inputs[j].reshape(shape)
+    axes = tuple(a + 1 for a in range(n) if a != out_axis)
+    if not axes:
+        return tot.reshape(K, -1)
+    if mode == "max":
+        return tot.max(axis=axes)
+    m = tot.max(axis=axes, keepdims=True)
+    m = np.where(np.isfinite(m), m, 0.0)
+    with np.errstate(divide="ignore"):
+        return np.log(np.exp(tot - m).sum(axis=axes)) + m.reshape(K, -1)
+
+
 def _leaf_messages(lg: LeafGroup, leaf_unary_log: np.ndarray, mode: str = "sum") -> np.ndarray:
     """log sum_x psi(a, x) lambda(x) (``mode="max"``: log max_x) for each leaf factor, as
-    (K, c_anchor) (unnormalised, exact)."""
-    mx = leaf_unary_log.max(axis=1, keepdims=True)
-    mx = np.where(np.isfinite(mx), mx, 0.0)
-    lam = np.exp(leaf_unary_log - mx)
+    (K, c_anchor) (unnormalised, exact; rows whose products could underflow are done in the log
+    domain)."""
+    mx = row_max(leaf_unary_log)
+    s = leaf_unary_log - mx
+    lam = np.exp(s)
     if mode == "max":
         out = (lg.lin * lam[:, None, :]).max(axis=2)
     else:
         out = np.matmul(lg.lin, lam[:, :, None])[:, :, 0]
-    return _safe_log(out) + mx + lg.log_scale[:, None]
+    out = _safe_log(out)
+    risky = np.nonzero(log_min_positive(lg.lin) + row_min_finite(s) < UNDERFLOW_LOG)[0]
+    if risky.size:
+        out[risky] = log_contract(_safe_log(lg.lin[risky]), [None, s[risky]], 0, mode)
+    return out + mx + lg.log_scale[:, None]
 
 
 def compile_graph(graph: FactorGraph, *, leaf_compilation: bool = True, mode: str = "sum") -> CompiledGraph:

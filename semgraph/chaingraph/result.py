@@ -9,6 +9,25 @@ class InconsistentEvidenceError(ValueError):
     """The evidence (or zero entries of the factors) gives the model zero probability."""
 
 
+class NoSupportError(ValueError):
+    """Loopy BP's messages ruled out every state of a variable.
+
+    On a graph with loops this is *not* proof that the evidence is impossible (BP's messages are
+    approximate); exact inference (:func:`semgraph.chaingraph.exact_infer`) decides. ``variables``
+    names the variables concerned.
+    """
+
+    def __init__(self, message: str, variables: list[str] | None = None) -> None:
+        super().__init__(message)
+        self.variables = list(variables or [])
+
+
+class SupportWarning(UserWarning):
+    """BP converged on a model with zero entries, but could not show that the model (with its
+    evidence) has positive probability: its decoding is an impossible assignment. The marginals may
+    describe an impossible model; exact inference decides."""
+
+
 class NonConvergenceWarning(UserWarning):
     """Loopy BP stopped (max iterations or time limit) before the belief change fell below tol."""
 

@@ -1,0 +1,191 @@
+"""BP convergence you can trust: "converged" only after a full pass over every message changed none
+by more than tol. Regression tests for the peaked chain (parallel and residual schedules), the
+unsatisfiable loop, and property tests against exact inference (trees) and the BP equations (loops)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from semgraph.chaingraph import (
+    BeliefPropagation,
+    FactorGraph,
+    InconsistentEvidenceError,
+    NonConvergenceWarning,
+    SupportWarning,
+    exact_infer,
+    infer,
+    loopy_bp,
+)
+from semgraph.chaingraph.bp import _sweep_parallel, BPOptions
+
+SCHEDULES = ("parallel", "sequential", "residual")
+
+
+def peaked_chain(n: int = 1000, k: int = 3, seed: int = 0, peak: float = 300.0) -> FactorGraph:
+    """A chain with unary and pairwise tables exp(-peak * U(0, 1)): entries down to ~1e-130."""
+    rng = np.random.default_rng(seed)
+    g = FactorGraph()
+    for i in range(n):
+        g.add_variable(f"x{i}", k)
+    for i in range(n):
+        g.add_factor([f"x{i}"], np.exp(-peak * rng.random(k)))
+    for i in range(n - 1):
+        g.add_factor([f"x{i}", f"x{i + 1}"], np.exp(-peak * rng.random((k, k))))
+    return g
+
+
+def max_error(res, ref) -> float:
+    return max(float(np.abs(np.asarray(res.marginals[n]) - ref.marginals[n]).max()) for n in ref.marginals)
+
+
+@pytest.mark.parametrize("schedule", SCHEDULES)
+@pytest.mark.parametrize("leaves", [True, False])
+def test_peaked_chain_is_exact_for_every_schedule(schedule, leaves):
+    """Regression: the parallel schedule was 1.0 off ("converged yes"), the residual schedule
+    reported "final residual 1, converged yes" and was 1.0 off."""
+    g = peaked_chain()
+    ref = exact_infer(g)
+    res = loopy_bp(g, schedule=schedule, leaf_compilation=leaves)
+    assert res.converged
+    assert res.residual < 1e-9
+    assert max_error(res, ref) < 1e-8
+
+
+def test_unsatisfiable_loop_is_not_reported_as_a_clean_answer():
+    """Regression: x0 != x1 != x2 != x0 on binary variables has no solution; BP's uniform fixed point
+    used to come with "converged" and log Z = 0."""
+    g = FactorGraph()
+    for i in range(3):
+        g.add_variable(f"x{i}", 2)
+    neq = np.array([[0.0, 1.0], [1.0, 0.0]])
+    for i in range(3):
+        g.add_factor([f"x{i}", f"x{(i + 1) % 3}"], neq)
+    with pytest.warns(SupportWarning, match="zero probability"):
+        res = loopy_bp(g)
+    assert res.details["support"] == "unverified"
+    assert np.isnan(res.log_z)
+    with pytest.raises(InconsistentEvidenceError):
+        exact_infer(g)
+    with pytest.raises(InconsistentEvidenceError):
+        infer(g)  # auto: exact is cheap and proves it
+
+
+def test_satisfiable_deterministic_loop_verifies_support():
+    g = FactorGraph()
+    for i in range(4):
+        g.add_variable(f"x{i}", 2)
+    neq = np.array([[0.0, 1.0], [1.0, 0.0]])
+    for i in range(4):
+        g.add_factor([f"x{i}", f"x{(i + 1) % 4}"], neq)
+    g.add_factor(["x0"], [0.3, 0.7])
+    res = loopy_bp(g)
+    assert res.details["support"] == "verified"  # BP's decoding is a witness of positive probability
+    # (BP itself is overconfident on this deterministic loop; auto picks exact on a graph this small)
+    np.testing.assert_allclose(infer(g).marginals["x2"], [0.3, 0.7], atol=1e-12)
+
+
+def test_frontier_never_skips_a_changed_message():
+    """On a chain whose beliefs barely move while the messages through them change a lot, the
+    frontier sweeps plus the verification pass give the same answer as plain flooding."""
+    g = peaked_chain(300, 3, seed=1)
+    a = loopy_bp(g, frontier=True)
+    b = loopy_bp(g, frontier=False)
+    assert a.converged and b.converged
+    assert a.max_abs_difference(b) < 1e-9
+
+
+# ----------------------------------------------------------------------------- property tests
+@st.composite
+def peaked_trees(draw):
+    """Random trees (chains or random attachment) with peaked tables: entries exp(-U(0, 690)) (down to
+    ~1e-300), some exact zeros (each row/column keeps a positive entry), cardinalities up to 50."""
+    seed = draw(st.integers(0, 2**32 - 1))
+    shape = draw(st.sampled_from(["chain", "tree", "star"]))
+    n = draw(st.integers(2, 40)) if shape != "chain" else draw(st.sampled_from([2, 5, 50, 400, 3000, 10000]))
+    max_card = 3 if n > 1000 else (50 if n <= 6 else 8)
+    rng = np.random.default_rng(seed)
+    peak = float(draw(st.sampled_from([1.0, 30.0, 300.0, 690.0])))
+    zeros = draw(st.booleans())
+    g = FactorGraph()
+    cards = rng.integers(2, max_card + 1, size=n)
+    for i in range(n):
+        g.add_variable(f"v{i}", int(cards[i]))
+    for i in range(1, n):
+        j = i - 1 if shape == "chain" else (0 if shape == "star" else int(rng.integers(0, i)))
+        t = np.exp(-peak * rng.random((cards[j], cards[i])))
+        if zeros:
+            t[rng.random(t.shape) < 0.3] = 0.0
+            t[np.arange(cards[j]), rng.integers(0, cards[i], cards[j])] = 1.0
+            t[rng.integers(0, cards[j], cards[i]), np.arange(cards[i])] = 1.0
+        g.add_factor([f"v{j}", f"v{i}"], t)
+    for i in range(n):
+        if rng.random() < 0.6:
+            u = np.exp(-peak * rng.random(cards[i]))
+            if zeros and cards[i] > 2:
+                u[rng.integers(0, cards[i])] = 0.0
+            g.add_factor([f"v{i}"], u)
+    return g, seed
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck))
+@given(peaked_trees(), st.sampled_from(SCHEDULES), st.booleans(), st.booleans())
+def test_property_every_schedule_is_exact_on_peaked_trees(tree, schedule, leaves, warm):
+    g, seed = tree
+    rng = np.random.default_rng(seed + 1)
+    engine = BeliefPropagation(g, leaf_compilation=leaves)
+    if warm:
+        # warm start: converge on other evidence first, then change it
+        first = g.variable_names[int(rng.integers(0, g.num_variables))]
+        g.set_likelihood(first, rng.random(g.variable(first).cardinality) + 0.01)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NonConvergenceWarning)
+            engine.run(schedule=schedule)
+        g.set_likelihood(first, np.exp(-300 * rng.random(g.variable(first).cardinality)))
+    ref = exact_infer(g)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        res = engine.run(schedule=schedule)
+    assert res.converged
+    assert res.details["support"] in ("no zeros", "verified (no loop: BP is exact)")
+    assert max_error(res, ref) < 1e-8
+
+
+def random_loopy(seed: int, n: int, extra: int, card: int, coupling: float) -> FactorGraph:
+    rng = np.random.default_rng(seed)
+    g = FactorGraph()
+    for i in range(n):
+        g.add_variable(f"v{i}", card)
+    pairs = [(int(rng.integers(0, i)), i) for i in range(1, n)]
+    pairs += [tuple(int(x) for x in rng.choice(n, 2, replace=False)) for _ in range(extra)]
+    for a, b in pairs:
+        g.add_factor([f"v{a}", f"v{b}"], np.exp(coupling * rng.normal(size=(card, card))))
+    for i in range(n):
+        g.add_factor([f"v{i}"], np.exp(rng.normal(size=card)))
+    return g
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=list(HealthCheck))
+@given(st.integers(0, 2**32 - 1), st.integers(3, 30), st.integers(1, 20), st.integers(2, 5),
+       st.sampled_from([0.3, 1.0, 3.0]), st.sampled_from(SCHEDULES), st.sampled_from([0.0, 0.3]),
+       st.booleans())
+def test_property_converged_messages_satisfy_bp_equations(seed, n, extra, card, coupling, schedule,
+                                                          damping, leaves):
+    """Whenever a run says converged, one more undamped full pass (computed independently of the
+    schedule that ran) changes no message by more than tol."""
+    g = random_loopy(seed, n, extra, card, coupling)
+    engine = BeliefPropagation(g, leaf_compilation=leaves)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NonConvergenceWarning)
+        res = engine.run(schedule=schedule, damping=damping, max_iter=500, tol=1e-9)
+    if not res.converged:
+        assert res.residual >= 1e-9 or res.details["stop_reason"] != "converged"
+        return
+    change, zero = _sweep_parallel(engine._state, BPOptions(), None, apply=False)
+    assert not zero.any()
+    # an undamped pass may move by up to tol / (1 - damping) at a damped fixed point
+    assert change.max() < 1e-9 / (1.0 - damping) * 1.01

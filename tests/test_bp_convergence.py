@@ -189,3 +189,72 @@ def test_property_converged_messages_satisfy_bp_equations(seed, n, extra, card, 
     assert not zero.any()
     # an undamped pass may move by up to tol / (1 - damping) at a damped fixed point
     assert change.max() < 1e-9 / (1.0 - damping) * 1.01
+
+
+# ----------------------------------------------------------------------------- method="auto" fallback
+def frustrated_grid(n: int = 6, seed: int = 0) -> FactorGraph:
+    rng = np.random.default_rng(seed)
+    g = FactorGraph()
+    for i in range(n):
+        for j in range(n):
+            g.add_variable(f"s{i}_{j}", 2)
+            h = 0.5 * rng.normal()
+            g.add_factor([f"s{i}_{j}"], np.exp([h, -h]))
+    for i in range(n):
+        for j in range(n):
+            for di, dj in ((0, 1), (1, 0)):
+                if i + di < n and j + dj < n:
+                    c = 3.0 * rng.normal()
+                    g.add_factor([f"s{i}_{j}", f"s{i + di}_{j + dj}"], np.exp(c * np.array([[1.0, -1.0], [-1.0, 1.0]])))
+    return g
+
+
+def test_auto_falls_back_to_damping_then_exact(monkeypatch):
+    import semgraph.chaingraph.inference as inference
+
+    monkeypatch.setattr(inference, "exact_is_cheap", lambda graph: False)  # force the BP path
+    g = frustrated_grid()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NonConvergenceWarning)
+        plain = loopy_bp(g, max_iter=200)
+    assert not plain.converged
+    res = infer(g, max_iter=200)
+    attempts = res.details["attempts"]
+    assert [a["method"].split(",")[0] for a in attempts][:2] == ["bp", "bp (damped retry)"]
+    assert not attempts[0]["converged"]
+    if attempts[1]["converged"]:
+        assert res.method == "bp (damped retry)" and res.converged
+    else:
+        assert res.method == "exact" and attempts[-1]["method"] == "exact (fallback)"
+        assert res.max_abs_difference(exact_infer(g)) == 0.0
+
+
+def test_auto_without_affordable_exact_returns_flagged_bp(monkeypatch):
+    import semgraph.chaingraph.inference as inference
+
+    monkeypatch.setattr(inference, "exact_is_cheap", lambda graph: False)
+    monkeypatch.setattr(inference, "AUTO_FALLBACK_MAX_TOTAL_ENTRIES", 1)
+    g = frustrated_grid()
+    with pytest.warns(NonConvergenceWarning, match="exact inference is too large"):
+        res = infer(g, max_iter=5)
+    assert not res.converged and res.method == "bp"
+    assert res.details["attempts"][-1]["skipped"]
+
+
+@pytest.mark.realdata
+@pytest.mark.slow
+def test_cli_auto_on_grids_11_uses_exact(tmp_path, capsys, data_path):
+    """Regression: BP does not converge on Grids_11; auto used to exit 0 with marginals 0.999 off."""
+    from semgraph.chaingraph import read_mar, read_uai
+    from semgraph.cli import main
+
+    model = data_path("uai2014", "Grids_11.uai")
+    out = tmp_path / "g.MAR"
+    rc = main(["infer", str(model), "-o", str(out), "--max-iter", "300"])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    assert "method exact" in err and "tried:" in err and "not converged" in err
+    g = read_uai(model)
+    ref = read_mar(str(model) + ".MAR", g)
+    got = read_mar(out, g)
+    assert max(float(np.abs(a - b).max()) for a, b in zip(got, ref)) < 1e-4

@@ -232,14 +232,17 @@ def test_no_evid_and_explicit_evid(tmp_path, capsys, brute_engine):
     np.testing.assert_array_equal(read_mar(tmp_path / "b.MAR")[0], [1.0, 0.0])
 
 
-def test_not_converged_is_exit_0_with_warning(tmp_path, capsys, brute_engine):
+def test_not_converged_is_flagged_and_exit_3(tmp_path, capsys, brute_engine):
     brute_engine.converged = False
     rc, _, err = _run(capsys, "infer", _model(tmp_path), "--method", "bp", "-o", tmp_path / "o.MAR")
-    assert rc == 0
+    assert rc == 3
     assert "converged no" in err
-    warn = [line for line in err.splitlines() if "warning:" in line]
-    assert len(warn) == 1 and "did not converge" in warn[0] and "7 iterations" in warn[0]
+    flag = [line for line in err.splitlines() if "NOT CONVERGED" in line]
+    assert len(flag) == 1 and "7 iterations" in flag[0]
     assert (tmp_path / "o.MAR").exists()
+    rc, _, err = _run(capsys, "infer", _model(tmp_path), "--method", "bp", "--allow-nonconvergence",
+                      "-o", tmp_path / "o.MAR")
+    assert rc == 0 and "NOT CONVERGED" in err
 
 
 def test_inconsistent_evidence_is_exit_2(tmp_path, capsys, brute_engine):
@@ -294,8 +297,8 @@ def test_engine_fg_max_mode(tmp_path, capsys, engine):
 def test_engine_nonconvergence_warning(tmp_path, capsys, engine):
     rc, _, err = _run(capsys, "infer", _model(tmp_path, LOOP_UAI, "loop.uai"), "--method", "bp", "--max-iter", "1",
                       "-o", tmp_path / "o.MAR")
-    assert rc == 0, err
-    assert "converged no" in err and "warning: BP did not converge" in err
+    assert rc == 3, err
+    assert "converged no" in err and "NOT CONVERGED" in err
     assert "Traceback" not in err
     for p in read_mar(tmp_path / "o.MAR"):
         assert abs(p.sum() - 1) < 1e-9

@@ -1,9 +1,13 @@
 """One entry point for inference: :func:`infer` picks exact inference when it is cheap, loopy BP
-otherwise, and returns an :class:`~semgraph.chaingraph.result.InferenceResult` either way."""
+otherwise -- and, with ``method="auto"``, falls back when BP fails: a damped retry, then exact
+inference if its junction tree fits a budget. It returns an
+:class:`~semgraph.chaingraph.result.InferenceResult` either way; ``result.method`` says which method
+produced the answer and ``result.details["attempts"]`` what was tried."""
 
 from __future__ import annotations
 
 import time
+import warnings
 
 import numpy as np
 
@@ -13,7 +17,7 @@ from semgraph.chaingraph.elimination import AUTO_EXACT_MAX_TOTAL_ENTRIES, exact_
 from semgraph.chaingraph.exact import exact_infer
 from semgraph.chaingraph.factor import FactorError
 from semgraph.chaingraph.factor_graph import FactorGraph
-from semgraph.chaingraph.result import InferenceResult
+from semgraph.chaingraph.result import InferenceResult, NonConvergenceWarning, NoSupportError, SupportWarning
 
 METHODS = ("auto", "bp", "exact")
 
@@ -21,6 +25,13 @@ METHODS = ("auto", "bp", "exact")
 #: (variables left after summing out leaves) instead of the whole graph, and gives up on exact
 #: inference when even that core is larger than this.
 AUTO_COST_MAX_VARIABLES = 3000
+
+#: ``auto``'s fallback: when BP fails (no convergence, no support), exact inference is run if its
+#: junction tree has at most this many table entries (8 bytes each: 400 MB).
+AUTO_FALLBACK_MAX_TOTAL_ENTRIES = 50_000_000
+
+#: ``auto``'s damped retry after BP did not converge.
+AUTO_RETRY_DAMPING = 0.5
 
 
 def exact_is_cheap(graph: FactorGraph, max_total_entries: int = AUTO_EXACT_MAX_TOTAL_ENTRIES) -> bool:
@@ -72,8 +83,12 @@ def infer(
     ----------
     method:
         ``"exact"`` (junction tree, min-fill ordering), ``"bp"`` (loopy belief propagation) or
-        ``"auto"``: exact when its junction tree is small (see :func:`exact_is_cheap`), BP otherwise.
-        ``result.method`` tells which ran.
+        ``"auto"``: exact when its junction tree is small (see :func:`exact_is_cheap`), BP otherwise;
+        if BP does not converge (or finds no support for a variable, or cannot show that a model with
+        zero entries is possible) it retries with damping :data:`AUTO_RETRY_DAMPING`, then runs exact
+        inference if its junction tree has at most :data:`AUTO_FALLBACK_MAX_TOTAL_ENTRIES` entries.
+        ``result.method`` tells which produced the answer, ``result.details["attempts"]`` what ran;
+        an answer that is still not converged has ``result.converged == False``.
     schedule, damping, tol, max_iter, time_limit:
         BP settings (see :class:`~semgraph.chaingraph.bp.BPOptions`); ignored by exact inference.
     init:
@@ -86,17 +101,92 @@ def infer(
         raise FactorError(f"infer expects a FactorGraph, got {type(graph).__name__}")
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    bp_kw = dict(mode=mode, schedule=schedule, damping=damping, tol=tol, max_iter=max_iter,
+                 time_limit=time_limit, **bp_options)
     if method == "auto":
-        method = "bp" if init is not None else ("exact" if exact_is_cheap(graph) else "bp")
+        if init is None and exact_is_cheap(graph):
+            result = _run_exact(graph, mode)
+            result.details["attempts"] = [_attempt(result, "exact (cheap)")]
+            return result
+        return _auto_with_fallback(graph, init, leaf_compilation, bp_kw)
     if method == "exact":
-        t0 = time.perf_counter()
-        result = exact_infer(graph, mode=mode)
-        result.seconds = time.perf_counter() - t0
-        return result
+        return _run_exact(graph, mode)
     engine = init if init is not None else BeliefPropagation(graph, leaf_compilation=leaf_compilation)
     if engine.graph is not graph:
         raise FactorError("init: the warm-start engine is bound to a different factor graph")
-    return engine.run(
-        mode=mode, schedule=schedule, damping=damping, tol=tol, max_iter=max_iter, time_limit=time_limit,
-        **bp_options,
-    )
+    return engine.run(**bp_kw)
+
+
+def _run_exact(graph: FactorGraph, mode: str, **limits) -> InferenceResult:
+    t0 = time.perf_counter()
+    result = exact_infer(graph, mode=mode, **limits)
+    result.seconds = time.perf_counter() - t0
+    return result
+
+
+def _attempt(result: InferenceResult | None, label: str, error: str | None = None, seconds: float = 0.0) -> dict:
+    if result is None:
+        return {"method": label, "converged": False, "error": error, "seconds": seconds}
+    return {"method": label, "converged": bool(result.converged), "iterations": int(result.iterations),
+            "residual": float(result.residual), "support": result.details.get("support"),
+            "seconds": float(result.seconds)}
+
+
+def _trusted(result: InferenceResult) -> bool:
+    return result.converged and result.details.get("support") != "unverified"
+
+
+def _auto_with_fallback(graph: FactorGraph, init, leaf_compilation: bool, bp_kw: dict) -> InferenceResult:
+    """BP; if it did not converge (or found no support, or cannot show the model is possible): BP
+    again with damping; then exact inference if it fits :data:`AUTO_FALLBACK_MAX_TOTAL_ENTRIES`.
+    Returns the first trusted answer, else exact, else the last BP answer (``converged=False``; a
+    :class:`NonConvergenceWarning` says so) -- or re-raises BP's :class:`NoSupportError`."""
+    engine = init if init is not None else BeliefPropagation(graph, leaf_compilation=leaf_compilation)
+    if engine.graph is not graph:
+        raise FactorError("init: the warm-start engine is bound to a different factor graph")
+    attempts: list[dict] = []
+    last: InferenceResult | None = None
+    failure: NoSupportError | None = None
+    damping = float(bp_kw.get("damping", 0.0))
+    tries = [("bp", damping)] + ([("bp (damped retry)", AUTO_RETRY_DAMPING)] if damping < AUTO_RETRY_DAMPING else [])
+    for label, d in tries:
+        t0 = time.perf_counter()
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", NonConvergenceWarning)
+                warnings.simplefilter("ignore", SupportWarning)
+                if label != "bp":
+                    engine.reset()
+                res = engine.run(**{**bp_kw, "damping": d})
+        except NoSupportError as exc:
+            failure = exc
+            attempts.append(_attempt(None, f"{label}, damping {d:g}", str(exc), time.perf_counter() - t0))
+            continue
+        attempts.append(_attempt(res, f"{label}, damping {d:g}"))
+        last = res
+        if _trusted(res):
+            res.details["attempts"] = attempts
+            if label != "bp":
+                res.method = "bp (damped retry)"
+            return res
+    cost = exact_cost(graph, limit=AUTO_FALLBACK_MAX_TOTAL_ENTRIES)
+    if cost.complete and cost.total_table_entries <= AUTO_FALLBACK_MAX_TOTAL_ENTRIES:
+        result = _run_exact(graph, bp_kw.get("mode", "sum"))
+        attempts.append(_attempt(result, "exact (fallback)"))
+        result.details["attempts"] = attempts
+        result.details["fallback_reason"] = ("BP found no support" if last is None
+                                             else "BP did not converge" if not last.converged
+                                             else "BP could not show the model is possible")
+        return result
+    attempts.append({"method": "exact (fallback)", "skipped": True,
+                     "reason": f"junction tree needs more than {AUTO_FALLBACK_MAX_TOTAL_ENTRIES:,} entries"})
+    if last is None:
+        raise failure
+    last.details["attempts"] = attempts
+    if not last.converged:
+        warnings.warn(
+            f"loopy BP did not converge (also with damping {AUTO_RETRY_DAMPING}) and exact inference is "
+            f"too large: the marginals are BP's last iterate (message change {last.residual:.3g})",
+            NonConvergenceWarning, stacklevel=3,
+        )
+    return last

@@ -14,9 +14,16 @@ writes the marginals in the UAI ``MAR`` form (variables in the model's order; wi
     semgraph infer: converged yes
     semgraph infer: wrote grid.MAR
 
-Exit status: 0 on success -- also when BP stopped before converging, which is stated on a
-``warning:`` line (the marginals are still written); 2 on bad input (unreadable or malformed
-files, bad options, evidence of zero probability), reported as one ``error:`` line.
+With ``--method auto`` (the default) exact inference runs when its junction tree is small; otherwise
+BP, and if BP does not converge (or finds no support for a variable) a damped retry, then exact
+inference if it fits a budget (:func:`semgraph.chaingraph.inference.infer`); the ``method`` line
+says which method produced the answer.
+
+Exit status: 0 on success (a model with zero entries whose possibility BP could not show gets a
+``warning:`` line); 3 when BP did not converge, which the summary states on a ``NOT CONVERGED``
+line (the marginals are still written; ``--allow-nonconvergence`` makes this exit 0), or when BP
+found no support for a variable and exact inference was too large (nothing written); 2 on bad input (unreadable or malformed files, bad options, evidence that exact
+inference or a loop-free graph proves to have zero probability), reported as one ``error:`` line.
 """
 
 from __future__ import annotations
@@ -54,6 +61,8 @@ def register(subparsers) -> None:
                    help="BP tolerance on the max change of any belief (default 1e-9)")
     p.add_argument("--max-iter", type=int, default=10000, help="BP iteration limit (default 10000)")
     p.add_argument("--time-limit", type=float, default=None, help="BP time limit in seconds (default none)")
+    p.add_argument("--allow-nonconvergence", action="store_true",
+                   help="exit 0 even when the answer written did not converge (default: exit 3)")
     p.set_defaults(func=handler)
 
 
@@ -94,7 +103,12 @@ def handler(args) -> int:
     import warnings
 
     from semgraph.chaingraph.formats import load_model, mar_text, read_uai_evidence_samples
-    from semgraph.chaingraph.result import InconsistentEvidenceError, NonConvergenceWarning
+    from semgraph.chaingraph.result import (
+        InconsistentEvidenceError,
+        NonConvergenceWarning,
+        NoSupportError,
+        SupportWarning,
+    )
     from semgraph.cli import CLIError
 
     _check_options(args)
@@ -122,6 +136,7 @@ def handler(args) -> int:
     t1 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", NonConvergenceWarning)
+        warnings.simplefilter("always", SupportWarning)
         try:
             result = infer(
                 graph,
@@ -135,9 +150,13 @@ def handler(args) -> int:
             )
         except InconsistentEvidenceError as exc:
             raise CLIError(f"the evidence has zero probability under the model: {exc}") from exc
+        except NoSupportError as exc:
+            _say(f"error: {exc}")
+            _say("no marginals written (exit 3)")
+            return 3
     t_inf = time.perf_counter() - t1
     for w in caught:  # re-emit unrelated warnings; non-convergence is reported below
-        if not issubclass(w.category, NonConvergenceWarning):
+        if not issubclass(w.category, (NonConvergenceWarning, SupportWarning)):
             warnings.showwarning(w.message, w.category, w.filename, w.lineno)
 
     try:  # BP materialises the marginals lazily: zero-probability evidence may surface here
@@ -151,24 +170,47 @@ def handler(args) -> int:
 
     method = result.method or args.method
     chosen = ", chosen by --method auto" if args.method == "auto" else ""
-    if method == "bp":
+    if method.startswith("bp"):
         _say(
-            f"method bp (schedule {args.schedule}, mode {args.mode}, damping {args.damping:g}, "
+            f"method {method} (schedule {args.schedule}, mode {args.mode}, "
+            f"damping {result.details.get('damping', args.damping):g}, "
             f"tol {args.tol:g}, max-iter {args.max_iter}"
             + (f", time-limit {args.time_limit:g} s" if args.time_limit is not None else "")
             + f"{chosen})"
         )
     else:
         _say(f"method {method} (mode {args.mode}{chosen})")
+    attempts = result.details.get("attempts") or []
+    if len(attempts) > 1:
+        _say("tried: " + "; ".join(_describe_attempt(a) for a in attempts))
     _say(f"time {t_read + t_inf:.3f} s (read {t_read:.3f} s, inference {t_inf:.3f} s)")
     _say(f"iterations {result.iterations}")
     _say(f"final residual {result.residual:.3g}")
+    support = result.details.get("support")
+    trusted = result.converged
     _say(f"converged {'yes' if result.converged else 'no'}")
+    if support is not None:
+        _say(f"support {support}")
     if not result.converged:
         _say(
-            f"warning: BP did not converge: stopped after {result.iterations} iterations with residual "
-            f"{result.residual:.3g} > tol {args.tol:g}; the marginals written are the last iterate"
+            f"NOT CONVERGED: BP stopped after {result.iterations} iterations with message change "
+            f"{result.residual:.3g} >= tol {args.tol:g}; the marginals written are the last iterate"
         )
+    if support == "unverified":
+        _say("warning: the model has zero entries and BP's decoding has zero probability: BP could not "
+             "show that the model with its evidence is possible (--method exact decides)")
     if args.output != "-":
         _say(f"wrote {args.output}")
+    if not trusted and not args.allow_nonconvergence:
+        _say("exit 3: the answer is not trustworthy (pass --allow-nonconvergence to exit 0)")
+        return 3
     return 0
+
+
+def _describe_attempt(a: dict) -> str:
+    if a.get("skipped"):
+        return f"{a['method']} skipped ({a['reason']})"
+    if a.get("error"):
+        return f"{a['method']}: no support ({a['seconds']:.2f} s)"
+    extra = f", {a['iterations']} iterations" if a["method"].startswith("bp") else ""
+    return f"{a['method']}: {'converged' if a['converged'] else 'not converged'}{extra} ({a['seconds']:.2f} s)"

@@ -3,14 +3,17 @@
 SIMULATION: the maps, room polygons and COLD routes are real; odometry noise, laser noise, the
 appearance classifier, the objects and their detections are simulated (defaults of
 :class:`semgraph.simulation.RobotConfig`: 0.25 m steps, 180 beams, 10 m range, 90 deg camera, 5 m
-detection range, ontology detector rates, 0.05 false alarms per frame).
+detection range, 0.05 false alarms per frame).  COLD worlds are the *independent* world: room looks,
+objects, the appearance classifier's confusion and the detector rates come from the world model
+``office_world`` (:mod:`semgraph.simulation.world_model`); floor plans use the office ontology's tables.
 
-For every COLD Stockholm floor-6 sequence (one world per floor, objects placed from the office
-ontology with seed 0) and every annotated OFFICE floor plan (a depth-first tour of its rooms), it
-reports: steps, path length, setup time (world + trajectory) and simulation time (all messages),
-rooms visited, true / false detections, distinct objects seen out of the objects in the visited
-rooms, appearance top-1 accuracy, odometry drift at the end (dead reckoning vs truth), and the share
-of laser beams without a return.
+For every COLD Stockholm floor-6 sequence (one world per floor, seed 0) and every annotated OFFICE
+floor plan (a depth-first tour of its rooms), it reports: steps, path length, setup time (world +
+trajectory) and simulation time (all messages), rooms visited, simulated true / false detections,
+distinct objects seen out of the objects in the visited rooms, odometry drift at the end (dead
+reckoning vs truth), and the share of laser beams without a return.  The appearance top-1 agreement
+is kept in the JSON only as a check that the simulated classifier runs at its configured rate (a
+PARAMETER, 0.849 from the paper's Table II); it is not a measurement and not reported as one.
 
 Run::
 
@@ -61,7 +64,7 @@ def stats(robot: SimulatedRobot, setup: float) -> dict:
         "detection_frames": sum(isinstance(m, ObjectDetections) for m in msgs),
         "objects_seen": len(seen),
         "objects_in_visited_rooms": len(objs_visited),
-        "appearance_top1": round(float(np.mean(app_ok)), 3) if app_ok else None,
+        "appearance_top1_check_of_parameter": round(float(np.mean(app_ok)), 3) if app_ok else None,
         "odometry_drift_m": round(drift, 3),
         "no_return_fraction": round(float(np.mean([s.no_return.mean() for s in scans])), 4),
     }
@@ -77,7 +80,7 @@ def main(argv=None) -> int:
     cfg = RobotConfig()
     rows = []
     t0 = time.perf_counter()
-    world = world_from_cold("Stockholm", 6, seed=args.seed)
+    world = world_from_cold("Stockholm", 6, seed=args.seed, world_model="office_world")
     world_s = time.perf_counter() - t0
     seqs = [s for s in cold.list_sequences("Stockholm") if s.startswith("floor6")]
     if args.quick:
@@ -102,6 +105,8 @@ def main(argv=None) -> int:
         "machine": platform.machine(),
         "cold_world_build_s": round(world_s, 3),
         "config": {"step": cfg.step, "speed": cfg.speed, "n_beams": cfg.n_beams, "max_range": cfg.max_range},
+        "parameters_not_results": {"appearance_rate": 0.849, "appearance_rate_source": "paper Table II (parameter)",
+                                   "cold_world_model": "office_world", "floorplan_world": "office ontology tables"},
         "rows": rows,
     }
     if args.quick:
@@ -109,11 +114,18 @@ def main(argv=None) -> int:
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "simulated_run.json").write_text(json.dumps(out, indent=1))
     cols = ["source", "steps", "path_m", "setup_s", "simulate_s", "ms_per_step", "rooms_visited", "true_detections",
-            "false_detections", "objects_seen", "objects_in_visited_rooms", "appearance_top1", "odometry_drift_m"]
+            "false_detections", "objects_seen", "objects_in_visited_rooms", "odometry_drift_m"]
     lines = [
         "# Simulated robot runs (SIMULATION: real maps and routes, simulated sensors)",
         "",
         f"COLD floor-6 world built once in {world_s:.2f} s. Command: `python benchmarks/simulated_run.py`.",
+        "",
+        "What is real: the maps, room outlines and the recorded COLD routes (floor plans: the annotated plans). "
+        "What is simulated: odometry and laser noise; on COLD the room looks, objects, appearance-classifier "
+        "confusion and detector rates of the world model `office_world` (hand-set, not the ontology); on floor "
+        "plans the office ontology's tables. The detections below are counts of simulated events. The "
+        "appearance classifier runs at the paper's 84.9 % -- a simulation PARAMETER, so its agreement is not "
+        "reported here as a result (the JSON keeps it as `appearance_top1_check_of_parameter`).",
         "",
         "| " + " | ".join(cols) + " |",
         "|" + "---|" * len(cols),

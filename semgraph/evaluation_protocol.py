@@ -93,6 +93,42 @@ __all__ = [
 
 TRAIN_BUILDING = "Stockholm"
 TRAIN_FLOORS = ("floor4", "floor5", "floor7")
+#: Simulated worlds: ``independent`` -- room looks, objects and detector rates from a world-model file
+#: (:mod:`semgraph.simulation.world_model`), the headline; ``matched`` -- drawn from the ontology under
+#: test (typical appearance per category, its Poisson object rates and detector model), an upper bound.
+WORLDS = ("independent", "matched")
+DEFAULT_WORLD_MODEL = "office_world"
+#: Name of the matched-world test set in reports (an upper bound, never the headline).
+MATCHED_TEST = "Stockholm floor 6, matched world (upper bound)"
+
+
+def input_provenance(world_model: str = DEFAULT_WORLD_MODEL) -> dict[str, str]:
+    """Per input of the evaluation: what is real and what is simulated, and from what (for results files)."""
+    from semgraph.simulation.world_model import load_world_model
+
+    wm = load_world_model(world_model)
+    return {
+        "maps": "REAL: COLD ground-truth occupancy maps (map.png / map.yaml)",
+        "room outlines and categories": "REAL: COLD labels.json annotations (categories mapped by COLD_TO_OFFICE)",
+        "routes": "REAL: the recorded COLD topological-map routes (nodes.dat order)",
+        "laser scans": "SIMULATED: ray-cast in the real maps (range noise, max-range beams)",
+        "odometry": "SIMULATED: true increments of the route plus Gaussian noise",
+        "room appearance (looks)": f"SIMULATED: one look per room drawn from {wm.describe()}; matched world: "
+                                   "the ontology's most probable appearance per category",
+        "appearance classifier": f"SIMULATED: reports the room's look with rate {wm.appearance_rate:g} per frame "
+                                 f"(a PARAMETER: {wm.classifier_source or 'set in the world model'}), not a measurement",
+        "objects": f"SIMULATED: count distributions of {wm.describe()}; matched world: the ontology's Poisson rates",
+        "object detections": f"SIMULATED: pinhole camera, occlusion by the real walls, per-class detector rates of "
+                             f"world model `{wm.name}`; matched world: the ontology's detector model",
+        "ontology under test": "LEARNED from the training floors only (connectivity, priors, shape/size/doorway "
+                               "tables from the COLD annotations; appearance table and object rates from the "
+                               "training floors' rooms of the independent world, CogX/office tables as prior)",
+    }
+
+
+#: The paper's appearance-classifier rate (Table II, CRFH + BOW-SURF): a simulation PARAMETER.
+PAPER_APPEARANCE_RATE = 0.849
+
 #: Map variants scored on the same final rooms (see the module docstring).
 ABLATIONS = ("full", "no_connectivity", "no_appearance", "no_objects", "objects_naive_bayes", "prior")
 #: The paper's floor-6 result (Pronobis & Jensfelt 2012, Sec. VII-B).
@@ -116,10 +152,19 @@ class ProtocolModels:
     info: dict[str, Any] = field(default_factory=dict)
 
 
+def default_train_floors(building: str) -> list[str]:
+    """Training maps of ``building``: the paper's floors 4, 5, 7 for Stockholm, every ground-truth map otherwise."""
+    from semgraph.datasets import cold
+
+    b = cold._building(building)
+    return list(TRAIN_FLOORS) if b == TRAIN_BUILDING else cold.list_groundtruth(b)
+
+
 def _train_sequences(building: str, floors: Sequence[str]) -> list[str]:
     from semgraph.datasets import cold
 
-    seqs = [s for s in cold.list_sequences(building) if s.split("_")[0] in set(floors)]
+    keys = {cold.groundtruth_key(building, f) for f in floors}
+    seqs = [s for s in cold.list_sequences(building) if cold.groundtruth_key(building, s) in keys]
     if not seqs:
         raise ProtocolError(f"no COLD {building} sequences on floors {list(floors)}")
     return seqs
@@ -135,6 +180,8 @@ def train_protocol_models(
     n_beams: int = 180,
     max_range: float = 10.0,
     seed: int = 0,
+    world: str = "independent",
+    world_model: str = DEFAULT_WORLD_MODEL,
     progress: bool = False,
 ) -> ProtocolModels:
     """Ontology and laser shape/size models from the COLD ``floors`` of ``building``.
@@ -144,7 +191,11 @@ def train_protocol_models(
     (default ``svm``, the paper's; ``rf`` scores a little higher in ``benchmarks/laser_properties.py`` but
     its per-scan prediction is ten times slower, which dominates a mapping run).
     ``max_places_per_sequence`` subsamples training places (None: all).  ``n_beams`` / ``max_range``
-    (metres) must match the test robot's laser.
+    (metres) must match the test robot's laser.  ``world``: ``"independent"`` (the default) also learns
+    the ontology's appearance table and object rates from the training floors' rooms as the world model
+    ``world_model`` makes them (:func:`training_world_rooms`; with ``ontology_source="learned"``), so the
+    ontology under test knows the world only through its training floors; ``"matched"`` keeps the base
+    ontology's appearance and object tables (the world is then drawn from them at test time).
     """
     from semgraph.ontology import load_ontology
     from semgraph.ontology.learning import (
@@ -158,13 +209,32 @@ def train_protocol_models(
 
     if ontology_source not in ("learned", "office"):
         raise ProtocolError(f"ontology_source must be 'learned' or 'office', got {ontology_source!r}")
+    if world not in WORLDS:
+        raise ProtocolError(f"world must be one of {WORLDS}, got {world!r}")
     t0 = time.perf_counter()
     office = load_ontology("office")
     if ontology_source == "learned":
         maps = annotated_maps_from_cold(building, floors=list(floors))
-        onto = learn_ontology(maps, category_map=COLD_TO_OFFICE, base=office, name="office_cold457",
+        from semgraph.ontology.learning import UnmappedCategoryError, cold_category
+
+        try:  # every COLD code of the training floors is mapped or documented as uncategorised
+            for m in maps:
+                for rid, r in m.rooms.items():
+                    cold_category(r.category, f"COLD {building} {m.name} room {rid}")
+        except UnmappedCategoryError as exc:
+            raise ProtocolError(str(exc)) from None
+        oname = "office_cold457" if (building, tuple(floors)) == (TRAIN_BUILDING, TRAIN_FLOORS) else \
+            f"office_cold_{str(building).lower()}"
+        onto = learn_ontology(maps, category_map=COLD_TO_OFFICE, base=office, name=oname,
                               description=f"office ontology with connectivity, priors and shape/size/doorway "
                                           f"tables learned on COLD {building} {', '.join(floors)}")
+        if world == "independent":
+            from semgraph.ontology.learning import learn_appearance_objects
+
+            rooms = training_world_rooms(building, floors, world_model, seed=seed)
+            onto = learn_appearance_objects(onto, rooms, name=onto.name,
+                                            source=f"world model {world_model} on COLD {building} {', '.join(floors)} "
+                                                   f"(one draw per training room, seed {seed})")
     else:
         onto = office
     t_onto = time.perf_counter() - t0
@@ -191,6 +261,8 @@ def train_protocol_models(
         "max_places_per_sequence": max_places_per_sequence,
         "n_beams": n_beams,
         "max_range_m": max_range,
+        "world": world,
+        "world_model": world_model if world == "independent" else None,
         "seconds": {"ontology": t_onto, "total": time.perf_counter() - t0},
     }
     return ProtocolModels(onto, models, info)
@@ -203,8 +275,13 @@ def _cache_dir() -> Path:
 def load_or_train_models(cache: str | Path | None = None, **kwargs) -> ProtocolModels:
     """:func:`train_protocol_models` with a pickle cache keyed by the arguments (``cache``: a folder;
     default ``$SEMGRAPH_CACHE`` or ``~/.cache/semgraph``)."""
-    key = hashlib.sha1(json.dumps(sorted((k, v) for k, v in kwargs.items() if k != "progress"),
-                                  default=str).encode()).hexdigest()[:12]
+    keyed = {k: v for k, v in kwargs.items() if k != "progress"}
+    if keyed.get("world", "independent") == "independent":  # the world model's content is part of the key
+        from semgraph.simulation.world_model import load_world_model
+
+        wm_path = Path(load_world_model(keyed.get("world_model", DEFAULT_WORLD_MODEL)).path)
+        keyed["world_model_sha1"] = hashlib.sha1(wm_path.read_bytes()).hexdigest()
+    key = hashlib.sha1(json.dumps(sorted(keyed.items()), default=str).encode()).hexdigest()[:12]
     folder = Path(cache) if cache is not None else _cache_dir()
     path = folder / f"protocol_models_{key}.pkl"
     if path.exists():
@@ -231,7 +308,8 @@ def test_sequences(building: str = "Stockholm", *, floor: str | None = "floor6",
 
     seqs = cold.list_sequences(building)
     if floor is not None:
-        seqs = [s for s in seqs if s.split("_")[0] == floor]
+        key = cold.groundtruth_key(building, floor)
+        seqs = [s for s in seqs if cold.groundtruth_key(building, s) == key]
     if limit_per_map is not None:
         by_map: dict[str, list[str]] = {}
         for s in seqs:
@@ -279,9 +357,36 @@ def typical_appearances(world, ontology):
     return world
 
 
+def training_world_rooms(building: str, floors: Sequence[str], world_model: str = "office_world", *,
+                         seed: int = 0) -> list:
+    """The training floors' annotated rooms as the world model makes them: one
+    :class:`~semgraph.ontology.learning.RoomObservation` (ontology category, look, object counts) per
+    categorised ground-truth room, drawn with a generator seeded from ``seed`` and the floor (never the
+    test seed's streams).  Rooms whose COLD code has no category in the office ontology are skipped."""
+    from semgraph.datasets import cold
+    from semgraph.ontology.learning import RoomObservation, cold_category
+    from semgraph.simulation.world_model import load_world_model
+
+    model = load_world_model(world_model)
+    out = []
+    for f in floors:
+        key = cold.groundtruth_key(building, f)
+        gt = cold.load_groundtruth(building, key, load_image=False)
+        rng = np.random.default_rng([int(seed), 7919, int(hashlib.sha1(f"{building}/{key}".encode()).hexdigest()[:8], 16)])
+        for rid in sorted(gt.rooms):
+            code = gt.rooms[rid].category
+            where = f"COLD {building} {key} room {rid}"
+            look = model.sample_look(code, rng, where)
+            counts = model.sample_counts(code, rng, where)
+            cat = cold_category(code, where)
+            if cat is not None:
+                out.append(RoomObservation(cat, look, counts))
+    return out
+
+
 def _robot(building: str, sequence: str, models: ProtocolModels, *, seed: int, max_steps: int | None,
-           assertion_probability: float, appearance_rate: float, n_beams: int, max_range: float,
-           world_appearance: str = "typical"):
+           assertion_probability: float, appearance_rate: float | None, n_beams: int, max_range: float,
+           world_appearance: str = "typical", world: str = "independent", world_model: str = DEFAULT_WORLD_MODEL):
     from semgraph.datasets import cold
     from semgraph.ontology.learning import COLD_TO_OFFICE
     from semgraph.simulation import (
@@ -296,12 +401,23 @@ def _robot(building: str, sequence: str, models: ProtocolModels, *, seed: int, m
         raise ProtocolError(f"unknown COLD sequence {sequence!r} of {building}; known: {', '.join(known)}")
     if world_appearance not in WORLD_APPEARANCES:
         raise ProtocolError(f"world_appearance must be one of {WORLD_APPEARANCES}, got {world_appearance!r}")
-    world = world_from_cold(building, sequence, models.ontology, category_map=COLD_TO_OFFICE, seed=seed)
-    if world_appearance == "typical":
-        world = typical_appearances(world, models.ontology)
-    config = RobotConfig(n_beams=n_beams, max_range=max_range, appearance_rate=appearance_rate,
+    if world not in WORLDS:
+        raise ProtocolError(f"world must be one of {WORLDS}, got {world!r}")
+    if world == "independent":
+        from semgraph.simulation.world_model import load_world_model
+
+        model = load_world_model(world_model)
+        w = world_from_cold(building, sequence, models.ontology, category_map=COLD_TO_OFFICE, seed=seed,
+                            world_model=model)
+        rate = model.appearance_rate if appearance_rate is None else appearance_rate
+    else:
+        w = world_from_cold(building, sequence, models.ontology, category_map=COLD_TO_OFFICE, seed=seed)
+        if world_appearance == "typical":
+            w = typical_appearances(w, models.ontology)
+        rate = PAPER_APPEARANCE_RATE if appearance_rate is None else appearance_rate
+    config = RobotConfig(n_beams=n_beams, max_range=max_range, appearance_rate=rate,
                          assertions=AssertionModel(category_probability=assertion_probability))
-    return SimulatedRobot.from_cold(building, sequence, config=config, seed=seed, max_steps=max_steps, world=world)
+    return SimulatedRobot.from_cold(building, sequence, config=config, seed=seed, max_steps=max_steps, world=w)
 
 
 def _probe_placeholder(mapper, robot, k_next: int, probe_distance: float, max_distance: float) -> dict | None:
@@ -350,24 +466,29 @@ def run_sequence(
     seed: int = 0,
     max_steps: int | None = None,
     assertion_probability: float = 0.0,
-    appearance_rate: float = 0.849,
+    appearance_rate: float | None = None,
     n_beams: int | None = None,
     max_range: float | None = None,
     probe_placeholders: bool = True,
     world_appearance: str = "typical",
+    world: str = "independent",
+    world_model: str = DEFAULT_WORLD_MODEL,
     progress: bool = False,
 ) -> SequenceRun:
     """Drive the simulated robot along COLD ``sequence`` through the mapper (with ``models``) and
     record inference times and placeholder probes (:func:`run_robot`).  ``assertion_probability``:
-    chance of a (correct) human category assertion on entering a room.  ``world_appearance``:
-    ``"typical"`` (each room shows its category's most probable appearance, :func:`typical_appearances`)
-    or ``"sampled"`` (drawn from the ontology's appearance row, the simulator's default)."""
+    chance of a (correct) human category assertion on entering a room.  ``world``: ``"independent"``
+    (looks, objects, detector rates from the world model ``world_model``; the headline) or ``"matched"``
+    (drawn from the ontology under test, an upper bound), where ``world_appearance`` is ``"typical"``
+    (each room shows its category's most probable appearance, :func:`typical_appearances`) or
+    ``"sampled"`` (drawn from the ontology's appearance row).  ``appearance_rate``: per-frame rate of the
+    simulated appearance classifier (default: the world model's, or the paper's 0.849 -- a parameter)."""
     n_beams = int(n_beams or models.info.get("n_beams", 180))
     max_range = float(max_range or models.info.get("max_range_m", 10.0))
     t0 = time.perf_counter()
     robot = _robot(building, sequence, models, seed=seed, max_steps=max_steps, n_beams=n_beams, max_range=max_range,
                    assertion_probability=assertion_probability, appearance_rate=appearance_rate,
-                   world_appearance=world_appearance)
+                   world_appearance=world_appearance, world=world, world_model=world_model)
     out = run_robot(robot, models, probe_placeholders=probe_placeholders, progress=progress,
                     label=(building, sequence))
     out.seconds["setup"] = time.perf_counter() - t0 - out.seconds["run"]
@@ -543,6 +664,16 @@ def _ground_truth(run) -> dict[str, tuple[str | None, str | None]]:
     return room_ground_truth(run)
 
 
+def _uncategorised_visited(run) -> dict[str, int]:
+    world = run.world
+    ids = {v[0] for v in run.truth_by_step.values() if v[0] is not None and world.rooms[v[0]].category is None}
+    out: dict[str, int] = {}
+    for rid in sorted(ids):
+        code = world.rooms[rid].code
+        out[code] = out.get(code, 0) + 1
+    return out
+
+
 def score_sequence(srun: SequenceRun, *, object_holdout: bool = True) -> dict:
     """JSON-ready scores of one run (module docstring, points 3-7)."""
     import resource
@@ -607,6 +738,8 @@ def score_sequence(srun: SequenceRun, *, object_holdout: bool = True) -> dict:
         "map_summary": summary,
         "true_rooms_visited": len({v[0] for v in run.truth_by_step.values() if v[0] is not None
                                    and world.rooms[v[0]].category is not None}),
+        # visited rooms without an ontology category (COLD_UNCATEGORISED: doorways, printer rooms, ...), per code
+        "uncategorised_rooms_visited": _uncategorised_visited(run),
         "rooms": rows,
         "true_rooms": true_room_rows,
         "accuracy_over_events": None if curve is None else {"accuracy": curve.to_dict()["accuracy"],
@@ -622,7 +755,8 @@ def evaluate_sequence(job: Mapping[str, Any]) -> dict:
 
     ``job`` keys: ``building``, ``sequence``, ``models`` (a :class:`ProtocolModels`) or ``models_path``
     (its pickle), optional ``seed`` (0), ``max_steps``, ``assertion_probability`` (0),
-    ``probe_placeholders`` (True), ``world_appearance`` ("typical"), ``object_holdout`` (True), ``figures_dir`` (write the Fig. 6 / 7
+    ``probe_placeholders`` (True), ``world`` ("independent" / "matched"), ``world_model`` ("office_world"),
+    ``world_appearance`` ("typical", matched world only), ``object_holdout`` (True), ``figures_dir`` (write the Fig. 6 / 7
     PNGs of this run there), ``map_path`` (save the map JSON there)."""
     for key in ("building", "sequence"):
         if key not in job:
@@ -637,7 +771,9 @@ def evaluate_sequence(job: Mapping[str, Any]) -> dict:
     srun = run_sequence(job["building"], job["sequence"], models, seed=int(job.get("seed", 0)),
                         max_steps=job.get("max_steps"), assertion_probability=float(job.get("assertion_probability", 0.0)),
                         probe_placeholders=bool(job.get("probe_placeholders", True)),
-                        world_appearance=str(job.get("world_appearance", "typical")))
+                        world_appearance=str(job.get("world_appearance", "typical")),
+                        world=str(job.get("world", "independent")),
+                        world_model=str(job.get("world_model", DEFAULT_WORLD_MODEL)))
     result = score_sequence(srun, object_holdout=bool(job.get("object_holdout", True)))
     if job.get("figures_dir"):
         result["figures"] = [str(p) for p in write_run_figures(srun, Path(job["figures_dir"]),
@@ -812,7 +948,22 @@ def report_markdown(report: Mapping[str, Any]) -> str:
     """Markdown tables of a :func:`aggregate`-style report with ``"tests"`` ``{name: aggregate}``."""
     lines = ["# Paper evaluation protocol (Pronobis & Jensfelt, ICRA 2012) on COLD", "",
              "SIMULATION: real COLD maps, room outlines and recorded routes; simulated odometry, laser, appearance "
-             "classifier (84.9 %), objects and detections. " + report.get("command_note", ""), ""]
+             "classifier, objects and detections. " + report.get("command_note", ""), ""]
+    worlds = report.get("worlds") or {}
+    if worlds:
+        head = [n for n, w in worlds.items() if w == "independent"]
+        up = [n for n, w in worlds.items() if w == "matched"]
+        lines += ["**Headline: the independent world** (" + ", ".join(head) + "): room looks, objects and detector "
+                  "rates come from a world-model file that is not the ontology under test, and the ontology is learned "
+                  "from the training floors only."
+                  + (" **Upper bound, not a result:** " + ", ".join(up) + " -- the matched world, drawn from the "
+                     "ontology under test itself (typical appearance per category, its object rates and detector "
+                     "model), so it partly measures the ontology agreeing with itself." if up else ""), ""]
+    inputs = report.get("inputs") or {}
+    if inputs:
+        lines += ["| input | real or simulated, and from what |", "|---|---|"]
+        lines += [f"| {k} | {v} |" for k, v in inputs.items()]
+        lines.append("")
     m = report.get("models", {})
     if m:
         lines += [f"Knowledge and models: ontology `{m.get('ontology')}` ({m.get('ontology_source')}: learned tables "
@@ -824,13 +975,14 @@ def report_markdown(report: Mapping[str, Any]) -> str:
               "several pieces) gets the category of the true room most of its places lie in; *true rooms* are judged "
               "by the mapped room holding most of their places. Ablations re-infer the final map of each run with one "
               "component removed, so every variant is scored on the same rooms.", "",
-              "Caveats: objects are placed at random from the ontology's Poisson rates, so e.g. a double office "
-              "may hold one computer and look like a single office; the laser models see simulated scans of the "
-              "ground-truth maps; the room segmentation comes from the simulated run (doorway detection on the "
-              "laser), not from the COLD annotation; COLD has no object labels, so the object tables are the "
-              "ontology's (CogX / hand-set), not learned.", ""]
+              "Caveats: COLD has no object or appearance labels, so the independent world's looks and object "
+              "counts are a hand-set world model (see its provenance), and the ontology learns them from that world's "
+              "training floors; the laser models see simulated scans of the ground-truth maps; the room segmentation "
+              "comes from the simulated run (doorway detection on the laser), not from the COLD annotation.", ""]
     for name, agg in report["tests"].items():
-        lines += [f"## {name}", "", f"{agg['sequences']} sequences, {agg['rooms_scored']} scored mapped rooms.", ""]
+        kind = worlds.get(name)
+        tag = {"independent": " -- independent world (headline)", "matched": " -- UPPER BOUND (world drawn from the ontology under test)"}.get(kind, "")
+        lines += [f"## {name}{tag}", "", f"{agg['sequences']} sequences, {agg['rooms_scored']} scored mapped rooms.", ""]
         if "A" in agg["parts"] or "B" in agg["parts"]:
             bits = [f"part {p}: {s['true_rooms_correct']} / {s['true_rooms']} true rooms correct over {s['sequences']} "
                     f"sequences, every true room correct in {s['sequences_all_true_rooms_correct']} of them"
@@ -964,6 +1116,38 @@ def plot_summary(report: Mapping[str, Any], path: str | Path) -> Path:
     return path
 
 
+def _default_suite_jobs(models, out: Path, stem: str, *, quick: bool, seed: int, max_steps: int | None,
+                        sequences, saarbrucken_per_map: int, matched_world: bool, figures: bool, indep: dict) -> list[dict]:
+    """Jobs of the paper's suite: Stockholm floor 6 and Saarbrücken (independent world) and floor 6 again in
+    the matched world (see :func:`run_evaluation`)."""
+    floor6 = list(sequences) if sequences else test_sequences("Stockholm", floor="floor6")
+    if quick:
+        floor6 = floor6[:1] if sequences else ["floor6_cloudy_a1"]
+        max_steps = max_steps or 150
+        saarbrucken_per_map = 0
+        matched_world = False
+    known = set(test_sequences("Stockholm", floor="floor6"))
+    bad = [s for s in floor6 if s not in known]
+    if bad:
+        raise ProtocolError(f"not Stockholm floor-6 sequences: {bad}; known: {sorted(known)}")
+    jobs = [{"building": "Stockholm", "sequence": s, "models": models, "seed": seed, "max_steps": max_steps,
+             "test": "Stockholm floor 6", **indep} for s in floor6]
+    fig_seq = "floor6_cloudy_a1" if "floor6_cloudy_a1" in floor6 else floor6[0]
+    if figures:
+        for j in jobs:
+            if j["sequence"] == fig_seq:
+                j["figures_dir"] = str(out)
+                j["figure_prefix"] = f"{stem}_{fig_seq}_"
+    if saarbrucken_per_map:
+        jobs += [{"building": "Saarbrucken", "sequence": s, "models": models, "seed": seed, "max_steps": max_steps,
+                  "test": "Saarbrücken (trained on Stockholm)", **indep}
+                 for s in test_sequences("Saarbrucken", floor=None, limit_per_map=saarbrucken_per_map)]
+    if matched_world:
+        jobs += [{"building": "Stockholm", "sequence": s, "models": models, "seed": seed, "max_steps": max_steps,
+                  "world": "matched", "world_appearance": "typical", "test": MATCHED_TEST} for s in floor6]
+    return jobs
+
+
 def run_evaluation(
     out: str | Path,
     *,
@@ -974,55 +1158,84 @@ def run_evaluation(
     max_steps: int | None = None,
     sequences: Sequence[str] | None = None,
     saarbrucken_per_map: int = 2,
-    sampled_appearance: bool = True,
+    matched_world: bool = True,
+    world_model: str = DEFAULT_WORLD_MODEL,
     ontology_source: str = "learned",
     figures: bool = True,
     progress: bool = True,
+    train_building: str = TRAIN_BUILDING,
+    train_floors: Sequence[str] | None = None,
+    test_buildings: Sequence[str] | None = None,
+    per_map: int | None = 2,
 ) -> tuple[dict, dict[str, Path | None]]:
     """The whole protocol: models, batch of test sequences (:func:`semgraph.evaluation.run_batch`),
     aggregation, ``paper_eval.json`` / ``paper_eval.md`` and PNGs in ``out`` (``paper_eval_quick.*``
     with ``quick``: one floor-6 sequence truncated to 150 steps, 8 training places per sequence, no
-    Saarbrücken, no sampled-appearance set).  Test sets: Stockholm floor 6 (typical appearances),
-    Saarbrücken (``saarbrucken_per_map`` sequences per map, 0 skips), and Stockholm floor 6 with sampled
-    appearances (``sampled_appearance``).  Returns ``(report, {"json": .., "md": .., "summary_png": .., ...})``."""
+    Saarbrücken, no matched-world set).  Test sets, all but the last in the *independent* world (room
+    looks, objects and detector rates from the world model ``world_model``, the headline): Stockholm
+    floor 6, Saarbrücken (``saarbrucken_per_map`` sequences per map, 0 skips), and -- with
+    ``matched_world`` -- Stockholm floor 6 in the *matched* world (drawn from the ontology under test:
+    an upper bound, not a result).  ``train_building`` / ``train_floors`` / ``test_buildings`` choose
+    another split (any COLD-layout building under the data root; training maps default to the paper's
+    floors for Stockholm and all maps elsewhere; test sequences are every sequence of a test building
+    not on a training map, at most ``per_map`` per map); the files are then ``eval_<train>_to_<test>.*``.
+    Returns ``(report, {"json": .., "md": .., "summary_png": .., ...})``."""
     import platform
     import sys
 
     from semgraph.evaluation import run_batch
 
+    from semgraph.datasets import cold
+
     t0 = time.perf_counter()
     out = Path(out)
+    try:
+        train_b = cold._building(train_building)
+        test_bs = None if test_buildings is None else [cold._building(b) for b in test_buildings]
+    except ValueError as exc:
+        raise ProtocolError(str(exc)) from None
+    floors = list(train_floors) if train_floors else default_train_floors(train_b)
+    custom = test_bs is not None or train_b != TRAIN_BUILDING or train_floors is not None
+    if custom and not test_bs:
+        raise ProtocolError(f"training on {train_b} {floors}: name the test building(s) (--test BUILDING)")
     out.mkdir(parents=True, exist_ok=True)
     stem = "paper_eval_quick" if quick else "paper_eval"
+    if custom:
+        stem = (f"eval_{train_b}_to_{'_'.join(test_bs)}" + ("_quick" if quick else "")).lower()
     train_places = 8 if quick else 40
-    models = load_or_train_models(ontology_source=ontology_source, max_places_per_sequence=train_places,
+    models = load_or_train_models(building=train_b, floors=tuple(floors), ontology_source=ontology_source,
+                                  max_places_per_sequence=train_places, world="independent", world_model=world_model,
                                   progress=progress)
     t_models = time.perf_counter() - t0
-    floor6 = list(sequences) if sequences else test_sequences("Stockholm", floor="floor6")
-    if quick:
-        floor6 = floor6[:1] if sequences else ["floor6_cloudy_a1"]
-        max_steps = max_steps or 150
-        saarbrucken_per_map = 0
-        sampled_appearance = False
-    known = set(test_sequences("Stockholm", floor="floor6"))
-    bad = [s for s in floor6 if s not in known]
-    if bad:
-        raise ProtocolError(f"not Stockholm floor-6 sequences: {bad}; known: {sorted(known)}")
-    jobs = [{"building": "Stockholm", "sequence": s, "models": models, "seed": seed, "max_steps": max_steps,
-             "test": "Stockholm floor 6"} for s in floor6]
-    fig_seq = "floor6_cloudy_a1" if "floor6_cloudy_a1" in floor6 else floor6[0]
-    if figures:
-        for j in jobs:
-            if j["sequence"] == fig_seq:
-                j["figures_dir"] = str(out)
-                j["figure_prefix"] = f"{stem}_{fig_seq}_"
-    if saarbrucken_per_map:
-        jobs += [{"building": "Saarbrucken", "sequence": s, "models": models, "seed": seed, "max_steps": max_steps,
-                  "test": "Saarbrücken (trained on Stockholm)"}
-                 for s in test_sequences("Saarbrucken", floor=None, limit_per_map=saarbrucken_per_map)]
-    if sampled_appearance:
-        jobs += [{"building": "Stockholm", "sequence": s, "models": models, "seed": seed, "max_steps": max_steps,
-                  "world_appearance": "sampled", "test": "Stockholm floor 6, sampled appearances"} for s in floor6]
+    indep = {"world": "independent", "world_model": world_model}
+    if custom:
+        if quick:
+            max_steps = max_steps or 150
+        train_keys = {cold.groundtruth_key(train_b, f) for f in floors}
+        jobs = []
+        for b in test_bs:
+            seqs = test_sequences(b, floor=None, limit_per_map=None if quick else per_map)
+            if b == train_b:
+                seqs = [q for q in seqs if cold.groundtruth_key(b, q) not in train_keys]
+            if sequences:
+                seqs = [q for q in seqs if q in set(sequences)]
+            if quick:
+                seqs = seqs[:1]
+            if not seqs:
+                raise ProtocolError(f"no {b} test sequences left (training maps {sorted(train_keys)} excluded)")
+            name = f"{b} (trained on {train_b} {', '.join(sorted(train_keys))})"
+            jobs += [{"building": b, "sequence": q, "models": models, "seed": seed, "max_steps": max_steps,
+                      "test": name, **indep} for q in seqs]
+        if figures and jobs:
+            jobs[0]["figures_dir"] = str(out)
+            jobs[0]["figure_prefix"] = f"{stem}_{jobs[0]['sequence']}_"
+        matched_world = False
+    else:
+        jobs = _default_suite_jobs(models, out, stem, quick=quick, seed=seed, max_steps=max_steps, sequences=sequences,
+                                   saarbrucken_per_map=saarbrucken_per_map, matched_world=matched_world,
+                                   figures=figures, indep=indep)
+        if quick:
+            max_steps = max_steps or 150
     t1 = time.perf_counter()
     results = run_batch(evaluate_sequence, jobs, workers=workers, ray_address=ray_address, progress=progress)
     t_batch = time.perf_counter() - t1
@@ -1041,6 +1254,9 @@ def run_evaluation(
     if not tests:
         raise ProtocolError("every evaluation job failed: " + "; ".join(f"{f['sequence']}: {f['error']}" for f in failed))
     cmd = "semgraph eval" + (" --quick" if quick else "") + f" --workers {workers}" + (f" --ray {ray_address}" if ray_address else "")
+    if custom:
+        cmd += f" --train {train_b}" + (f" --train-floors {' '.join(train_floors)}" if train_floors else "") + \
+            f" --test {' '.join(test_bs)}"
     report = {
         "command": cmd,
         "command_note": f"Generated by `{cmd}` (equivalently `python benchmarks/paper_eval.py`).",
@@ -1048,6 +1264,8 @@ def run_evaluation(
         "seed": seed,
         "max_steps": max_steps,
         "paper_floor6": PAPER_FLOOR6,
+        "inputs": input_provenance(world_model),
+        "worlds": {name: ("matched" if name == MATCHED_TEST else "independent") for name in tests},
         "models": models.info,
         "tests": tests,
         "failed_jobs": failed,

@@ -279,6 +279,7 @@ def test_eval_passes_workers_and_ray_address_to_run_batch(shared_data, tmp_path,
     assert main(["eval", "--workers", "2", "--ray", "ray://head:10001", "--quiet", "-o", str(tmp_path)]) == 2
     assert seen["fn"] is ep.evaluate_sequence and seen["workers"] == 2 and seen["ray"] == "ray://head:10001"
     tests = [j["test"] for j in seen["jobs"]]
-    assert tests.count("Stockholm floor 6") == 18 == tests.count("Stockholm floor 6, sampled appearances")
+    assert tests.count("Stockholm floor 6") == 18 == tests.count(ep.MATCHED_TEST)
+    assert {j["world"] for j in seen["jobs"] if j["test"] != ep.MATCHED_TEST} == {"independent"}
     assert tests.count("Saarbrücken (trained on Stockholm)") == 8
     assert sum("figures_dir" in j for j in seen["jobs"]) == 1

@@ -1,8 +1,10 @@
 """``semgraph eval``: reproduce the paper-protocol tables (``benchmarks/results/paper_eval.{json,md}``).
 
 Trains (or loads from the cache) the protocol's ontology and laser models on COLD Stockholm floors
-4, 5 and 7, then maps every floor-6 sequence (rooms with their category's typical appearance, and again
-with appearances sampled from the ontology) and the Saarbrücken test sequences in parallel worker
+4, 5 and 7, then maps every floor-6 sequence and the Saarbrücken test sequences in the *independent*
+world (room looks, objects and detector rates from a world-model file, ``--world-model``; the headline)
+and the floor-6 sequences again in the *matched* world (drawn from the ontology under test: an upper
+bound) in parallel worker
 processes (:func:`semgraph.evaluation.run_batch`; on a Ray cluster with ``--ray ADDRESS``), scores
 them (:mod:`semgraph.evaluation_protocol`) and writes JSON, a markdown report and PNG figures to the
 output folder.  ``--quick``: one short floor-6 sequence, a small training set, no Saarbrücken (a smoke
@@ -34,10 +36,22 @@ def register(subparsers) -> None:
                    help="Stockholm floor-6 sequences to test (default: all of them)")
     p.add_argument("--saarbrucken-per-map", type=int, default=2,
                    help="Saarbrücken sequences per ground-truth map (0: skip; default: %(default)s)")
-    p.add_argument("--no-sampled-appearance", action="store_true",
-                   help="skip the floor-6 test set whose rooms show appearances sampled from the ontology")
+    p.add_argument("--no-matched-world", action="store_true",
+                   help="skip the floor-6 upper-bound test set in the matched world (drawn from the ontology under test)")
+    p.add_argument("--world-model", default="office_world",
+                   help="world model (shipped name or YAML path) of the independent world (default: %(default)s)")
     p.add_argument("--ontology-source", choices=("learned", "office"), default="learned",
                    help="ontology tables learned on floors 4/5/7 (default) or ontology/office.yaml as shipped")
+    p.add_argument("--train", metavar="BUILDING", default="Stockholm",
+                   help="COLD building to learn the ontology and laser models on (any building folder of the COLD "
+                   "layout under the data root; default: %(default)s)")
+    p.add_argument("--train-floors", nargs="+", metavar="MAP", default=None,
+                   help="ground-truth maps of --train to learn on (default: floors 4 5 7 for Stockholm, all maps otherwise)")
+    p.add_argument("--test", nargs="+", metavar="BUILDING", default=None,
+                   help="test building(s) instead of the paper's suite (every sequence not on a training map, "
+                   "--per-map per map); writes eval_<train>_to_<test>.{json,md}")
+    p.add_argument("--per-map", type=int, default=2,
+                   help="with --test: sequences per ground-truth map (0: all; default: %(default)s)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("-o", "--out", default="benchmarks/results", help="output folder (default: %(default)s)")
@@ -54,13 +68,17 @@ def run(args) -> int:
         raise CLIError(f"--max-steps must be >= 1, got {args.max_steps}")
     if args.saarbrucken_per_map < 0:
         raise CLIError(f"--saarbrucken-per-map must be >= 0, got {args.saarbrucken_per_map}")
+    if args.per_map < 0:
+        raise CLIError(f"--per-map must be >= 0, got {args.per_map}")
     try:
         report, paths = run_evaluation(Path(args.out), quick=args.quick, workers=args.workers, ray_address=args.ray,
                                        seed=args.seed, max_steps=args.max_steps, sequences=args.sequences,
                                        saarbrucken_per_map=args.saarbrucken_per_map,
-                                       sampled_appearance=not args.no_sampled_appearance,
+                                       matched_world=not args.no_matched_world, world_model=args.world_model,
                                        ontology_source=args.ontology_source, figures=not args.no_figures,
-                                       progress=not args.quiet)
+                                       progress=not args.quiet, train_building=args.train,
+                                       train_floors=args.train_floors, test_buildings=args.test,
+                                       per_map=args.per_map or None)
     except ProtocolError as exc:
         raise CLIError(str(exc)) from None
     print(paths["md"].read_text())

@@ -24,10 +24,11 @@ def register(subparsers) -> argparse.ArgumentParser:
             "normalise (Pronobis & Jensfelt, ICRA 2012). Writes a validated ontology YAML."
         ),
     )
-    p.add_argument("--cold", metavar="BUILDING", help="COLD building: Stockholm or Saarbrucken")
+    p.add_argument("--cold", "--train", dest="cold", metavar="BUILDING",
+                   help="COLD building to learn from: any building folder of the COLD layout under the data root")
     p.add_argument(
-        "--floors", nargs="+", metavar="N",
-        help="COLD ground-truth maps to use (Stockholm floors 4 5 6 7, Saarbrucken sequences 1-4; default all)",
+        "--floors", "--train-floors", dest="floors", nargs="+", metavar="N",
+        help="COLD ground-truth maps to use (e.g. Stockholm floors 4 5 7, Saarbrucken seq1; default all)",
     )
     p.add_argument("--floorplans", metavar="TYPE", choices=["OFFICE", "SCHOOL", "office", "school"],
                    help="annotated floor plans of this building type")
@@ -64,7 +65,10 @@ def handler(args) -> int:
         raise CLIError("give --cold BUILDING and/or --floorplans TYPE")
     maps = []
     if args.cold:
-        maps += annotated_maps_from_cold(args.cold, args.floors)
+        try:
+            maps += annotated_maps_from_cold(args.cold, args.floors)
+        except ValueError as exc:  # unknown building or map
+            raise CLIError(f"--cold {args.cold}: {exc}") from None
     if args.floorplans:
         from semgraph.datasets.floorplans import list_floorplans, load_floorplan
 
@@ -76,8 +80,17 @@ def handler(args) -> int:
     if args.categories != "native":
         base = load_ontology(args.categories)
         cmap = {}
-        if args.cold:
-            cmap.update(COLD_TO_OFFICE if base.name == "office" else {})
+        if args.cold and base.name == "office":
+            from semgraph.ontology.learning import UnmappedCategoryError, cold_category
+
+            cmap.update(COLD_TO_OFFICE)
+            try:  # every COLD code is mapped or documented as uncategorised
+                for m in maps[: len(maps)]:
+                    for rid, r in m.rooms.items():
+                        if m.source and "cold" in m.source.lower() or not args.floorplans:
+                            cold_category(r.category, f"{m.name} room {rid}")
+            except UnmappedCategoryError as exc:
+                raise CLIError(str(exc)) from None
         if args.floorplans:
             cmap.update(FLOORPLAN_TO_OFFICE if base.name == "office" else {})
         if not cmap:

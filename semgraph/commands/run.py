@@ -30,20 +30,31 @@ def register(subparsers) -> None:
         "paper's protocol (COLD Stockholm floors 4/5/7), and write the map JSON, figures and a scored report.",
     )
     p.add_argument("--world", choices=("cold", "floorplan"), default="cold", help="data set (default: %(default)s)")
-    p.add_argument("--building", default="Stockholm", help="COLD building: Stockholm or Saarbrucken (default: %(default)s)")
+    p.add_argument("--building", "--test", dest="building", default="Stockholm",
+                   help="COLD building to run in: any building folder of the COLD layout under the data root "
+                   "(default: %(default)s)")
     p.add_argument("--sequence", default="floor6_cloudy_a1", help="COLD sequence (default: %(default)s)")
     p.add_argument("--floorplan", help="annotated floor-plan XML (with --world floorplan; default: the bundled Off-2)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the simulation")
     p.add_argument("--max-steps", type=int, default=None, help="stop after this many steps")
     p.add_argument("--assertions", type=float, default=0.0, metavar="P",
                    help="probability of a human category assertion on entering a room (default: 0)")
+    p.add_argument("--simulated-world", choices=("independent", "matched"), default="independent",
+                   help="COLD worlds: room looks, objects and detector rates from the world model (independent, "
+                   "default) or drawn from the ontology under test (matched: an upper bound)")
+    p.add_argument("--world-model", default="office_world",
+                   help="world model of the independent world (shipped name or YAML path; default: %(default)s)")
     p.add_argument("--appearance", choices=("typical", "sampled"), default="typical",
-                   help="rooms show their category's most probable appearance (default) or one sampled from the "
-                   "ontology (COLD worlds)")
+                   help="matched world / floor plans: rooms show their category's most probable appearance (default) "
+                   "or one sampled from the ontology")
+    p.add_argument("--train", metavar="BUILDING", default="Stockholm",
+                   help="COLD building the ontology and laser models are learned on (default: %(default)s)")
+    p.add_argument("--train-floors", nargs="+", metavar="MAP", default=None,
+                   help="ground-truth maps of --train (default: floors 4 5 7 for Stockholm, all maps otherwise)")
     p.add_argument("--ontology-source", choices=("learned", "office"), default="learned",
                    help="learned tables from COLD floors 4/5/7 on top of 'office', or 'office' as shipped")
     p.add_argument("--train-places", type=int, default=40,
-                   help="training places per COLD sequence for the laser models (default: %(default)s)")
+                   help="training places per COLD sequence for the laser models (0: all; default: %(default)s)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("-o", "--out", default="semgraph-run-output", help="output folder (default: %(default)s)")
@@ -64,8 +75,9 @@ def _check(args) -> None:
 
         try:
             known = cold.list_sequences(args.building)
+            cold.list_sequences(args.train)
         except (OSError, ValueError, KeyError) as exc:  # missing data or unknown building
-            raise CLIError(f"--building {args.building}: {exc}") from None
+            raise CLIError(f"--building/--train: {exc}") from None
         if args.sequence not in known:
             raise CLIError(f"--sequence {args.sequence!r} is not a COLD {args.building} sequence; known: "
                            f"{', '.join(known)}")
@@ -104,14 +116,25 @@ def run(args) -> int:
     t_start = time.perf_counter()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    models = ep.load_or_train_models(ontology_source=args.ontology_source, max_places_per_sequence=args.train_places,
-                                     progress=not args.quiet)
-    if args.world == "cold":
-        srun = ep.run_sequence(args.building, args.sequence, models, seed=args.seed, max_steps=args.max_steps,
-                               assertion_probability=args.assertions, world_appearance=args.appearance,
-                               progress=not args.quiet)
-        source = f"COLD {args.building} {args.sequence}"
-    else:
+    from semgraph.datasets import cold
+    from semgraph.simulation import SimulationError
+
+    train = cold._building(args.train)
+    floors = tuple(args.train_floors) if args.train_floors else tuple(ep.default_train_floors(train))
+    try:
+        models = ep.load_or_train_models(building=train, floors=floors, ontology_source=args.ontology_source,
+                                         max_places_per_sequence=args.train_places or None, world="independent",
+                                         world_model=args.world_model, progress=not args.quiet)
+        if args.world == "cold":
+            srun = ep.run_sequence(args.building, args.sequence, models, seed=args.seed, max_steps=args.max_steps,
+                                   assertion_probability=args.assertions, world_appearance=args.appearance,
+                                   world=args.simulated_world, world_model=args.world_model, progress=not args.quiet)
+            source = f"COLD {args.building} {args.sequence} ({args.simulated_world} world)"
+    except (ep.ProtocolError, SimulationError, ValueError) as exc:
+        from semgraph.cli import CLIError
+
+        raise CLIError(str(exc)) from None
+    if args.world != "cold":
         robot = _floorplan_robot(args, models)
         srun = ep.run_robot(robot, models, progress=not args.quiet, label=("floorplan", Path(robot.world.source).stem))
         source = f"floor plan {robot.world.source}"
@@ -123,10 +146,14 @@ def run(args) -> int:
     figures = [] if args.no_figures else ep.write_run_figures(srun, out)
     agg = ep.aggregate([scores], prior=models.ontology.category_prior()) if scores["rooms"] else None
     seconds = time.perf_counter() - t_start
-    report = {"source": source, "seed": args.seed, "models": models.info, "summary": scores["map_summary"],
+    report = {"source": source, "seed": args.seed, "models": models.info,
+              "inputs": ep.input_provenance(args.world_model) if args.world == "cold" else
+              {"world": "floor plan rooms and outlines REAL (annotated plan); looks and objects SIMULATED from the "
+                        "ontology (matched world)"}, "summary": scores["map_summary"],
               "sequence": scores, "aggregate": agg, "seconds_total": seconds, "figures": [str(f) for f in figures]}
     (out / "report.json").write_text(json.dumps(report, indent=1, default=float))
-    lines = [f"semgraph run -- {source} (seed {args.seed}; SIMULATION: real map and route, simulated sensors)",
+    lines = [f"semgraph run -- {source} (seed {args.seed}; SIMULATION: real map and route, simulated sensors; "
+             f"models learned on COLD {train} {', '.join(floors)})",
              f"summary: {json.dumps(scores['map_summary'])}"]
     if agg is not None:
         full = agg["variants"]["full"]

@@ -2,9 +2,12 @@
 
 Files (see the *cold* section of ``../shared/data/README.md``)::
 
-    cold/cold-topomaps/{Stockholm,Saarbrucken}/<seq>/nodes.dat    one place node per line (34 fields)
-    cold/cold-topomaps/{Stockholm,Saarbrucken}/<seq>/rooms.dat    "node_id room_id" per line
-    cold/cold-groundtruth/<building>/groundtruth/<floorN|seqN>/{labels.json,map.png,map.yaml}
+    cold/cold-topomaps/<building>/<seq>/nodes.dat    one place node per line (34 fields)
+    cold/cold-topomaps/<building>/<seq>/rooms.dat    "node_id room_id" per line
+    cold/cold-groundtruth/<building>/groundtruth/<map>/{labels.json,map.png,map.yaml}
+
+Any building folder of this layout works (Stockholm and Saarbrücken ship; :func:`list_buildings`
+finds the others); the sequence -> map naming is read from the folders (:func:`groundtruth_key`).
     cold/categories/{full,simple,binary,six_stockholm,seven_stockholm,ten_stockholm}.yaml
 
 Coordinate frames (verified on the real data, see ``tests/test_datasets_cold.py``):
@@ -51,6 +54,7 @@ __all__ = [
     "RoomId",
     "assemble_outline",
     "groundtruth_key",
+    "list_buildings",
     "list_groundtruth",
     "list_sequences",
     "load_categories",
@@ -61,15 +65,9 @@ __all__ = [
     "sequence_dir",
 ]
 
-#: Building folder names as stored in the data (Freiburg is held out).
+#: The building folders of the shared data (Freiburg is held out).  Any other folder of the COLD
+#: layout under the data root works too (:func:`list_buildings`).
 BUILDINGS = ("Stockholm", "Saarbrucken")
-
-_BUILDING_ALIASES = {
-    "stockholm": "Stockholm",
-    "saarbrucken": "Saarbrucken",
-    "saarbruecken": "Saarbrucken",
-    "saarbrücken": "Saarbrucken",
-}
 
 #: Human-readable names of the COLD place / room category codes (from the comments of ``full.yaml``
 #: and the COLD documentation).
@@ -110,15 +108,46 @@ _N_VIEWS = 8
 # paths
 
 
+def _fold(name: str) -> str:
+    """Case- and accent-folded building name (``"Saarbrücken"`` / ``"saarbruecken"`` -> ``"saarbrucken"``)."""
+    import unicodedata
+
+    key = str(name).strip().lower().replace("ue", "u").replace("oe", "o").replace("ae", "a")
+    key = unicodedata.normalize("NFKD", key)
+    return "".join(c for c in key if not unicodedata.combining(c))
+
+
+def list_buildings() -> list[str]:
+    """Building folders of the COLD layout under the data root: every folder of ``cold/cold-topomaps``
+    holding at least one ``<sequence>/nodes.dat``, or of ``cold/cold-groundtruth`` holding a
+    ``groundtruth`` folder (sorted).  Empty when the data is absent."""
+    from semgraph.config import data_root
+
+    root = data_root()
+    if root is None:
+        return []
+    out = set()
+    topo, gt = root / "cold" / "cold-topomaps", root / "cold" / "cold-groundtruth"
+    if topo.is_dir():
+        out |= {p.name for p in topo.iterdir() if p.is_dir() and any((q / "nodes.dat").is_file() for q in p.iterdir() if q.is_dir())}
+    if gt.is_dir():
+        out |= {p.name for p in gt.iterdir() if (p / "groundtruth").is_dir()}
+    return sorted(out)
+
+
 def _building(name: str) -> str:
-    key = str(name).strip().lower()
-    if key not in _BUILDING_ALIASES:
-        raise ValueError(f"unknown COLD building {name!r}; expected one of {', '.join(BUILDINGS)}")
-    return _BUILDING_ALIASES[key]
+    """The folder name of a COLD building, matched case- and accent-insensitively against the folders
+    found under the data root (:func:`list_buildings`; the two shipped names when the data is absent)."""
+    found = list_buildings() or list(BUILDINGS)
+    key = _fold(name)
+    for b in found:
+        if _fold(b) == key:
+            return b
+    raise ValueError(f"unknown COLD building {name!r}; found under the data root: {', '.join(found)}")
 
 
 def list_sequences(building: str) -> list[str]:
-    """Sorted names of the topological-map sequences of ``building`` (``"Stockholm"`` / ``"Saarbrucken"``).
+    """Sorted names of the topological-map sequences of ``building`` (any folder of the COLD layout).
 
     >>> list_sequences("Stockholm")[:2]    # doctest: +SKIP
     ['floor4_cloudy_a1', 'floor4_cloudy_a2']
@@ -132,19 +161,41 @@ def sequence_dir(building: str, sequence: str) -> Path:
     return require_data("cold", "cold-topomaps", _building(building), str(sequence))
 
 
-def groundtruth_key(building: str, floor_or_seq: str | int) -> str:
-    """Name of the ground-truth folder for a floor, sequence id or full sequence name.
+def _maps_or_none(building: str) -> list[str] | None:
+    try:
+        return list_groundtruth(building)
+    except DataNotFoundError:
+        return None
 
-    Stockholm: ``4``, ``"4"``, ``"floor4"``, ``"floor4_cloudy_a1"``, ``"floor6_base_night_b"`` -> ``"floor4"`` / ``"floor6"``.
-    Saarbrücken: ``1``, ``"seq1"``, ``"seq1_cloudy2"`` -> ``"seq1"``.
+
+def groundtruth_key(building: str, floor_or_seq: str | int) -> str:
+    """Name of the ground-truth map of a floor, map number or sequence name, found from the data.
+
+    The map of a sequence is the ground-truth folder whose name is the sequence name or its prefix up to
+    an underscore (``floor6_base_cloudy_a1`` -> ``floor6``, ``seq3_sunny2`` -> ``seq3``, ``lab_part1_run2``
+    -> ``lab_part1`` when that folder exists); a bare number ``n`` (or ``"4"``, ``"floor4"``) names the
+    map whose name ends in that number.  Without the data on disk the shipped buildings' conventions
+    (``floorN`` for Stockholm, ``seqN`` for Saarbrücken) are used.
     """
     b = _building(building)
     s = str(floor_or_seq).strip()
-    prefix = "floor" if b == "Stockholm" else "seq"
-    m = re.fullmatch(r"(?:floor|seq)?(\d+)(?:_.*)?", s)
-    if not m:
-        raise ValueError(f"cannot tell the {b} ground-truth map from {floor_or_seq!r} (expected e.g. {prefix}4)")
-    return f"{prefix}{int(m.group(1))}"
+    maps = _maps_or_none(b)
+    if maps is None:  # no data: the two shipped buildings' naming
+        prefix = "floor" if b == "Stockholm" else "seq"
+        maps = [f"{prefix}{i}" for i in range(1, 10)]
+    if s in maps:
+        return s
+    parts = s.split("_")
+    for k in range(len(parts) - 1, 0, -1):
+        head = "_".join(parts[:k])
+        if head in maps:
+            return head
+    m = re.fullmatch(r"[A-Za-z]*(\d+)(?:_.*)?", s)
+    if m:
+        hits = [g for g in maps if re.fullmatch(rf"[A-Za-z_]*0*{int(m.group(1))}", g)]
+        if len(hits) == 1:
+            return hits[0]
+    raise ValueError(f"cannot tell the {b} ground-truth map from {floor_or_seq!r}; maps: {', '.join(maps)}")
 
 
 def list_groundtruth(building: str) -> list[str]:

@@ -42,11 +42,16 @@ __all__ = [
     "AnnotatedMap",
     "AnnotatedRoom",
     "COLD_TO_OFFICE",
+    "COLD_UNCATEGORISED",
     "FLOORPLAN_TO_OFFICE",
+    "UnmappedCategoryError",
+    "cold_category",
     "CooccurrenceCounts",
     "annotated_map_from_floorplan",
     "annotated_maps_from_cold",
+    "RoomObservation",
     "count_cooccurrences",
+    "learn_appearance_objects",
     "learn_ontology",
     "rectangle_dims",
     "shape_of",
@@ -57,9 +62,16 @@ SHAPE_VALUES = ("elongated", "rectangular", "square")
 SIZE_VALUES = ("small", "medium", "large")
 DOORWAY_VALUES = ("doorway", "no_doorway")
 
-#: COLD room codes -> categories of ``ontology/office.yaml`` (codes not listed are dropped).
+#: COLD room codes -> categories of ``ontology/office.yaml``.  Every COLD code is either here or in
+#: :data:`COLD_UNCATEGORISED` (with the reason); :func:`cold_category` fails on any other code.  Codes
+#: mapped with a reason: ``MPO`` / ``LO`` (multi-person / large office) -> double office (COLD's own
+#: ``categories/full.yaml`` puts them in one class, the office for more than one person); ``LMR`` / ``CF``
+#: -> conference hall; ``TR`` (terminal room) and ``LAB`` (generic lab) -> computer lab; ``OF``
+#: (office of unspecified kind) -> single office, the most frequent office kind in COLD; ``ST``
+#: (stairs) -> hallway (``full.yaml`` groups stairs with corridors: a passage).
 COLD_TO_OFFICE: dict[str, str] = {
     "CR": "hallway",
+    "ST": "hallway",
     "AT": "anteroom",
     "BA": "bathroom",
     "KT": "kitchen",
@@ -67,12 +79,50 @@ COLD_TO_OFFICE: dict[str, str] = {
     "LMR": "conference_hall",
     "CF": "conference_hall",
     "1PO": "single_office",
+    "OF": "single_office",
     "2PO": "double_office",
     "MPO": "double_office",
+    "LO": "double_office",
     "PRO": "professors_office",
     "RL": "robot_lab",
     "TR": "computer_lab",
+    "LAB": "computer_lab",
 }
+
+#: COLD codes deliberately given no room category of the office ontology, with the reason.  Such rooms
+#: are mapped and simulated (the world model gives them looks and objects) but not scored; reports
+#: count them per code.
+COLD_UNCATEGORISED: dict[str, str] = {
+    "DW": "doorway region: the model treats doorways as a place property (doorway / no doorway), not as rooms",
+    "UN": "unknown: nodes without a room label",
+    "OC": "occluded: nodes whose view is blocked",
+    "EV": "elevator cabin (about 2 x 2 m): none of the paper's 11 room categories; not scored",
+    "PT": "printer room: a service room outside the paper's 11 room categories; not scored",
+    "PA": "printer area (a printer niche of a corridor): outside the paper's 11 room categories; not scored",
+    "UT": "utility room: outside the paper's 11 room categories; not scored",
+    "WS": "workshop: outside the paper's 11 room categories; not scored",
+    "LR": "living room (a home mock-up of COLD Stockholm floor 7): outside the paper's 11 office categories; not scored",
+}
+
+
+class UnmappedCategoryError(ValueError):
+    """A data-set room code that maps to no ontology category and is not documented as uncategorised."""
+
+
+def cold_category(code: str, where: str = "", category_map: Mapping[str, str | None] | None = None) -> str | None:
+    """Ontology category of a COLD room ``code`` (``category_map``, default :data:`COLD_TO_OFFICE`), ``None``
+    for the codes of :data:`COLD_UNCATEGORISED`; raises :class:`UnmappedCategoryError` naming the code
+    (and ``where``) for any other code."""
+    cmap = COLD_TO_OFFICE if category_map is None else category_map
+    if code in cmap:
+        return cmap[code]
+    if code in COLD_UNCATEGORISED:
+        return None
+    raise UnmappedCategoryError(
+        f"{where + ': ' if where else ''}COLD room code {code!r} maps to no ontology category; add it to "
+        f"semgraph.ontology.learning.COLD_TO_OFFICE (or to COLD_UNCATEGORISED with the reason). Known: "
+        f"{', '.join(sorted(cmap))}; uncategorised: {', '.join(sorted(COLD_UNCATEGORISED))}")
+
 
 #: Floor-plan labels -> categories of ``ontology/office.yaml`` (labels not listed are dropped).
 FLOORPLAN_TO_OFFICE: dict[str, str] = {
@@ -438,4 +488,78 @@ def learn_ontology(
         provenance=provenance,
         description=description or f"learned from {len(maps)} annotated maps",
     )
+    return onto.validate()
+
+
+# --------------------------------------------------------------------------------------------------
+# appearance and object tables from annotated rooms
+
+
+@dataclass(frozen=True)
+class RoomObservation:
+    """What the annotation of one training room says: its ontology ``category``, its general
+    ``appearance`` value (or ``None``) and its object ``counts`` ``{class: n}`` (classes left out: 0)."""
+
+    category: str
+    appearance: str | None
+    counts: Mapping[str, int]
+
+
+def learn_appearance_objects(base: Ontology, rooms: Sequence[RoomObservation], *, alpha: float = 2.0,
+                             name: str | None = None, source: str = "") -> Ontology:
+    """``base`` with P(appearance | category) and the object rates re-estimated from annotated rooms.
+
+    Per category with ``n`` annotated rooms (conjugate updates, ``base`` acting as ``alpha`` pseudo-rooms):
+    appearance row ``(counts + alpha * base_row) / (n + alpha)``; object Poisson rate
+    ``lambda = (sum of counts + alpha * base_lambda) / (n + alpha)`` (a Gamma prior of mean ``base_lambda``
+    worth ``alpha`` rooms).  Categories without annotated rooms keep ``base``'s values.  The detector
+    models and everything else are kept.  ``source`` is recorded in the provenance.
+    """
+    import copy
+    import math
+
+    from semgraph.ontology.schema import ObjectRate, ObjectSpec
+
+    if alpha <= 0:
+        raise ValueError(f"alpha (prior weight in rooms) must be > 0, got {alpha}")
+    cats = base.category_names
+    n = np.zeros(len(cats))
+    for r in rooms:
+        n[base.category_index(r.category)] += 1
+    onto = copy.deepcopy(base)
+    if "appearance" in base.property_names:
+        vals = base.property_values("appearance")
+        table = np.asarray(base.property_table("appearance"), dtype=float)
+        table = table / table.sum(axis=1, keepdims=True)
+        counts = np.zeros_like(table)
+        for r in rooms:
+            if r.appearance is not None:
+                counts[base.category_index(r.category), base.value_index("appearance", r.appearance)] += 1
+        spec = onto.properties["appearance"]
+        rows = dict(spec.given_category)
+        for i, c in enumerate(cats):
+            k = counts[i].sum()
+            if k > 0:
+                rows[c] = _row_dict(vals, (counts[i] + alpha * table[i]) / (k + alpha))
+        onto.properties["appearance"] = PropertySpec("appearance", list(vals), dict(spec.default), rows,
+                                                     description=f"(room looks + {alpha:g} x base row) / (n + {alpha:g}) "
+                                                                 f"per category; base: {base.name}")
+    for o in base.object_names:
+        lam0 = np.asarray(base.object_rate(o), dtype=float)
+        tot = np.zeros(len(cats))
+        for r in rooms:
+            tot[base.category_index(r.category)] += int(r.counts.get(o, 0))
+        old = onto.objects[o]
+        given = dict(old.given_category)
+        for i, c in enumerate(cats):
+            if n[i] > 0:
+                prior = lam0[i] if math.isfinite(lam0[i]) else 10.0
+                given[c] = ObjectRate(lam=_round((tot[i] + alpha * prior) / (n[i] + alpha)))
+        onto.objects[o] = ObjectSpec(old.name, old.default, given, old.detector, old.label, list(old.synonyms),
+                                     old.description)
+    onto.name = name or f"{base.name}_objects"
+    onto.provenance = {**base.provenance, "appearance_objects": {
+        "learned_by": "semgraph.ontology.learning.learn_appearance_objects", "alpha_rooms": alpha,
+        "source": source, "rooms_per_category": {c: int(k) for c, k in zip(cats, n) if k > 0}}}
+    onto.clear_cache()
     return onto.validate()

@@ -15,7 +15,7 @@ import warnings
 
 import numpy as np
 
-__all__ = ["object_rate_table", "place_objects", "sample_object_counts"]
+__all__ = ["object_rate_table", "place_object_counts", "place_objects", "sample_object_counts"]
 
 
 def object_rate_table(onto) -> np.ndarray:
@@ -41,18 +41,33 @@ def sample_object_counts(onto, category: str, rng: np.random.Generator, max_per_
 
 def place_objects(world, onto, rng: np.random.Generator, *, min_clearance: float = 0.25,
                   max_per_class: int | None = 6) -> tuple:
-    """Objects for every categorised room of ``world`` (see the module docstring); ids start at 0."""
+    """Objects for every categorised room of ``world`` from the ontology's Poisson rates (see the module
+    docstring); ids start at 0.  This is the *matched* world (drawn from the model); a world model
+    (:mod:`semgraph.simulation.world_model`) is the independent alternative."""
+    rates = object_rate_table(onto)
+
+    def counts_for(room):
+        if room.category is None:
+            return None
+        return sample_object_counts(onto, room.category, rng, max_per_class, rates)
+
+    return place_object_counts(world, counts_for, rng, min_clearance=min_clearance)
+
+
+def place_object_counts(world, counts_for, rng: np.random.Generator, *, min_clearance: float = 0.25) -> tuple:
+    """Objects for every room of ``world``: ``counts_for(room)`` returns ``{class: count}`` (or ``None`` /
+    ``{}``: no objects); each instance goes to a uniformly drawn free pixel of the room with clearance
+    >= ``min_clearance`` metres (see the module docstring).  Rooms in sorted id order; ids start at 0."""
     from semgraph.simulation.world import WorldObject
 
     if min_clearance < 0:
         raise ValueError(f"min_clearance must be >= 0 metres, got {min_clearance!r}")
     objects = []
-    rates = object_rate_table(onto)
     for rid in sorted(world.rooms):
         room = world.rooms[rid]
-        if room.category is None:
+        counts = counts_for(room)
+        if not counts:
             continue
-        counts = sample_object_counts(onto, room.category, rng, max_per_class, rates)
         total = sum(counts.values())
         if total == 0:
             continue
@@ -65,8 +80,8 @@ def place_objects(world, onto, rng: np.random.Generator, *, min_clearance: float
             warnings.warn(f"room {rid!r} of {world.name}: no free pixel to place its {total} object(s)", stacklevel=2)
             continue
         pts = world.pixel_centres(rr[ok], cc[ok])
-        for o in onto.object_names:
-            for _ in range(counts[o]):
+        for o, n in counts.items():
+            for _ in range(n):
                 j = int(rng.integers(len(pts)))
                 jitter = (rng.random(2) - 0.5) * world.resolution
                 objects.append(WorldObject(len(objects), o, pts[j] + jitter, rid))

@@ -9,7 +9,8 @@ At every step ``k`` (time ``trajectory.times[k]``) the robot emits, in this orde
    (:class:`~semgraph.slam.scan_simulation.ScanSimulator`), Gaussian range noise;
 3. :class:`AppearanceObservation` (every ``appearance_every`` steps, in rooms with an appearance): a
    draw of :class:`~semgraph.properties.appearance_simulation.SimulatedAppearanceSensor` for the
-   room's appearance value (classes = the ontology's appearance values);
+   room's appearance value (classes = the ontology's appearance values; confusion matrix from the
+   world's world model when it has one, else uniform errors at ``appearance_rate``);
 4. :class:`ObjectDetections` (every ``detections_every`` steps): see
    :class:`~semgraph.simulation.sensors.DetectionModel`;
 5. :class:`HumanAssertion` (on the first entry into a categorised room, see
@@ -169,6 +170,9 @@ class SimulatedRobot:
         p = self.config.detection.detection_probability
         if p is not None:
             return float(p)
+        rates = self.world.detection_rates
+        if rates is not None and object_class in rates:
+            return float(rates[object_class])
         onto = self.world.ontology
         if onto is not None:
             try:
@@ -200,8 +204,10 @@ class SimulatedRobot:
         onto = world.ontology
         sensor = None
         if self._appearance_classes and cfg.appearance_every:
+            wm = getattr(world, "world_model", None)
+            confusion = wm.confusion_for(self._appearance_classes) if wm is not None else None
             sensor = SimulatedAppearanceSensor(classes=self._appearance_classes, rate=cfg.appearance_rate,
-                                               seed=int(rng["appearance"].integers(2**31)))
+                                               confusion=confusion, seed=int(rng["appearance"].integers(2**31)))
         fa_classes = list(onto.object_names) if onto is not None else sorted({o.object_class for o in world.objects})
         intr, extr = cfg.detection.intrinsics, cfg.detection.extrinsics
         dr = poses[0].copy()

@@ -26,7 +26,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -100,6 +100,11 @@ class World:
     doors: tuple[Door, ...] = ()
     source: str = ""
     ontology: Ontology | None = field(default=None, repr=False)
+    #: The :class:`~semgraph.simulation.world_model.WorldModel` the looks and objects were drawn from
+    #: (``None``: the *matched* world, drawn from the ontology).
+    world_model: Any = field(default=None, repr=False)
+    #: Object class -> P(detected | visible) of the simulated detector (``None``: the ontology's detector model).
+    detection_rates: dict[str, float] | None = None
 
     def __post_init__(self) -> None:
         if not self.rooms:
@@ -305,6 +310,7 @@ def world_from_cold(
     object_kwargs: dict | None = None,
     crop_margin: float = 1.0,
     groundtruth=None,
+    world_model=None,
 ) -> World:
     """World of a COLD floor (``floor_or_seq``: ``6`` / ``"floor6"`` / a sequence name).
 
@@ -312,6 +318,9 @@ def world_from_cold(
     ``category_map``: COLD code -> ontology category (default ``COLD_TO_OFFICE``).  ``seed`` drives
     appearance sampling and object placement.  ``crop_margin`` metres kept around the mapped area.
     ``groundtruth``: an already loaded :class:`~semgraph.datasets.cold.ColdGroundTruth` (with image).
+    ``world_model``: a :class:`~semgraph.simulation.world_model.WorldModel` or the name / path of one
+    (e.g. ``"office_world"``): room looks, objects and detector rates come from it instead of the
+    ontology (the *independent* world; the ontology then only names the categories).
     """
     from semgraph.datasets import cold
 
@@ -346,10 +355,25 @@ def world_from_cold(
     origin = (gt.origin[0] + c0 * gt.resolution, gt.origin[1] + (h_full - r1) * gt.resolution)
     grid = OccupancyImage(occ, gt.resolution, origin)
     rooms = {}
+    if onto is not None and category_map:
+        from semgraph.ontology.learning import UnmappedCategoryError, cold_category
+
+        for rid, r in gt.rooms.items():  # every code is mapped or documented as uncategorised
+            try:
+                cold_category(r.category, f"COLD {gt.building} {gt.key} room {rid} ({gt.path / 'labels.json'})",
+                              category_map)
+            except UnmappedCategoryError as exc:
+                raise SimulationError(str(exc)) from None
     for rid, r in gt.rooms.items():
         cat = _map_category(r.category, onto, category_map, f"COLD {gt.key} room {rid}")
         rooms[rid] = WorldRoom(rid, np.asarray(r.polygon, dtype=float), r.category, cat)
     world = World(f"cold/{gt.building}/{gt.key}", grid, rooms, source=str(gt.path), ontology=onto)
+    if world_model is not None:
+        from semgraph.simulation.world_model import WorldModel, apply_world_model, load_world_model
+
+        model = world_model if isinstance(world_model, WorldModel) else load_world_model(world_model)
+        return apply_world_model(world, model, seed, place_objects=place_objects,
+                                 min_clearance=float((object_kwargs or {}).get("min_clearance", 0.25)))
     return _finish(world, onto, seed, place_objects, object_kwargs)
 
 

@@ -53,14 +53,15 @@ def test_run_and_eval_on_the_new_building(use_root, tmp_path, capsys):
     out = tmp_path / "run"
     args = ["--train", "Testville", "--train-floors", "partA", "--quiet", "--no-figures"]
     assert main(["run", *args, "--building", "Testville", "--sequence", "partB_run1", "--max-steps", "60",
-                 "--train-places", "0", "-o", str(out)]) == 0
+                 "--train-places", "40", "-o", str(out)]) == 0
     rep = json.loads((out / "report.json").read_text())
     assert rep["models"]["building"] == "Testville" and rep["models"]["floors"] == ["partA"]
     assert rep["sequence"]["rooms"], "the first 60 steps map the corridor at least"
     assert rep["inputs"]["maps"].startswith("REAL")
     res = tmp_path / "eval"
-    assert main(["eval", "--quick", "--workers", "1", *args, "--test", "Testville", "-o", str(res)]) == 0
-    stem = "eval_testville_to_testville_quick"
+    assert main(["eval", "--max-steps", "60", "--per-map", "1", "--workers", "1", *args, "--test", "Testville",
+                 "-o", str(res)]) == 0
+    stem = "eval_testville_to_testville"
     data = json.loads((res / f"{stem}.json").read_text())
     (name,) = data["tests"]
     assert name.startswith("Testville (trained on Testville partA)")
@@ -78,7 +79,7 @@ def test_an_unmapped_code_fails_loudly_naming_it(use_root, tmp_path, capsys):
     labels.write_text(json.dumps(data))
     try:
         code = main(["run", "--train", "Testville", "--train-floors", "partA", "--building", "Testville",
-                     "--sequence", "partB_run1", "--max-steps", "5", "--train-places", "0", "--quiet", "--no-figures",
+                     "--sequence", "partB_run1", "--max-steps", "5", "--train-places", "40", "--quiet", "--no-figures",
                      "-o", str(tmp_path / "x")])
         err = capsys.readouterr().err
         assert code == 2 and "'XQ'" in err and "2-XQ-1" in err

@@ -29,6 +29,7 @@ __all__ = [
     "LaserFeatureExtractor",
     "ScanFeatureError",
     "clean_ranges",
+    "fill_short_gaps",
     "polygon_area_perimeter",
     "scan_features",
 ]
@@ -164,15 +165,51 @@ def _moments4(v: np.ndarray):
     return skew, kurt
 
 
-def scan_features(ranges, angles, max_range: float | None = None) -> np.ndarray:
+def fill_short_gaps(r: np.ndarray, valid: np.ndarray, max_gap: int) -> np.ndarray:
+    """``r`` ``(n, m)`` with every run of at most ``max_gap`` consecutive invalid beams (cyclically)
+    replaced by the linear interpolation between the valid beams on either side; longer runs (open
+    space, doors onto long corridors) keep their value.  ``valid`` ``(n, m)`` bool, every row with at
+    least one valid beam."""
+    if max_gap <= 0:
+        return r
+    n, m = r.shape
+    idx = np.arange(3 * m)
+    v3 = np.tile(valid, (1, 3))
+    r3 = np.tile(r, (1, 3))
+    prev = np.maximum.accumulate(np.where(v3, idx, -1), axis=1)[:, m:2 * m]
+    nxt = np.minimum.accumulate(np.where(v3, idx, 3 * m)[:, ::-1], axis=1)[:, ::-1][:, m:2 * m]
+    gap = nxt - prev - 1
+    fill = ~valid & (gap <= max_gap) & (prev >= 0) & (nxt < 3 * m)
+    if not fill.any():
+        return r
+    rows = np.arange(n)[:, None]
+    p, q = np.clip(prev, 0, 3 * m - 1), np.clip(nxt, 0, 3 * m - 1)
+    t = (idx[None, m:2 * m] - p) / np.maximum(q - p, 1)
+    interp = r3[rows, p] + t * (r3[rows, q] - r3[rows, p])
+    return np.where(fill, interp, r)
+
+
+#: Default of :func:`scan_features`' ``fill_gaps_deg``: runs of no-return beams spanning at most this
+#: many degrees are interpolated (drop-outs, glass, thin gaps in a wall), see :func:`fill_short_gaps`.
+FILL_GAPS_DEG = 0.0
+
+
+def scan_features(ranges, angles, max_range: float | None = None, *, fill_gaps_deg: float | None = None) -> np.ndarray:
     """Feature matrix ``(n_scans, len(FEATURE_NAMES))`` of 2-D scans (see the module docstring).
 
     ``ranges`` ``(n_scans, n_beams)`` metres, ``angles`` ``(n_beams,)`` radians; ``max_range``
     metres (beams at or beyond it count as no return; default: the largest value seen).
+    ``fill_gaps_deg`` (default :data:`FILL_GAPS_DEG`): runs of no-return beams spanning at most this
+    angle are interpolated from their neighbours before the geometric features (``frac_no_return``
+    still counts them), so isolated max-range beams do not inflate the area and extents.
     """
     r, valid, max_range = clean_ranges(ranges, max_range)
     m = r.shape[1]
     a = _check_angles(angles, m)
+    deg = FILL_GAPS_DEG if fill_gaps_deg is None else float(fill_gaps_deg)
+    if deg > 0:
+        step = float(np.degrees(2 * np.pi / m))
+        r = fill_short_gaps(r, valid, int(np.floor(deg / step + 1e-9)))
     feats: list[np.ndarray] = []
 
     # --- raw-beam features ---------------------------------------------------------------------

@@ -11,6 +11,11 @@ import numpy as np
 #: Log messages are compared above this floor (an entry below e^-700 of its message's maximum counts
 #: as zero when measuring a change).
 LOG_FLOOR = -700.0
+#: ``relative`` (the kernels' last argument) measures a message's change as the max difference of
+#: its log entries floored at LOG_FLOOR (used on loop-free graphs, where BP is exact and converges
+#: in a few sweeps); otherwise as the max difference of its entries scaled to max 1 (libDAI's
+#: measure, on loopy graphs, where message tails far below the maximum converge slowly and do not
+#: matter to tol).
 #: Linear-domain message entries at or below this are recomputed in the log domain.
 TINY = 1e-280
 
@@ -62,6 +67,7 @@ def update_factor(
     cards,
     change,
     ein,
+    relative,
 ):
     """Recompute the outgoing messages of factor ``f`` in place; ``change[i]`` receives the max
     absolute change of the normalised (max 1) message on the factor's i-th edge."""
@@ -212,9 +218,12 @@ def update_factor(
         for x in range(c):
             val = acc[i, x]
             old = M[o + x] - old_best if old_best > -np.inf else -np.inf
-            av = val if val > LOG_FLOOR else LOG_FLOOR
-            bv = old if old > LOG_FLOOR else LOG_FLOOR
-            d = abs(av - bv)
+            if relative:
+                av = val if val > LOG_FLOOR else LOG_FLOOR
+                bv = old if old > LOG_FLOOR else LOG_FLOOR
+                d = abs(av - bv)
+            else:
+                d = abs((np.exp(val) if val > -np.inf else 0.0) - (np.exp(old) if old > -np.inf else 0.0))
             if d > ch:
                 ch = d
             M[o + x] = val
@@ -239,6 +248,7 @@ def sweeps(
     lin_tab,
     unary,
     M,
+    relative,
 ):
     """Run up to ``n_sweeps`` sweeps, each over every factor in a fresh random order; returns
     (sweeps done, largest message change of the last sweep, converged, zero edge). Converged: a
@@ -277,6 +287,7 @@ def sweeps(
                 cards,
                 change,
                 ein,
+                relative,
             )
             e0 = f_edge_ptr[f]
             for i in range(f_edge_ptr[f + 1] - e0):
@@ -310,6 +321,7 @@ def residual_queue(
     lin_tab,
     unary,
     M,
+    relative,
 ):
     """Asynchronous residual-threshold BP: factors in a FIFO queue; an update whose message on
     an edge changed by more than ``eps`` queues the other factors of that edge's variable.
@@ -359,6 +371,7 @@ def residual_queue(
             cards,
             change,
             ein,
+            relative,
         )
         updates += 1
         e0 = f_edge_ptr[f]

@@ -19,12 +19,19 @@ Schedules
                (:mod:`semgraph.chaingraph.sequential_kernel`, numba).
 ``residual``   asynchronous residual-threshold BP (in the spirit of Elidan et al., 2006): factors wait
                in a queue; an update that changes a message by more than ``tol`` queues the other
-               factors of that variable; converged when the queue is empty (compiled kernel).
+               factors of that variable; when the queue empties a verification pass decides
+               (compiled kernel).
                A warm-started ``parallel`` run after a *local* change (evidence or tables of a few
                variables) uses the same queue, so the update spreads only as far as it matters.
 
-Convergence: the maximum absolute change of any (normalised) variable belief between two sweeps
-falls below ``tol`` (libDAI's ``maxdiff``); for ``residual``, the largest message residual does.
+Convergence: "converged" means a *full pass* over every factor changed no factor -> variable
+message by ``tol`` or more -- a flooding sweep over all factors, a whole sequential sweep, or (after
+frontier sweeps or residual-queue updates, which skip factors) a vectorised verification pass that
+measures without applying. On loop-free graphs the change is relative (log entries, floored at
+e^-700), so tiny entries count; on loopy graphs it is the change of the messages scaled to max 1.
+Zero-probability claims: an all-zero message or belief raises
+:class:`~semgraph.chaingraph.result.NoSupportError` on loopy graphs (not a proof) and
+:class:`~semgraph.chaingraph.result.InconsistentEvidenceError` only on loop-free ones (BP is exact).
 A run that stops on ``max_iter`` or ``time_limit`` returns ``converged=False`` and warns with
 :class:`~semgraph.chaingraph.result.NonConvergenceWarning`.
 
@@ -285,7 +292,8 @@ def _group_update(state: _State, g: FactorGroup, rows: np.ndarray | None, mode: 
 
     The contraction runs in the linear domain on inputs scaled to max 1; rows whose products could
     underflow (smallest positive table entry times smallest positive inputs below ``e^-600``) are
-    recomputed exactly in the log domain, so a tiny-but-positive entry never becomes a false zero.
+    and that have an output entry below ``e^-600`` are recomputed exactly in the log domain, so a
+    tiny-but-positive entry never becomes a false zero.
     """
     idx = g.edge_idx if rows is None else [ix[rows] for ix in g.edge_idx]
     lin = g.lin if rows is None else g.lin[rows]
@@ -297,7 +305,14 @@ def _group_update(state: _State, g: FactorGroup, rows: np.ndarray | None, mode: 
     low = (g.log_tmin if rows is None else g.log_tmin[rows]).copy()
     for x in scaled:
         low += row_min_finite(x)
-    risky = np.nonzero(low < UNDERFLOW_LOG)[0]
+    risky = low < UNDERFLOW_LOG
+    if risky.any():
+        # products could underflow: only rows with a (near-)zero output entry can have lost anything
+        tiny = np.zeros_like(risky)
+        for m in logs:
+            tiny |= m.min(axis=1) < UNDERFLOW_LOG
+        risky &= tiny
+    risky = np.nonzero(risky)[0]
     if risky.size:
         llog = g.log_lin[risky] if rows is None else g.log_lin[rows[risky]]
         sub = [x[risky] for x in scaled]
@@ -306,10 +321,15 @@ def _group_update(state: _State, g: FactorGroup, rows: np.ndarray | None, mode: 
     return idx, [m - row_max(m) for m in logs]
 
 
-def _message_change(new: np.ndarray, old: np.ndarray) -> np.ndarray:
-    """``(K,)`` change of each (max-0 normalised) log message row: max |new - old| with both floored at
-    :data:`LOG_FLOOR` -- a relative change, so tiny entries count as much as large ones."""
-    return np.abs(np.maximum(new, LOG_FLOOR) - np.maximum(old, LOG_FLOOR)).max(axis=1)
+def _message_change(new: np.ndarray, old: np.ndarray, relative: bool) -> np.ndarray:
+    """``(K,)`` change of each (max-0 normalised) log message row. ``relative``: max |new - old| of the
+    log entries floored at :data:`LOG_FLOOR`, so tiny entries count as much as large ones (used on
+    loop-free graphs, where BP is exact and settles in a few sweeps); otherwise max |new - old| of the
+    entries scaled to max 1 (libDAI's measure: on loops, message tails far below the maximum may
+    converge slowly and do not matter to tol)."""
+    if relative:
+        return np.abs(np.maximum(new, LOG_FLOOR) - np.maximum(old, LOG_FLOOR)).max(axis=1)
+    return np.abs(np.exp(new) - np.exp(old)).max(axis=1)
 
 
 def _segment_probabilities(logb: np.ndarray, offset: np.ndarray, state_var: np.ndarray) -> np.ndarray:
@@ -352,6 +372,7 @@ def _sweep_parallel(state: _State, opts: BPOptions, active: np.ndarray | None = 
     it was. With ``active`` the belief sums are updated incrementally."""
     cg = state.cg
     E = cg.num_edges
+    relative = cg.core_is_forest()
     change = np.zeros(E)
     zero = np.zeros(E, dtype=bool)
     full = active is None
@@ -375,7 +396,7 @@ def _sweep_parallel(state: _State, opts: BPOptions, active: np.ndarray | None = 
             if z.any():
                 zero[edges[z]] = True
                 m = np.where(z[:, None], old, m)  # keep the old message; the caller stops
-            change[edges] = _message_change(m, old)
+            change[edges] = _message_change(m, old, relative)
             if not apply:
                 continue
             if M_new is not None:
@@ -806,6 +827,7 @@ class BeliefPropagation:
                 queue, min(chunk, budget - done), opts.tol, opts.damping, opts.mode == "max",
                 arrays["f_edge_ptr"], arrays["edge_var"], cg.edge_factor, arrays["edge_off"], arrays["var_off"],
                 arrays["v_ptr"], arrays["v_edges"], arrays["tab_ptr"], arrays["log_tab"], arrays["lin_tab"], unary, M,
+                cg.core_is_forest(),
             )
             done += int(n)
             residual = float(resid)
@@ -848,7 +870,7 @@ class BeliefPropagation:
                 n, opts.tol, opts.damping, opts.mode == "max", opts.seed + iterations,
                 arrays["f_edge_ptr"], arrays["edge_var"], arrays["edge_off"], arrays["var_off"],
                 arrays["v_ptr"], arrays["v_edges"], arrays["tab_ptr"], arrays["log_tab"], arrays["lin_tab"],
-                unary, M,
+                unary, M, cg.core_is_forest(),
             )
             iterations += int(done)
             if zero_edge >= 0:

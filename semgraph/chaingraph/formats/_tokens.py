@@ -8,6 +8,17 @@ is reported, so reading stays a single ``str.split``.
 
 from __future__ import annotations
 
+#: Reader guard rails, shared by the UAI and libDAI readers: the largest table a reader allocates
+#: (entries, 8 bytes each: 128 MiB), the largest variable cardinality and the largest total number of
+#: variable states of one model. A file declaring more is rejected with a FormatError naming the file
+#: and line before anything large is allocated.
+MAX_TABLE_ENTRIES = 2**24
+MAX_CARDINALITY = 100_000
+MAX_TOTAL_STATES = 10_000_000
+#: The largest total of table entries of one model a reader allocates (sparse formats such as
+#: libDAI's .fg can declare big tables in a few bytes).
+MAX_TOTAL_TABLE_ENTRIES = 2**25
+
 import os
 import re
 from pathlib import Path

@@ -47,16 +47,16 @@ from semgraph.chaingraph.formats._tokens import (
     _INT_RE,
     _INTS_RE,
     _NOT_INT_CHAR,
+    MAX_CARDINALITY,
+    MAX_TABLE_ENTRIES,
+    MAX_TOTAL_STATES,
+    MAX_TOTAL_TABLE_ENTRIES,
     TokenStream,
     blank_comment_lines,
     read_text,
 )
 from semgraph.chaingraph.formats.errors import FormatError
 
-#: Largest table a reader will allocate (entries); larger declared tables raise FormatError.
-MAX_TABLE_ENTRIES = 50_000_000
-#: Largest variable cardinality a reader accepts.
-MAX_CARDINALITY = 1_000_000
 
 _XNAME_RE = re.compile(r"x([0-9]+)\Z")
 
@@ -255,7 +255,7 @@ def _parse_fg_fast(ts: TokenStream):
             if c < 1 or c > MAX_CARDINALITY or card_of.setdefault(lab, c) != c:
                 return None
             size *= c
-        if size > MAX_TABLE_ENTRIES:
+        if size > MAX_TABLE_ENTRIES or offset + size > MAX_TOTAL_TABLE_ENTRIES:
             return None
         nnz = int(lst[p])
         p += 1
@@ -298,6 +298,7 @@ def _parse_fg_checked(ts: TokenStream):
         raise FormatError("empty file: expected the number of factors", ts.path, 1)
     nf = ts.take_int("the number of factors", lo=0)
     card_of: dict[int, tuple[int, int]] = {}  # label -> (cardinality, token index of first use)
+    total_states = total_entries = 0
     raw: list[tuple[list[int], list[int], np.ndarray]] = []
     for i in range(nf):
         nv = ts.take_int(f"the number of variables of factor {i}", lo=0)
@@ -315,12 +316,22 @@ def _parse_fg_checked(ts: TokenStream):
                     f"variable {lab} has cardinality {c} in factor {i} but {card_of[lab][0]} on line {first}",
                     k_cards + j,
                 )
+            if lab not in card_of:
+                total_states += c
+                if total_states > MAX_TOTAL_STATES:
+                    raise ts.error(f"the variables declared so far have {total_states:,} states in all, above the "
+                                   f"reader's limit of {MAX_TOTAL_STATES:,}", k_cards + j)
             card_of.setdefault(lab, (c, k_cards + j))
         size = 1
         for c in cards:
             size *= c
         if size > MAX_TABLE_ENTRIES:
-            raise ts.error(f"factor {i}: table of {size} entries is too large", k_cards)
+            raise ts.error(f"factor {i}: table of {size:,} entries (cardinalities {cards}) is above the reader's "
+                           f"limit of {MAX_TABLE_ENTRIES:,} entries", k_cards)
+        total_entries += size
+        if total_entries > MAX_TOTAL_TABLE_ENTRIES:
+            raise ts.error(f"factor {i}: the tables declared so far have {total_entries:,} entries in all, above "
+                           f"the reader's limit of {MAX_TOTAL_TABLE_ENTRIES:,}", k_cards)
         k_nnz = ts.pos
         nnz = ts.take_int(f"the number of listed entries of factor {i}", lo=0)
         if nnz > size:

@@ -40,15 +40,19 @@ import numpy as np
 
 from semgraph.chaingraph.factor import DiscreteFactor, Variable
 from semgraph.chaingraph.factor_graph import FactorGraph
-from semgraph.chaingraph.formats._tokens import _NOT_INT_CHAR, TokenStream, blank_comment_lines, read_text
+from semgraph.chaingraph.formats._tokens import (
+    _NOT_INT_CHAR,
+    MAX_CARDINALITY,
+    MAX_TABLE_ENTRIES,
+    MAX_TOTAL_STATES,
+    TokenStream,
+    blank_comment_lines,
+    read_text,
+)
 from semgraph.chaingraph.formats.errors import FormatError
 
 NETWORK_TYPES = ("MARKOV", "BAYES")
 
-#: Largest table a reader will allocate (entries); larger declared tables raise FormatError.
-MAX_TABLE_ENTRIES = 50_000_000
-#: Largest variable cardinality a reader accepts (guards against absurd headers).
-MAX_CARDINALITY = 1_000_000
 
 
 #: A comment line (UAI 2016): first word ``c``.
@@ -107,7 +111,7 @@ def _parse_uai_fast(ts: TokenStream):
         return None
     n = int(n)
     cards = [int(c) for c in lst[1 : 1 + n]]
-    if any(c < 1 or c > MAX_CARDINALITY for c in cards):
+    if any(c < 1 or c > MAX_CARDINALITY for c in cards) or sum(cards) > MAX_TOTAL_STATES:
         return None
     m = lst[1 + n]
     if m != int(m):
@@ -164,7 +168,11 @@ def _parse_uai_checked(ts: TokenStream):
     if network not in NETWORK_TYPES:
         raise ts.error(f"unknown network type {ts.tokens[k0]!r} (expected MARKOV or BAYES)", k0)
     n = ts.take_int("the number of variables", lo=0)
+    k_cards = ts.pos
     cards = ts.take_ints(n, "variable cardinalities", lo=1, hi=MAX_CARDINALITY) if n else []
+    if sum(cards) > MAX_TOTAL_STATES:
+        raise ts.error(f"the {n} variables have {sum(cards):,} states in all, above the reader's limit of "
+                       f"{MAX_TOTAL_STATES:,}", k_cards)
     m = ts.take_int("the number of factors", lo=0)
     scopes: list[tuple[int, ...]] = []
     for i in range(m):
@@ -183,14 +191,15 @@ def _parse_uai_checked(ts: TokenStream):
         expected = 1
         for j in scope:
             expected *= cards[j]
+        if expected > MAX_TABLE_ENTRIES:
+            raise ts.error(f"factor {i}: table of {expected:,} entries is above the reader's limit of "
+                           f"{MAX_TABLE_ENTRIES:,} entries", k)
         if count != expected:
             raise ts.error(
                 f"expected {expected} table entries for factor {i} (scope {list(scope)}, "
                 f"cardinalities {[cards[j] for j in scope]}), got {count}",
                 k,
             )
-        if expected > MAX_TABLE_ENTRIES:
-            raise ts.error(f"factor {i}: table of {expected} entries is too large", k)
         tables.append(ts.take_floats(count, f"table entries of factor {i}"))
     ts.expect_end("the last factor table")
     return cards, scopes, tables

@@ -141,7 +141,7 @@ def bench_pedigrees(n: int, work: Path) -> list[dict]:
         g = ped.graph
         model = work / f"pedigree_{seed}.uai"
         write_uai(g, model)
-        write_uai_evidence(g, str(model) + ".evid")
+        write_uai_evidence(g.evidence, str(model) + ".evid", g)
         ex = exact_infer(g)
         names = g.variable_names
         out = work / f"pedigree_{seed}.MAR"

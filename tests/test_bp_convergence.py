@@ -220,10 +220,12 @@ def test_auto_falls_back_to_damping_then_exact(monkeypatch):
     assert not plain.converged
     res = infer(g, max_iter=200)
     attempts = res.details["attempts"]
-    assert [a["method"].split(",")[0] for a in attempts][:2] == ["bp", "bp (damped retry)"]
+    labels = [a["method"].split(",")[0] for a in attempts]
+    assert labels[:3] == ["bp", "bp (sequential retry)", "bp (damped retry)"][:len(labels[:3])]
     assert not attempts[0]["converged"]
-    if attempts[1]["converged"]:
-        assert res.method == "bp (damped retry)" and res.converged
+    ok = [a for a in attempts if a.get("converged")]
+    if ok:
+        assert res.method == ok[0]["method"].split(",")[0] and res.converged
     else:
         assert res.method == "exact" and attempts[-1]["method"] == "exact (fallback)"
         assert res.max_abs_difference(exact_infer(g)) == 0.0

@@ -1,5 +1,5 @@
 """One entry point for inference: :func:`infer` picks exact inference when it is cheap, loopy BP
-otherwise -- and, with ``method="auto"``, falls back when BP fails: a damped retry, then exact
+otherwise -- and, with ``method="auto"``, falls back when BP fails: sequential and damped retries, then exact
 inference if its junction tree fits a budget. It returns an
 :class:`~semgraph.chaingraph.result.InferenceResult` either way; ``result.method`` says which method
 produced the answer and ``result.details["attempts"]`` what was tried."""
@@ -85,7 +85,8 @@ def infer(
         ``"exact"`` (junction tree, min-fill ordering), ``"bp"`` (loopy belief propagation) or
         ``"auto"``: exact when its junction tree is small (see :func:`exact_is_cheap`), BP otherwise;
         if BP does not converge (or finds no support for a variable, or cannot show that a model with
-        zero entries is possible) it retries with damping :data:`AUTO_RETRY_DAMPING`, then runs exact
+        zero entries is possible) it retries with the sequential schedule (when the parallel one was
+        asked for), then with damping :data:`AUTO_RETRY_DAMPING`, then runs exact
         inference if its junction tree has at most :data:`AUTO_FALLBACK_MAX_TOTAL_ENTRIES` entries.
         ``result.method`` tells which produced the answer, ``result.details["attempts"]`` what ran;
         an answer that is still not converged has ``result.converged == False``.
@@ -138,7 +139,7 @@ def _trusted(result: InferenceResult) -> bool:
 
 def _auto_with_fallback(graph: FactorGraph, init, leaf_compilation: bool, bp_kw: dict) -> InferenceResult:
     """BP; if it did not converge (or found no support, or cannot show the model is possible): BP
-    again with damping; then exact inference if it fits :data:`AUTO_FALLBACK_MAX_TOTAL_ENTRIES`.
+    again with the sequential schedule (if parallel was asked for), then with damping; then exact inference if it fits :data:`AUTO_FALLBACK_MAX_TOTAL_ENTRIES`.
     Returns the first trusted answer, else exact, else the last BP answer (``converged=False``; a
     :class:`NonConvergenceWarning` says so) -- or re-raises BP's :class:`NoSupportError`."""
     engine = init if init is not None else BeliefPropagation(graph, leaf_compilation=leaf_compilation)
@@ -148,8 +149,13 @@ def _auto_with_fallback(graph: FactorGraph, init, leaf_compilation: bool, bp_kw:
     last: InferenceResult | None = None
     failure: NoSupportError | None = None
     damping = float(bp_kw.get("damping", 0.0))
-    tries = [("bp", damping)] + ([("bp (damped retry)", AUTO_RETRY_DAMPING)] if damping < AUTO_RETRY_DAMPING else [])
-    for label, d in tries:
+    schedule = bp_kw.get("schedule", "parallel")
+    tries = [("bp", schedule, damping)]
+    if schedule == "parallel":  # flooding fails more often on hard (deterministic) loops
+        tries.append(("bp (sequential retry)", "sequential", damping))
+    if damping < AUTO_RETRY_DAMPING:
+        tries.append(("bp (damped retry)", "sequential" if schedule == "parallel" else schedule, AUTO_RETRY_DAMPING))
+    for label, sched, d in tries:
         t0 = time.perf_counter()
         try:
             with warnings.catch_warnings():
@@ -157,17 +163,17 @@ def _auto_with_fallback(graph: FactorGraph, init, leaf_compilation: bool, bp_kw:
                 warnings.simplefilter("ignore", SupportWarning)
                 if label != "bp":
                     engine.reset()
-                res = engine.run(**{**bp_kw, "damping": d})
+                res = engine.run(**{**bp_kw, "damping": d, "schedule": sched})
         except NoSupportError as exc:
             failure = exc
-            attempts.append(_attempt(None, f"{label}, damping {d:g}", str(exc), time.perf_counter() - t0))
+            attempts.append(_attempt(None, f"{label}, {sched}, damping {d:g}", str(exc), time.perf_counter() - t0))
             continue
-        attempts.append(_attempt(res, f"{label}, damping {d:g}"))
+        attempts.append(_attempt(res, f"{label}, {sched}, damping {d:g}"))
         last = res
         if _trusted(res):
             res.details["attempts"] = attempts
             if label != "bp":
-                res.method = "bp (damped retry)"
+                res.method = label
             return res
     cost = exact_cost(graph, limit=AUTO_FALLBACK_MAX_TOTAL_ENTRIES)
     if cost.complete and cost.total_table_entries <= AUTO_FALLBACK_MAX_TOTAL_ENTRIES:

@@ -15,7 +15,8 @@ writes the marginals in the UAI ``MAR`` form (variables in the model's order; wi
     semgraph infer: wrote grid.MAR
 
 With ``--method auto`` (the default) exact inference runs when its junction tree is small; otherwise
-BP, and if BP does not converge (or finds no support for a variable) a damped retry, then exact
+BP, and if BP does not converge (or finds no support for a variable) a sequential-schedule retry, a
+damped retry, then exact
 inference if it fits a budget (:func:`semgraph.chaingraph.inference.infer`); the ``method`` line
 says which method produced the answer.
 
@@ -172,7 +173,7 @@ def handler(args) -> int:
     chosen = ", chosen by --method auto" if args.method == "auto" else ""
     if method.startswith("bp"):
         _say(
-            f"method {method} (schedule {args.schedule}, mode {args.mode}, "
+            f"method {method} (schedule {result.details.get('schedule', args.schedule)}, mode {args.mode}, "
             f"damping {result.details.get('damping', args.damping):g}, "
             f"tol {args.tol:g}, max-iter {args.max_iter}"
             + (f", time-limit {args.time_limit:g} s" if args.time_limit is not None else "")

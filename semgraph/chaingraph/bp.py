@@ -286,13 +286,14 @@ def _factor_messages(lin: np.ndarray, ex: list[np.ndarray], mode: str) -> list[n
     return out
 
 
-def _group_update(state: _State, g: FactorGroup, rows: np.ndarray | None, mode: str):
+def _group_update(state: _State, g: FactorGroup, rows: np.ndarray | None, mode: str, with_linear: bool = False):
     """Compute new log messages of group ``g`` (all rows or a subset), normalised to a maximum of 0
-    (rows that are all ``-inf`` -- no support -- stay all ``-inf``).
+    (rows that are all ``-inf`` -- no support -- stay all ``-inf``). With ``with_linear`` also returns
+    the same messages in the linear domain (max 1): ``(idx, logs, lins)``.
 
     The contraction runs in the linear domain on inputs scaled to max 1; rows whose products could
-    underflow (smallest positive table entry times smallest positive inputs below ``e^-600``) are
-    and that have an output entry below ``e^-600`` are recomputed exactly in the log domain, so a
+    underflow (smallest positive table entry times smallest positive inputs below ``e^-600``) and
+    that have an output entry below ``e^-600`` are recomputed exactly in the log domain, so a
     tiny-but-positive entry never becomes a false zero.
     """
     idx = g.edge_idx if rows is None else [ix[rows] for ix in g.edge_idx]
@@ -300,28 +301,44 @@ def _group_update(state: _State, g: FactorGroup, rows: np.ndarray | None, mode: 
     n_in = [state.var_to_factor(ix) for ix in idx]
     scaled = [n - row_max(n) for n in n_in]
     msgs = _factor_messages(lin, [np.exp(x) for x in scaled], mode)
+    lins = []
+    for m in msgs:
+        mx = m.max(axis=1, keepdims=True)
+        lins.append(m / np.where(mx > 0, mx, 1.0))
     with np.errstate(divide="ignore"):
-        logs = [np.log(m) for m in msgs]
-    low = (g.log_tmin if rows is None else g.log_tmin[rows]).copy()
+        logs = [np.log(m) for m in lins]
+    # cheap global bound first: can any product of this group fall below e^-600 at all?
+    tmin = g.log_tmin if rows is None else g.log_tmin[rows]
+    bound = float(tmin.min()) if tmin.size else 0.0
     for x in scaled:
-        low += row_min_finite(x)
-    risky = low < UNDERFLOW_LOG
-    if risky.any():
-        # products could underflow: only rows with a (near-)zero output entry can have lost anything
-        tiny = np.zeros_like(risky)
-        for m in logs:
-            tiny |= m.min(axis=1) < UNDERFLOW_LOG
-        risky &= tiny
-    risky = np.nonzero(risky)[0]
-    if risky.size:
-        llog = g.log_lin[risky] if rows is None else g.log_lin[rows[risky]]
-        sub = [x[risky] for x in scaled]
-        for i in range(len(logs)):
-            logs[i][risky] = log_contract(llog, sub, i, mode)
-    return idx, [m - row_max(m) for m in logs]
+        xm = float(x.min()) if x.size else 0.0
+        bound += xm if xm > -np.inf else float(row_min_finite(x).min())
+    if bound < UNDERFLOW_LOG:
+        low = tmin.copy()
+        for x in scaled:
+            low += row_min_finite(x)
+        risky = low < UNDERFLOW_LOG
+        if risky.any():
+            # products could underflow: only rows with a (near-)zero output entry can have lost anything
+            tiny = np.zeros_like(risky)
+            for m in logs:
+                tiny |= m.min(axis=1) < UNDERFLOW_LOG
+            risky &= tiny
+        risky = np.nonzero(risky)[0]
+        if risky.size:
+            llog = g.log_lin[risky] if rows is None else g.log_lin[rows[risky]]
+            sub = [x[risky] for x in scaled]
+            for i in range(len(logs)):
+                exact = log_contract(llog, sub, i, mode)
+                exact = exact - row_max(exact)
+                logs[i][risky] = exact
+                lins[i][risky] = np.exp(exact)
+    if with_linear:
+        return idx, logs, lins
+    return idx, logs
 
 
-def _message_change(new: np.ndarray, old: np.ndarray, relative: bool) -> np.ndarray:
+def _message_change(new: np.ndarray, old: np.ndarray, relative: bool, new_linear: np.ndarray | None = None) -> np.ndarray:
     """``(K,)`` change of each (max-0 normalised) log message row. ``relative``: max |new - old| of the
     log entries floored at :data:`LOG_FLOOR`, so tiny entries count as much as large ones (used on
     loop-free graphs, where BP is exact and settles in a few sweeps); otherwise max |new - old| of the
@@ -329,7 +346,7 @@ def _message_change(new: np.ndarray, old: np.ndarray, relative: bool) -> np.ndar
     converge slowly and do not matter to tol)."""
     if relative:
         return np.abs(np.maximum(new, LOG_FLOOR) - np.maximum(old, LOG_FLOOR)).max(axis=1)
-    return np.abs(np.exp(new) - np.exp(old)).max(axis=1)
+    return np.abs((np.exp(new) if new_linear is None else new_linear) - np.exp(old)).max(axis=1)
 
 
 def _segment_probabilities(logb: np.ndarray, offset: np.ndarray, state_var: np.ndarray) -> np.ndarray:
@@ -387,16 +404,20 @@ def _sweep_parallel(state: _State, opts: BPOptions, active: np.ndarray | None = 
                 continue
             if rows.size == g.size:
                 rows = None
-        idx, msgs = _group_update(state, g, rows, opts.mode)
+        idx, msgs, lins = _group_update(state, g, rows, opts.mode, with_linear=True)
         for i, (ix, m) in enumerate(zip(idx, msgs)):
             old = state.M[ix]
+            new_linear = lins[i] if opts.damping <= 0.0 else None
             m = _damp(m, old, opts.damping)
             edges = g.edges[i] if rows is None else g.edges[i][rows]
-            z = np.isneginf(m[:, 0]) & np.isneginf(m).all(axis=1)
+            z = np.isneginf(m[:, 0])
             if z.any():
-                zero[edges[z]] = True
-                m = np.where(z[:, None], old, m)  # keep the old message; the caller stops
-            change[edges] = _message_change(m, old, relative)
+                z &= np.isneginf(m).all(axis=1)
+                if z.any():
+                    zero[edges[z]] = True
+                    m = np.where(z[:, None], old, m)  # keep the old message; the caller stops
+                    new_linear = None
+            change[edges] = _message_change(m, old, relative, new_linear)
             if not apply:
                 continue
             if M_new is not None:
@@ -739,15 +760,14 @@ class BeliefPropagation:
         cg, st = self.compiled, self._state
         iterations, residual = 0, np.inf
         while iterations < opts.max_iter:
-            full = active is None
             change, zero = _sweep_parallel(st, opts, active)
             iterations += 1
             self._raise_no_support(zero)
             residual = float(change.max()) if change.size else 0.0
             if residual < opts.tol:
-                if full:
-                    return iterations, residual, True, "converged"
-                change, zero = _sweep_parallel(st, opts, None, apply=False)  # verification pass
+                # verification pass (measures, applies nothing): the returned messages must satisfy
+                # the BP equations to tol, not only have moved less than tol in the last sweep
+                change, zero = _sweep_parallel(st, opts, None, apply=False)
                 self._raise_no_support(zero)
                 residual = float(change.max()) if change.size else 0.0
                 if residual < opts.tol:
@@ -878,8 +898,13 @@ class BeliefPropagation:
                 self._raise_no_support(int(zero_edge))
             residual = float(diff)
             if conv:
-                converged, reason = True, "converged"
-                break
+                st.recompute_beliefs()
+                change, zero = _sweep_parallel(st, opts, None, apply=False)  # verification pass
+                self._raise_no_support(zero)
+                residual = float(change.max()) if change.size else 0.0
+                if residual < opts.tol:
+                    converged, reason = True, "converged"
+                    break
             if deadline is not None and time.perf_counter() > deadline:
                 reason = "time_limit"
                 break

@@ -44,6 +44,7 @@ from semgraph.chaingraph import BeliefPropagation, FactorGraph, InferenceResult,
 from semgraph.conceptual.distribution import Distribution, QueryError, did_you_mean
 from semgraph.conceptual.observation_models import (
     DEFAULT_MAX_COUNT,
+    check_max_count,
     count_assertion_likelihood,
     count_state_names,
     count_values,
@@ -144,9 +145,7 @@ class ConceptualMap:
         self.objects: list[str] = list(objects) if objects is not None else self.ontology.object_names
         for o in self.objects:
             self.ontology.resolve_object(o)
-        self.max_count = int(max_count)
-        if self.max_count < 1:
-            raise ValueError(f"max_count must be >= 1, got {max_count}")
+        self.max_count = check_max_count(max_count)
         self.change_threshold = float(change_threshold)
         self.placeholder_space_scale = float(placeholder_space_scale)
         self.bp_options = dict(bp_options or {})
@@ -724,7 +723,7 @@ class ConceptualMap:
 
         return evaluate(self, text, **kwargs)
 
-    def what_if(self, conditions: Mapping[str, Any]) -> "ConceptualMap":
+    def what_if(self, conditions: Mapping[str, Any] | Iterable[tuple[str, Any]]) -> "ConceptualMap":
         """A copy of the map with extra hard evidence (``{"room3.computer": 1, "room2": "kitchen",
         "room3.size": "large"}``) for what-if questions; the map itself is unchanged."""
         import copy
@@ -743,10 +742,24 @@ class ConceptualMap:
         other.history = []
         other._dirty = ["what-if"]
         other._result = None
-        for key, value in conditions.items():
-            var, state = self._condition_target(key, value)
+        for var, state in self._resolve_conditions(conditions).items():
             other.graph.set_evidence(var, state)
         return other
+
+    def _resolve_conditions(self, conditions) -> dict[str, int]:
+        """``{variable: state index}`` of what-if conditions (a mapping or ``(key, value)`` pairs);
+        two conditions giving one variable different values raise :class:`QueryError`."""
+        pairs = conditions.items() if isinstance(conditions, Mapping) else conditions
+        out: dict[str, int] = {}
+        said: dict[str, str] = {}
+        for key, value in pairs:
+            var, state = self._condition_target(str(key), value)
+            if var in out and out[var] != state:
+                raise QueryError(f"conflicting conditions on {var}: {said[var]} and {key} = {value} "
+                                 "(a variable can be given one value only)")
+            out[var] = state
+            said.setdefault(var, f"{key} = {value}")
+        return out
 
     def _condition_target(self, key: str, value) -> tuple[str, int]:
         if "." not in key:

@@ -95,8 +95,16 @@ def map_to_dict(cmap, *, beliefs: bool = True, history: bool = True) -> dict:
 
 
 def save_map(cmap, path, *, beliefs: bool = True, history: bool = True) -> None:
-    """Write the map to a JSON file (versioned; see the module docstring)."""
-    Path(path).write_text(json.dumps(map_to_dict(cmap, beliefs=beliefs, history=history), indent=1))
+    """Write the map to a JSON file (versioned; see the module docstring).
+
+    The write is atomic (:func:`semgraph.atomicio.atomic_write_text`: temporary file in the same
+    folder, fsync, rename): a crash, a kill or a full disk during the save leaves the previous file
+    intact and loadable.
+    """
+    from semgraph.atomicio import atomic_write_text
+
+    text = json.dumps(map_to_dict(cmap, beliefs=beliefs, history=history), indent=1)
+    atomic_write_text(path, text)
 
 
 def _as_list(value, path, key) -> list:
@@ -139,6 +147,13 @@ def map_from_dict(data: dict, *, path=None, ontology=None):
     for k, v in settings.items():
         if isinstance(v, bool) or not isinstance(v, (int, float)) or (k == "max_count" and not isinstance(v, int)):
             raise _err(path, f"settings.{k}", f"expected a number, got {v!r}")
+    if "max_count" in settings:
+        from semgraph.conceptual.observation_models import check_max_count
+
+        try:
+            check_max_count(settings["max_count"])
+        except ValueError as exc:
+            raise _err(path, "settings.max_count", str(exc)) from None
     onto_ref = ontology if ontology is not None else data.get("ontology", "office")
     if isinstance(onto_ref, str) and path is not None and (onto_ref.endswith(".yaml") or onto_ref.endswith(".yml")):
         candidate = Path(path).parent / onto_ref
@@ -292,14 +307,26 @@ def load_map(path, *, ontology=None):
     """Read a semantic-map JSON file (see the module docstring)."""
     p = Path(path)
     try:
-        text = p.read_text()
+        text = p.read_bytes().decode("utf-8")
     except OSError as exc:
         raise MapFormatError(f"{p}: cannot read: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise MapFormatError(f"{p}: not a semantic-map JSON file (byte {exc.start} is not UTF-8 text)") from None
+    return map_from_dict(parse_map_json(text, p), path=p, ontology=ontology)
+
+
+def parse_map_json(text: str, path=None):
+    """``json.loads`` of a map file with clear :class:`MapFormatError` messages (the line of a
+    syntax error; absurdly deep nesting is refused instead of raising RecursionError). JSON only:
+    loading a map never executes code."""
+    where = f"{path}" if path is not None else "<map>"
     try:
-        data = json.loads(text)
+        return json.loads(text)
     except json.JSONDecodeError as exc:
-        raise MapFormatError(f"{p}:{exc.lineno}: invalid JSON: {exc.msg}") from exc
-    return map_from_dict(data, path=p, ontology=ontology)
+        raise MapFormatError(f"{where}:{exc.lineno}: invalid JSON: {exc.msg}") from exc
+    except RecursionError:
+        raise MapFormatError(f"{where}: JSON arrays/objects nested too deeply to read "
+                             "(a semantic map needs at most a handful of levels)") from None
 
 
 # ----------------------------------------------------------------------------- Spark-DSG export

@@ -13,6 +13,21 @@ from scipy.stats import binom, poisson
 
 #: Default number of count states of an object variable minus one: counts 0 .. 15 and "16 or more".
 DEFAULT_MAX_COUNT = 16
+#: Largest accepted ``max_count``: every room holds one count variable of ``max_count + 1`` states
+#: per object class, so memory grows as rooms x objects x max_count (10^7 took 4.7 GB for one room).
+MAX_COUNT_LIMIT = 1000
+#: Largest accepted number of detections in one search of a room (far beyond any real detector run).
+MAX_DETECTIONS = 10**9
+
+
+def check_max_count(max_count, key: str = "max_count") -> int:
+    """``max_count`` as an int in 1 .. :data:`MAX_COUNT_LIMIT`, else ValueError naming ``key``."""
+    if isinstance(max_count, bool) or not isinstance(max_count, (int, np.integer)):
+        raise ValueError(f"{key} must be a whole number, got {max_count!r}")
+    if not 1 <= int(max_count) <= MAX_COUNT_LIMIT:
+        raise ValueError(f"{key} must be between 1 and {MAX_COUNT_LIMIT} (count states 0 .. {key}), "
+                         f"got {max_count}")
+    return int(max_count)
 
 
 def poisson_count_table(rates: np.ndarray, max_count: int = DEFAULT_MAX_COUNT) -> np.ndarray:
@@ -50,23 +65,40 @@ def detection_likelihood(detected: int, true_positive: float, true_negative: flo
     ``true_positive`` (Binomial); false alarms add ``m`` spurious instances with p(m = 0) =
     ``true_negative`` and p(m) = (1 - true_negative)(1 - r) r^(m-1) for m >= 1 (geometric, ratio
     ``false_alarm_ratio``). ``detected = 0`` is the "searched but not seen" observation.
+
+    Only ``k <= min(detected, max_count)`` true detections are possible (at most ``max_count``
+    instances are modelled), so the sum has at most ``max_count + 1`` terms whatever ``detected``
+    is; it is evaluated in the log domain and, only when the probabilities would underflow, scaled
+    by a constant (a likelihood is defined up to a constant), so a huge ``detected`` (many false
+    alarms) neither underflows nor takes long.
+    ``detected`` above :data:`MAX_DETECTIONS` is refused.
     """
+    if isinstance(detected, bool) or not isinstance(detected, (int, np.integer)):
+        raise ValueError(f"detected count must be a whole number, got {detected!r}")
+    detected = int(detected)
     if detected < 0:
         raise ValueError(f"detected count must be >= 0, got {detected}")
+    if detected > MAX_DETECTIONS:
+        raise ValueError(f"detected count {detected} is above the limit of {MAX_DETECTIONS} detections per search")
     for name, v in (("true_positive", true_positive), ("true_negative", true_negative)):
         if not 0.0 <= v <= 1.0:
             raise ValueError(f"{name} must be in [0, 1], got {v}")
     n = np.arange(max_count + 1)
-    r = false_alarm_ratio
-    out = np.zeros(max_count + 1)
-    for k in range(0, detected + 1):  # k true detections, detected - k false alarms
-        m = detected - k
-        p_fa = true_negative if m == 0 else (1.0 - true_negative) * (1.0 - r) * r ** (m - 1)
-        out += binom.pmf(k, n, true_positive) * p_fa
-    if not out.max() > 0:
+    r = float(false_alarm_ratio)
+    k = np.arange(min(detected, max_count) + 1)  # true detections; detected - k false alarms
+    m = detected - k
+    with np.errstate(divide="ignore"):
+        log_fa = np.where(m == 0, np.log(true_negative),
+                          np.log1p(-true_negative) + np.log1p(-r) + (m - 1).astype(float) * np.log(r))
+        log_terms = binom.logpmf(k[:, None], n[None, :], true_positive) + log_fa[:, None]  # (k, n)
+    top = np.max(log_terms)
+    if not np.isfinite(top):
         raise ValueError(
             f"{detected} detections are impossible under the detector model (tp={true_positive}, tn={true_negative})")
-    return out
+    # absolute probabilities p(d | n) when they are representable; scaled by exp(-top) when they
+    # would underflow (huge d) -- a likelihood only matters up to a constant factor
+    shift = top if top < -600.0 else 0.0
+    return np.exp(log_terms - shift).sum(axis=0)
 
 
 def count_assertion_likelihood(value: int | str, match: float = 0.8, max_count: int = DEFAULT_MAX_COUNT) -> np.ndarray:

@@ -92,7 +92,7 @@ def _evaluate(cmap, text: str):
     bad = [k for k, v in conds if v == ""]
     if bad:
         raise QueryError(f"condition {bad[0]!r} needs a value, e.g. 'room3 = kitchen' or 'room3.computer = 1'")
-    target_map = cmap.what_if(dict(conds)) if conds else cmap
+    target_map = cmap.what_if(conds) if conds else cmap
     # OBJECT in ROOM (object names may contain spaces: "cereal box in room2")
     m_in = re.match(r"^(?P<obj>.+?)\s+in\s+(?P<room>\S+)$", target)
     if m_in and "=" not in target:

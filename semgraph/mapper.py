@@ -164,6 +164,7 @@ class SemanticMapper:
         """Final placeholder refresh, pose-graph update and inference (end of a run)."""
         self._update_poses(force=True)
         self._refresh_placeholders()
+        self.store_place_graph()
         if self.config.room_geometry:
             self._room_geometry()
         if self.cmap.rooms:
@@ -446,6 +447,15 @@ class SemanticMapper:
             self.cmap.assert_property(room, msg.property, msg.value)
 
     # ------------------------------------------------------------------ outputs
+    def store_place_graph(self) -> None:
+        """Copy place / placeholder positions and the topological edges into the conceptual map (saved
+        with it, so a map file alone can be navigated)."""
+        g = self.tracker.tmap.graph
+        name = {n: self.place_name(n) if d.get("kind") == "place" else f"{PLACEHOLDER_PREFIX}{n}"
+                for n, d in g.nodes(data=True)}
+        pos = {name[n]: xy for n, xy in self.tracker.tmap.positions(self._dr).items()}
+        self.cmap.set_place_graph(pos, [(name[a], name[b]) for a, b in g.edges])
+
     def place_positions(self) -> dict[str, np.ndarray]:
         ids, xy = self.tracker.tmap.place_positions(self._dr)
         return {self.place_name(int(i)): xy[k] for k, i in enumerate(ids)}

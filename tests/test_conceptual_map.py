@@ -258,8 +258,9 @@ def test_history_records_every_room_on_every_inference_event(loop_map):
         assert math.isclose(sum(b["category"].values()), 1.0, abs_tol=1e-9)
         assert set(b["properties"]) == set(cmap.properties)
         assert set(b["objects"]) == set(cmap.objects)
-        assert b["category"] == cmap.category(r).as_dict()
-    assert ev.rooms["a"]["objects"]["computer"] == pytest.approx(cmap.object_presence("a", "computer"))
+        # compact history: each room as last recorded, within history_tolerance of its belief now
+        assert b["category"] == pytest.approx(cmap.category(r).as_dict(), abs=cmap.history_tolerance)
+    assert ev.rooms["a"]["objects"]["computer"] == pytest.approx(cmap.object_presence("a", "computer"), abs=1e-3)
     # the history shows the evolution: the computer observation moved room a's belief
     assert cmap.history[-1].rooms["a"]["objects"]["computer"] > cmap.history[0].rooms["a"]["objects"]["computer"]
 

@@ -218,7 +218,7 @@ BAD = [
     ("unknown ontology", ("ontology", "no_such_ontology"), "ontology", "does not exist"),
     ("bad setting", ("settings", {"max_count": "many"}), "settings.max_count", "expected a number"),
     ("unknown setting", ("settings", {"speed": 1}), "settings", "unknown key(s) ['speed']"),
-    ("bad history entry", ("history", [{"index": 0}]), "history[0]", "missing key 'rooms'"),
+    ("bad history entry", ("history", [{"index": 0}]), "history[0]", "'rooms' (version 1"),
 ]
 
 

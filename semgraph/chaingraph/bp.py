@@ -114,6 +114,28 @@ class FlatMarginals(Mapping):
     def __len__(self) -> int:
         return len(self._index)
 
+    def stack(self, names) -> np.ndarray:
+        """Marginals of variables with one common cardinality ``c``, stacked as ``(len(names), c)``
+        (a copy). Core variables are served without building the full flat array."""
+        idx = np.fromiter((self._index[n] for n in names), dtype=np.int64, count=len(names))
+        if idx.size == 0:
+            return np.zeros((0, 0))
+        if self._core is not None and callable(self._flat):
+            probs, off, pos = self._core
+            c = pos[idx]
+            if np.all(c >= 0):
+                lo = off[c]
+                width = off[c + 1] - lo
+                if np.any(width != width[0]):
+                    raise ValueError("stack(): the variables have different numbers of states")
+                return probs[lo[:, None] + np.arange(int(width[0]))[None, :]]
+        flat = self.flat
+        lo = self._offset[idx]
+        width = self._offset[idx + 1] - lo
+        if np.any(width != width[0]):
+            raise ValueError("stack(): the variables have different numbers of states")
+        return flat[lo[:, None] + np.arange(int(width[0]))[None, :]]
+
     @property
     def flat(self) -> np.ndarray:
         """All marginals concatenated in variable order."""

@@ -33,6 +33,7 @@ room of each category is summed over the configurations.
 
 from __future__ import annotations
 
+import copy
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -42,6 +43,7 @@ import numpy as np
 
 from semgraph.chaingraph import BeliefPropagation, FactorGraph, InferenceResult, NonConvergenceWarning
 from semgraph.conceptual.distribution import Distribution, QueryError, did_you_mean
+from semgraph.conceptual.history import BeliefHistory, HistoryEvent
 from semgraph.conceptual.observation_models import (
     DEFAULT_MAX_COUNT,
     check_max_count,
@@ -64,12 +66,20 @@ class Place:
     id: str
     room: str | None = None
     properties: dict[str, np.ndarray] = field(default_factory=dict)
+    #: (x, y) metres in the map frame, when known (navigation, export)
+    position: tuple[float, ...] | None = None
 
 
 @dataclass
 class Room:
+    """A room: its places and optional informational ``label`` (e.g. "Anna's office"),
+    ``position`` ((x, y) metres) and ``description``, kept in map files."""
+
     id: str
     places: list[str] = field(default_factory=list)
+    label: str | None = None
+    position: tuple[float, ...] | None = None
+    description: str | None = None
 
 
 @dataclass
@@ -103,16 +113,20 @@ class Placeholder:
     room: str
     doorway: float
     associated_space: float
+    position: tuple[float, ...] | None = None
 
 
-@dataclass
-class HistoryEvent:
-    """Beliefs of every room after one inference event (for the belief-evolution plot, Fig. 7)."""
-
-    index: int
-    time: float
-    trigger: str
-    rooms: dict[str, dict]
+def _as_position(value, where: str) -> tuple[float, ...] | None:
+    """``None`` or a tuple of 2 or 3 finite floats (metres)."""
+    if value is None:
+        return None
+    try:
+        a = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"position of {where} must be [x, y] or [x, y, z] in metres, got {value!r}") from None
+    if len(a) not in (2, 3) or not all(np.isfinite(a)):
+        raise ValueError(f"position of {where} must be [x, y] or [x, y, z] finite metres, got {value!r}")
+    return a
 
 
 class ConceptualMap:
@@ -134,6 +148,7 @@ class ConceptualMap:
         placeholder_space_scale: float = 5.0,
         objects: Sequence[str] | None = None,
         bp_options: Mapping[str, Any] | None = None,
+        history_tolerance: float = 1e-3,
     ) -> None:
         from semgraph.ontology import Ontology, load_ontology
 
@@ -149,6 +164,11 @@ class ConceptualMap:
         self.change_threshold = float(change_threshold)
         self.placeholder_space_scale = float(placeholder_space_scale)
         self.bp_options = dict(bp_options or {})
+        #: an inference event records a room only when one of its beliefs (category, room-level
+        #: property, object presence) moved by more than this since the room was last recorded
+        self.history_tolerance = float(history_tolerance)
+        if not 0.0 <= self.history_tolerance < 1.0:
+            raise ValueError(f"history_tolerance must be in [0, 1), got {history_tolerance}")
         # tables (n_categories first)
         self._prior = self.ontology.category_prior()
         self._connectivity = self.ontology.connectivity_matrix()
@@ -159,10 +179,14 @@ class ConceptualMap:
         self.rooms: dict[str, Room] = {}
         self.places: dict[str, Place] = {}
         self.connections: set[frozenset[str]] = set()
+        #: the place graph (paths between places, and place -- placeholder links): undirected edges
+        #: used for navigation; not part of the probabilistic model
+        self.place_edges: set[frozenset[str]] = set()
         self.object_observations: dict[tuple[str, str], ObjectObservation] = {}
         self.assertions: dict[str, Assertion] = {}
         self.placeholders: dict[str, Placeholder] = {}
-        self.history: list[HistoryEvent] = []
+        self.history = BeliefHistory()
+        self._history_last: tuple | None = None  # (rooms, stacked belief arrays) last recorded
         # factor graph bookkeeping
         self.graph = FactorGraph()
         self.engine = BeliefPropagation(self.graph)
@@ -310,6 +334,7 @@ class ConceptualMap:
             if self.place_var(place, k) in self.graph:
                 self.graph.remove_variable(self.place_var(place, k), cascade=True)
         del self.places[place]
+        self.place_edges = {e for e in self.place_edges if place not in e}
         self._mark(f"place {place} removed")
 
     def _detach_place(self, place: str) -> None:
@@ -332,6 +357,40 @@ class ConceptualMap:
         if pl.room is not None and (place, prop) not in self._place_factors:
             cat = g.variable(self.category_var(pl.room))
             self._place_factors[(place, prop)] = g.add_factor([cat, v], self._prop_tables[prop], name=f"p({prop}|{place})")
+
+    # ----------------------------------------------------------------- geometry for navigation
+    def set_place_position(self, place: str, position: Sequence[float] | None) -> None:
+        """The place's (x, y) position in metres (``None``: unknown); used by navigation and export."""
+        self._place(place).position = _as_position(position, f"place {place!r}")
+
+    def set_room_info(self, room: str, *, label: str | None = None, position: Sequence[float] | None = None,
+                      description: str | None = None) -> None:
+        """Informational fields of a room (kept in map files; no effect on the beliefs)."""
+        r = self._room(room)
+        r.label = None if label is None else str(label)
+        r.position = _as_position(position, f"room {room!r}")
+        r.description = None if description is None else str(description)
+
+    def connect_places(self, a: str, b: str) -> None:
+        """An edge of the place graph (a path between places, or a place and a placeholder)."""
+        known = set(self.places) | set(self.placeholders)
+        for x in (a, b):
+            if x not in known:
+                raise did_you_mean("place or placeholder", x, known)
+        if a == b:
+            raise ValueError(f"cannot connect place {a!r} to itself")
+        self.place_edges.add(frozenset((str(a), str(b))))
+
+    def set_place_graph(self, positions: Mapping[str, Sequence[float]], edges: Iterable[tuple[str, str]]) -> None:
+        """Replace the place graph: positions of places / placeholders and the edges between them
+        (edges naming unknown nodes are skipped: the topology may run ahead of the map)."""
+        for n, xy in positions.items():
+            if n in self.places:
+                self.places[n].position = _as_position(xy, f"place {n!r}")
+            elif n in self.placeholders:
+                self.placeholders[n].position = _as_position(xy, f"placeholder {n!r}")
+        known = set(self.places) | set(self.placeholders)
+        self.place_edges = {frozenset((str(a), str(b))) for a, b in edges if a in known and b in known and a != b}
 
     def connect_rooms(self, a: str, b: str) -> None:
         """Undirected link between two rooms' categories with the connectivity potential phi_rc."""
@@ -544,17 +603,23 @@ class ConceptualMap:
         del self.assertions[assertion_id]
         self._mark(f"assertion {assertion_id} retracted")
 
-    def set_placeholder(self, ph: str, room: str, doorway: float, associated_space: float) -> None:
-        """Add or update a placeholder (frontier) of ``room``: doorway probability and free space m^2."""
+    def set_placeholder(self, ph: str, room: str, doorway: float, associated_space: float,
+                        position: Sequence[float] | None = None) -> None:
+        """Add or update a placeholder (frontier) of ``room``: doorway probability, free space m^2 and
+        optionally its (x, y) position in metres (kept from an earlier call when not given)."""
         self._room(room)
         placeholder_room_probability(float(doorway), placeholder_space_probability(float(associated_space),
                                                                                   self.placeholder_space_scale))
-        self.placeholders[str(ph)] = Placeholder(str(ph), room, float(doorway), float(associated_space))
+        old = self.placeholders.get(str(ph))
+        self.placeholders[str(ph)] = Placeholder(str(ph), room, float(doorway), float(associated_space),
+                                                 _as_position(position, f"placeholder {ph!r}") if position is not None
+                                                 else old.position if old is not None else None)
 
     def remove_placeholder(self, ph: str) -> None:
         if ph not in self.placeholders:
             raise did_you_mean("placeholder", ph, self.placeholders)
         del self.placeholders[ph]
+        self.place_edges = {e for e in self.place_edges if ph not in e}
 
     # ================================================================= inference
     @property
@@ -587,8 +652,38 @@ class ConceptualMap:
         trigger = "; ".join(self._dirty[-3:]) + (f" (+{len(self._dirty) - 3} more)" if len(self._dirty) > 3 else "")
         self._dirty.clear()
         if record:
-            self.history.append(HistoryEvent(len(self.history), time.time(), trigger or "forced", self.snapshot()))
+            self.history.record(time.time(), trigger or "forced", self._history_changes())
         return self._result
+
+    def _history_changes(self) -> dict[str, dict | None]:
+        """Rooms whose beliefs moved by more than ``history_tolerance`` since last recorded (full
+        beliefs of each), new rooms, and ``None`` for rooms removed since the last record."""
+        rooms = tuple(self.rooms)
+        arrays = self._belief_arrays(rooms)
+        stacked = np.concatenate([a.reshape(len(rooms), -1) for a in arrays.values()], axis=1)
+        last = self._history_last
+        if last is None:
+            changed = np.ones(len(rooms), dtype=bool)
+            removed: list[str] = []
+        else:
+            last_rooms, last_stacked = last
+            if last_rooms == rooms:
+                prev = last_stacked
+                known = np.ones(len(rooms), dtype=bool)
+            else:
+                pos = {r: i for i, r in enumerate(last_rooms)}
+                rows = np.array([pos.get(r, -1) for r in rooms], dtype=np.int64)
+                known = rows >= 0
+                prev = last_stacked[np.where(known, rows, 0)]
+            changed = ~known | (np.abs(stacked - prev).max(axis=1, initial=0.0) > self.history_tolerance)
+            removed = [r for r in last_rooms if r not in self.rooms] if last_rooms != rooms else []
+            # keep the last *recorded* values of unchanged rooms as the reference
+            stacked = np.where(changed[:, None], stacked, prev)
+        self._history_last = (rooms, stacked)
+        idx = np.nonzero(changed)[0]
+        out: dict[str, dict | None] = {r: None for r in removed}
+        out.update(self._beliefs_from_arrays([rooms[i] for i in idx], {k: a[idx] for k, a in arrays.items()}))
+        return out
 
     def _marginal(self, var: str) -> np.ndarray:
         res = self.infer()
@@ -668,51 +763,86 @@ class ConceptualMap:
 
     def snapshot(self) -> dict[str, dict]:
         """Current beliefs of every room: category, room-level properties, object presence."""
-        res = self._result
-        if res is None:
+        if self._result is None:
             return {}
-        marg = res.marginals
-        flat = getattr(marg, "flat", None)
-        index = getattr(self.engine.compiled, "var_index", None) if flat is not None else None
         rooms = list(self.rooms)
-        if index is None or self.engine.compiled is None:
-            return {r: self._room_snapshot(r, marg) for r in rooms}
-        # bulk path: gather every room's vectors from the flat marginal array at once (the index
-        # arrays are cached per compiled structure)
-        cg = self.engine.compiled
-        key = (id(cg), cg.structure_version, tuple(rooms))
-        if getattr(self, "_snapshot_index", (None,))[0] != key:
-            off = cg.var_offset
+        return self._beliefs_from_arrays(rooms, self._belief_arrays(rooms))
 
-            def starts(names: list[str], width: int) -> np.ndarray:
-                return off[[index[n] for n in names]][:, None] + np.arange(width)[None, :]
-
-            idx = {"category": starts([self.category_var(r) for r in rooms], len(self.categories))}
-            for k in self.properties:
-                idx["p:" + k] = starts([self.room_property_var(r, k) for r in rooms], len(self._prop_values[k]))
-            for o in self.objects:
-                idx["o:" + o] = off[[index[self.count_var(r, o)] for r in rooms]]
-            self._snapshot_index = (key, idx)
-        idx = self._snapshot_index[1]
-        cats = flat[idx["category"]].tolist()
-        props = {k: flat[idx["p:" + k]].tolist() for k in self.properties}
-        absent = {o: flat[idx["o:" + o]].tolist() for o in self.objects}
+    def _beliefs_from_arrays(self, rooms: list[str], arrays: dict[str, np.ndarray]) -> dict[str, dict]:
+        cats = arrays["category"].tolist()
+        props = {k: arrays["p:" + k].tolist() for k in self.properties}
+        present = {o: arrays["o:" + o].tolist() for o in self.objects}
         out = {}
         for i, r in enumerate(rooms):
             out[r] = {
                 "category": dict(zip(self.categories, cats[i])),
                 "properties": {k: dict(zip(self._prop_values[k], props[k][i])) for k in self.properties},
-                "objects": {o: 1.0 - absent[o][i] for o in self.objects},
+                "objects": {o: present[o][i] for o in self.objects},
             }
         return out
 
-    def _room_snapshot(self, r: str, marg) -> dict:
-        return {
-            "category": dict(zip(self.categories, np.asarray(marg[self.category_var(r)]).tolist())),
-            "properties": {k: dict(zip(self._prop_values[k], np.asarray(marg[self.room_property_var(r, k)]).tolist()))
-                           for k in self.properties},
-            "objects": {o: float(1.0 - marg[self.count_var(r, o)][0]) for o in self.objects},
-        }
+    def _belief_arrays(self, rooms: Sequence[str], *, expected: bool = False) -> dict[str, np.ndarray]:
+        """Current beliefs of ``rooms`` as arrays: ``"category"`` (R, C), ``"p:<property>"`` (R, K)
+        and ``"o:<object>"`` (R,) P(present); with ``expected`` also ``"e:<object>"`` (R,) the
+        expected count.
+
+        The room-level property and count variables are children of the room's category only
+        (tree-attached leaves), so their marginals follow exactly from the category belief ``b``:
+        without evidence ``P(v) = sum_c b(c) T(c, v)``; with soft evidence ``L`` (object searches)
+        ``P(v) ∝ L(v) sum_c b(c) / m(c) T(c, v)`` with ``m(c) = sum_v T(c, v) L(v)`` (the child's
+        message to the category). Variables with an assertion or hard evidence take the engine's
+        marginal. All rooms are computed in a few vectorised operations.
+        """
+        res = self._result
+        marg = res.marginals
+        R = len(rooms)
+        g = self.graph
+        if R == 0:
+            return {"category": np.zeros((0, len(self.categories))),
+                    **{"p:" + k: np.zeros((0, len(self._prop_values[k]))) for k in self.properties},
+                    **{"o:" + o: np.zeros(0) for o in self.objects}}
+        b = marg.stack([self.category_var(r) for r in rooms])
+        out = {"category": b}
+        for k in self.properties:
+            out["p:" + k] = b @ self._prop_tables[k]
+        row = {r: i for i, r in enumerate(rooms)}
+        by_object: dict[str, list[str]] = {}
+        for (r, o) in self.object_observations:
+            if r in row:
+                by_object.setdefault(o, []).append(r)
+        values = count_values(self.max_count)
+        for o in self.objects:
+            T = self._count_tables[o]
+            absent = b @ T[:, 0]
+            mean = b @ (T @ values) if expected else None
+            observed = by_object.get(o)
+            if observed:
+                rows = np.array([row[r] for r in observed])
+                L = np.stack([g.likelihoods[self.count_var(r, o)] for r in observed])  # (K, N+1)
+                m = L @ T.T  # (K, C): message of each observed count to its room's category
+                cav = b[rows] / np.where(m > 0, m, 1.0)
+                post = L * (cav @ T)
+                post /= post.sum(axis=1, keepdims=True)
+                absent[rows] = post[:, 0]
+                if expected:
+                    mean[rows] = post @ values
+            out["o:" + o] = absent
+            if expected:
+                out["e:" + o] = mean
+        # variables that are not plain leaves: asserted ones and (in what-if views) clamped ones
+        for var in {t for _, t in self._assert_factors.values()} | set(g.evidence):
+            for sep, kind in ((".property.", "p:"), (".count.", "o:")):
+                room, _, name = var.rpartition(sep)
+                if room in row and (kind + name) in out:
+                    if kind == "p:":
+                        out[kind + name][row[room]] = marg[var]
+                    else:
+                        out[kind + name][row[room]] = marg[var][0]
+                        if expected:
+                            out["e:" + name][row[room]] = float(marg[var] @ values)
+        for o in self.objects:
+            out["o:" + o] = 1.0 - out["o:" + o]
+        return out
 
     # ================================================================= queries & explanations
     def query(self, text: str, **kwargs):
@@ -726,8 +856,6 @@ class ConceptualMap:
     def what_if(self, conditions: Mapping[str, Any] | Iterable[tuple[str, Any]]) -> "ConceptualMap":
         """A copy of the map with extra hard evidence (``{"room3.computer": 1, "room2": "kitchen",
         "room3.size": "large"}``) for what-if questions; the map itself is unchanged."""
-        import copy
-
         other = copy.copy(self)
         # own state records, so that editing the copy never touches this map
         for name in ("rooms", "places", "object_observations", "assertions", "placeholders"):
@@ -739,12 +867,36 @@ class ConceptualMap:
         other._assert_factors = dict(self._assert_factors)
         other.graph = self.graph.copy()
         other.engine = BeliefPropagation(other.graph)
-        other.history = []
+        other.history = BeliefHistory()
+        other._history_last = None
         other._dirty = ["what-if"]
         other._result = None
         for var, state in self._resolve_conditions(conditions).items():
             other.graph.set_evidence(var, state)
         return other
+
+    def given(self, conditions: Mapping[str, Any] | Iterable[tuple[str, Any]]) -> "ConceptualMap":
+        """A read-only view of the map with extra hard evidence (same conditions as :meth:`what_if`),
+        for what-if queries: inference on the view warm-starts from this map's current messages
+        (:func:`semgraph.chaingraph.fork.fork_engine`), so only the part of the map the conditions
+        reach is updated. The map itself is unchanged; the view refuses edits (use
+        :meth:`what_if` for an editable copy)."""
+        from semgraph.chaingraph.fork import fork_engine
+
+        targets = self._resolve_conditions(conditions)
+        if self.infer() is None:
+            raise QueryError("the map has no rooms")
+        view = copy.copy(self)
+        view.__class__ = _ConditionedMap
+        view.engine = fork_engine(self.engine)
+        view.graph = view.engine.graph
+        for var, state in targets.items():
+            view.graph.set_evidence(var, state)
+        view.history = BeliefHistory()
+        view._dirty = ["what-if"]
+        view._result = None
+        view._history_last = None
+        return view
 
     def _resolve_conditions(self, conditions) -> dict[str, int]:
         """``{variable: state index}`` of what-if conditions (a mapping or ``(key, value)`` pairs);
@@ -822,3 +974,18 @@ class ConceptualMap:
         return (f"ConceptualMap({self.ontology.name!r}: {len(self.rooms)} rooms, {len(self.places)} places, "
                 f"{len(self.connections)} connections, {len(self.assertions)} assertions, "
                 f"{len(self.placeholders)} placeholders)")
+
+
+class _ConditionedMap(ConceptualMap):
+    """A read-only what-if view made by :meth:`ConceptualMap.given` (it shares the map's records)."""
+
+    def infer(self, *, force: bool = False, record: bool = True) -> InferenceResult | None:
+        return super().infer(force=force, record=False)
+
+    def _read_only(self, *args, **kwargs):
+        raise QueryError("a what-if view (ConceptualMap.given) is read-only; use what_if() for an editable copy")
+
+    (add_room, remove_room, add_place, move_place, remove_place, connect_rooms, disconnect_rooms, merge_rooms,
+     split_room, set_place_property, clear_place_property, observe_objects, forget_objects, assert_category,
+     assert_objects, assert_property, retract_assertion, set_placeholder, remove_placeholder, save,
+     what_if, given) = (_read_only,) * 22

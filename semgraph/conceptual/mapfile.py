@@ -1,6 +1,6 @@
 """The semantic-map JSON file: read, write, and export to a Spark-DSG (Hydra) scene graph.
 
-Format (``"format": "semgraph-map"``, ``"version": 1``); every section but ``rooms`` is optional, so
+Format (``"format": "semgraph-map"``, ``"version": 2``; version 1 files are read too); every section but ``rooms`` is optional, so
 a problem can be written by hand::
 
     {
@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 FORMAT = "semgraph-map"
-VERSION = 1
+VERSION = 2
 
 
 class MapFormatError(ValueError):
@@ -59,17 +59,20 @@ def map_to_dict(cmap, *, beliefs: bool = True, history: bool = True) -> dict:
         "ontology": getattr(cmap, "ontology_ref", None) or source or onto.name,
         "settings": {"max_count": cmap.max_count, "change_threshold": cmap.change_threshold,
                      "placeholder_space_scale": cmap.placeholder_space_scale},
-        "rooms": [{"id": r.id, "places": list(r.places)} for r in cmap.rooms.values()],
+        "rooms": [_room_entry(r) for r in cmap.rooms.values()],
         "connections": sorted(sorted(c) for c in cmap.connections),
-        "places": [{"id": p.id, "properties": {k: dict(zip(cmap._prop_values[k], v.tolist()))
-                                               for k, v in p.properties.items()}}
-                   for p in cmap.places.values()],
+        "places": [_place_entry(cmap, p) for p in cmap.places.values()],
         "objects": [{"room": o.room, "class": o.object, "detected": o.detected}
                     for o in cmap.object_observations.values()],
         "assertions": [],
-        "placeholders": [{"id": h.id, "room": h.room, "doorway": h.doorway, "associated_space": h.associated_space}
+        "placeholders": [{"id": h.id, "room": h.room, "doorway": h.doorway, "associated_space": h.associated_space,
+                          **({"position": list(h.position)} if h.position is not None else {})}
                          for h in cmap.placeholders.values()],
     }
+    nodes = set(cmap.places) | set(cmap.placeholders)
+    edges = sorted(sorted(e) for e in cmap.place_edges if e <= nodes)
+    if edges:
+        data["place_edges"] = edges
     for a in cmap.assertions.values():
         entry = {"id": a.id, "room": a.room}
         if a.kind == "category":
@@ -81,17 +84,73 @@ def map_to_dict(cmap, *, beliefs: bool = True, history: bool = True) -> dict:
         data["assertions"].append(entry)
     if beliefs and cmap.rooms:
         cmap.infer()
-        snap = cmap.snapshot()
+        rooms = list(cmap.rooms)
+        arrays = cmap._belief_arrays(rooms, expected=True)
+        expected = {o: arrays["e:" + o].tolist() for o in cmap.objects}
         data["beliefs"] = {
-            "rooms": snap,
-            "expected_counts": {r: {o: cmap.expected_count(r, o) for o in cmap.objects} for r in cmap.rooms},
+            "rooms": cmap._beliefs_from_arrays(rooms, arrays),
+            "expected_counts": {r: {o: expected[o][i] for o in cmap.objects} for i, r in enumerate(rooms)},
             "placeholders": {h: {"p_room": cmap.placeholder_room_probability(h),
                                  "leads_to": cmap.placeholder_categories(h)} for h in cmap.placeholders},
         }
     if history:
-        data["history"] = [{"index": e.index, "time": e.time, "trigger": e.trigger, "rooms": e.rooms}
-                           for e in cmap.history]
+        h = cmap.history
+        data["history"] = [_history_entry(h, i) for i in range(len(h))]
     return data
+
+
+def _history_entry(history, i: int) -> dict:
+    """Version 2: an event stores the rooms recorded at it (``changes``) and the rooms removed."""
+    index, t, trigger = history._meta[i]
+    changes = history.changes(i)
+    entry = {"index": index, "time": t, "trigger": trigger,
+             "changes": {r: b for r, b in changes.items() if b is not None}}
+    removed = [r for r, b in changes.items() if b is None]
+    if removed:
+        entry["removed"] = removed
+    return entry
+
+
+def _room_entry(r) -> dict:
+    entry: dict[str, Any] = {"id": r.id, "places": list(r.places)}
+    for key in ("label", "position", "description"):
+        value = getattr(r, key)
+        if value is not None:
+            entry[key] = list(value) if key == "position" else value
+    return entry
+
+
+def _place_entry(cmap, p) -> dict:
+    entry: dict[str, Any] = {"id": p.id}
+    if p.position is not None:
+        entry["position"] = list(p.position)
+    entry["properties"] = {k: dict(zip(cmap._prop_values[k], v.tolist())) for k, v in p.properties.items()}
+    return entry
+
+
+def dumps_map(data: dict) -> str:
+    """JSON text of a map dict: one line per top-level key and per list entry (readable and diffable;
+    each line is written by the C encoder, so large maps save fast)."""
+    lines = ["{"]
+    items = list(data.items())
+    for n, (key, value) in enumerate(items):
+        end = "," if n < len(items) - 1 else ""
+        head = json.dumps(key) + ": "
+        if isinstance(value, list) and value:
+            lines.append(head + "[")
+            lines.extend(" " + json.dumps(v, allow_nan=False) + ("," if j < len(value) - 1 else "")
+                         for j, v in enumerate(value))
+            lines.append("]" + end)
+        elif isinstance(value, dict) and value and key == "beliefs":
+            lines.append(head + "{")
+            sub = list(value.items())
+            lines.extend(" " + json.dumps(k) + ": " + json.dumps(v, allow_nan=False) + ("," if j < len(sub) - 1 else "")
+                         for j, (k, v) in enumerate(sub))
+            lines.append("}" + end)
+        else:
+            lines.append(head + json.dumps(value, allow_nan=False) + end)
+    lines.append("}")
+    return "\n".join(lines) + "\n"
 
 
 def save_map(cmap, path, *, beliefs: bool = True, history: bool = True) -> None:
@@ -103,8 +162,7 @@ def save_map(cmap, path, *, beliefs: bool = True, history: bool = True) -> None:
     """
     from semgraph.atomicio import atomic_write_text
 
-    text = json.dumps(map_to_dict(cmap, beliefs=beliefs, history=history), indent=1)
-    atomic_write_text(path, text)
+    atomic_write_text(path, dumps_map(map_to_dict(cmap, beliefs=beliefs, history=history)))
 
 
 def _as_list(value, path, key) -> list:
@@ -134,7 +192,8 @@ def map_from_dict(data: dict, *, path=None, ontology=None):
 
     data = _as_obj(data, path, "<top>", required=("rooms",),
                    allowed=("format", "version", "ontology", "settings", "rooms", "connections", "places",
-                            "objects", "assertions", "placeholders", "beliefs", "history", "description"))
+                            "objects", "assertions", "placeholders", "beliefs", "history", "description",
+                            "place_edges"))
     if data.get("format", FORMAT) != FORMAT:
         raise _err(path, "format", f"expected {FORMAT!r}, got {data.get('format')!r}")
     version = data.get("version", VERSION)
@@ -168,6 +227,7 @@ def map_from_dict(data: dict, *, path=None, ontology=None):
         place_entries = _as_list(data.get("places"), path, "places")
         place_props: dict[str, dict] = {}
         place_index: dict[str, int] = {}
+        place_pos: dict[str, tuple] = {}
         for i, p in enumerate(place_entries):
             key = f"places[{i}]"
             p = _as_obj(p, path, key, required=("id",), allowed=("id", "room", "properties", "position"))
@@ -175,15 +235,23 @@ def map_from_dict(data: dict, *, path=None, ontology=None):
                 raise _err(path, f"{key}.id", f"duplicate place id {str(p['id'])!r}")
             place_index[str(p["id"])] = i
             place_props[str(p["id"])] = dict(_as_obj(p.get("properties", {}), path, f"{key}.properties"))
+            if p.get("position") is not None:
+                place_pos[str(p["id"])] = _position(p["position"], path, f"{key}.position")
             if "room" in p:
                 place_props[str(p["id"])]["__room__"] = p["room"]
         for i, r in enumerate(_as_list(data["rooms"], path, "rooms")):
             key = f"rooms[{i}]"
-            r = _as_obj(r, path, key, required=("id",), allowed=("id", "places", "label", "position"))
+            r = _as_obj(r, path, key, required=("id",), allowed=("id", "places", "label", "position", "description"))
             room_id = str(r["id"])
             if room_id in cmap.rooms:
                 raise _err(path, f"{key}.id", f"duplicate room id {room_id!r}")
             cmap.add_room(room_id)
+            for field_ in ("label", "description"):
+                if r.get(field_) is not None and not isinstance(r[field_], str):
+                    raise _err(path, f"{key}.{field_}", f"expected a string, got {r[field_]!r}")
+            cmap.set_room_info(room_id, label=r.get("label"), description=r.get("description"),
+                               position=None if r.get("position") is None
+                               else _position(r["position"], path, f"{key}.position"))
             for j, pid in enumerate(_as_list(r.get("places"), path, f"{key}.places")):
                 pid = str(pid)
                 if pid in cmap.places:
@@ -200,6 +268,8 @@ def map_from_dict(data: dict, *, path=None, ontology=None):
                     raise _err(path, f"{key}.room", str(exc)) from exc
             elif room is not None and str(room) != cmap.places[pid].room:
                 raise _err(path, f"{key}.room", f"place {pid!r} is listed in room {cmap.places[pid].room!r}")
+            if pid in place_pos:
+                cmap.places[pid].position = place_pos[pid]
             for k, dist in props.items():
                 try:
                     cmap.set_place_property(pid, k, dist, force=True)
@@ -271,27 +341,72 @@ def map_from_dict(data: dict, *, path=None, ontology=None):
                         allowed=("id", "room", "doorway", "associated_space", "position"))
             if str(h["id"]) in cmap.placeholders:
                 raise _err(path, f"{key}.id", f"duplicate placeholder id {str(h['id'])!r}")
+            pos = None if h.get("position") is None else _position(h["position"], path, f"{key}.position")
             try:
                 cmap.set_placeholder(str(h["id"]), str(h["room"]), float(h.get("doorway", 0.0)),
-                                     float(h.get("associated_space", 0.0)))
+                                     float(h.get("associated_space", 0.0)), position=pos)
             except (ValueError, KeyError, TypeError) as exc:
                 raise _err(path, key, str(exc)) from exc
+        for i, e in enumerate(_as_list(data.get("place_edges"), path, "place_edges")):
+            if not (isinstance(e, list) and len(e) == 2):
+                raise _err(path, f"place_edges[{i}]", f"expected a pair of place / placeholder ids, got {e!r}")
+            try:
+                cmap.connect_places(str(e[0]), str(e[1]))
+            except (ValueError, KeyError) as exc:
+                raise _err(path, f"place_edges[{i}]", str(exc)) from exc
     except MapFormatError:
         raise
     cmap.change_threshold = float(settings.get("change_threshold", 0.05))
     for i, e in enumerate(_as_list(data.get("history"), path, "history")):
-        e = _as_obj(e, path, f"history[{i}]", required=("rooms",), allowed=("index", "time", "trigger", "rooms"))
+        key = f"history[{i}]"
+        e = _as_obj(e, path, key, allowed=("index", "time", "trigger", "rooms", "changes", "removed"))
+        if ("rooms" in e) == ("changes" in e):
+            raise _err(path, key, "an event has 'rooms' (version 1: every room) or 'changes' (version 2), "
+                       "exactly one of them")
         try:
-            event = HistoryEvent(int(e.get("index", i)), float(e.get("time", 0.0)), str(e.get("trigger", "")),
-                                 _as_obj(e["rooms"], path, f"history[{i}].rooms"))
+            index, t, trigger = int(e.get("index", i)), float(e.get("time", 0.0)), str(e.get("trigger", ""))
         except (ValueError, TypeError) as exc:
-            raise _err(path, f"history[{i}]", str(exc)) from exc
-        cmap.history.append(event)
+            raise _err(path, key, str(exc)) from exc
+        if "rooms" in e:  # version 1: a full snapshot per event, stored as the delta to the previous one
+            cmap.history.append(HistoryEvent(index, t, trigger, dict(_as_obj(e["rooms"], path, f"{key}.rooms"))))
+        else:
+            changes: dict = dict(_as_obj(e["changes"], path, f"{key}.changes"))
+            for j, r in enumerate(_as_list(e.get("removed"), path, f"{key}.removed")):
+                changes[str(r)] = None
+            cmap.history.record(t, trigger, changes, index)
+    if len(cmap.history):
+        cmap._history_last = _history_reference(cmap, cmap.history.state_at(len(cmap.history) - 1))
     if "history" in data and cmap.rooms:
         # re-establish the saved beliefs without recording a new inference event: loading is not a
         # change of the map, so save -> load -> save keeps the history unchanged
         cmap.infer(record=False)
     return cmap
+
+
+def _position(value, path, key) -> tuple:
+    if not (isinstance(value, list) and len(value) in (2, 3)
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+            and all(np.isfinite(value))):
+        raise _err(path, key, f"expected [x, y] or [x, y, z] in metres, got {value!r}")
+    return tuple(float(v) for v in value)
+
+
+def _history_reference(cmap, state: dict) -> tuple | None:
+    """The last recorded beliefs of the current rooms as the stacked arrays the next inference event
+    compares against (None when the history does not cover every room with every belief)."""
+    rooms = tuple(cmap.rooms)
+    rows = []
+    try:
+        for r in rooms:
+            b = state[r]
+            row = [b["category"][c] for c in cmap.categories]
+            for k in cmap.properties:
+                row += [b["properties"][k][v] for v in cmap._prop_values[k]]
+            row += [b["objects"][o] for o in cmap.objects]
+            rows.append(row)
+    except (KeyError, TypeError):
+        return None
+    return rooms, np.asarray(rows, dtype=float).reshape(len(rooms), -1)
 
 
 def _rename_assertion(cmap, old: str, new: str) -> None:

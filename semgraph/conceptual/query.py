@@ -15,8 +15,9 @@ property values of the map's ontology; synonyms are accepted for categories and 
     CONDITIONS := CONDITION ("," CONDITION)*
     CONDITION  := ROOM = CATEGORY | ROOM.OBJECT = COUNT | ROOM.PROPERTY = VALUE
 
-Conditions are *what-if* evidence: the answer is computed on a copy of the map, which itself is
-left unchanged. Unknown names raise :class:`~semgraph.conceptual.distribution.QueryError` listing
+Conditions are *what-if* evidence: the answer is computed on a read-only view of the map
+(:meth:`~semgraph.conceptual.ConceptualMap.given`, warm-started from the map's messages); the map
+itself is left unchanged. Two conditions giving one variable different values are an error. Unknown names raise :class:`~semgraph.conceptual.distribution.QueryError` listing
 the closest matches.
 """
 
@@ -92,7 +93,7 @@ def _evaluate(cmap, text: str):
     bad = [k for k, v in conds if v == ""]
     if bad:
         raise QueryError(f"condition {bad[0]!r} needs a value, e.g. 'room3 = kitchen' or 'room3.computer = 1'")
-    target_map = cmap.what_if(conds) if conds else cmap
+    target_map = cmap.given(conds) if conds else cmap
     # OBJECT in ROOM (object names may contain spaces: "cereal box in room2")
     m_in = re.match(r"^(?P<obj>.+?)\s+in\s+(?P<room>\S+)$", target)
     if m_in and "=" not in target:

@@ -20,6 +20,9 @@ connected rooms are linked through their *representative places* (:func:`room_go
 when all their places have positions, through their closest pair of places (a stand-in for the
 door between them); each placeholder is a node hung off the representative place of its room (or
 the nearest place of its room when positions are known).  Without positions every edge is one hop.
+Positions stored in the map (``Place.position``, ``Placeholder.position``) are used unless
+overridden, and the map's own place graph (``ConceptualMap.place_edges``: the paths the robot
+travelled, saved in map files) is added as edges of kind "path".
 """
 
 from __future__ import annotations
@@ -164,7 +167,10 @@ def build_place_graph(cmap, positions: Mapping[Hashable, Sequence[float]] | None
     (place -> placeholder).
     """
     g = nx.Graph()
-    positions = {str(k): _as_position(v, f"{k!r}") for k, v in (positions or {}).items()}
+    stored = {pid: pl.position for pid, pl in cmap.places.items() if getattr(pl, "position", None) is not None}
+    stored.update({hid: h.position for hid, h in cmap.placeholders.items() if getattr(h, "position", None) is not None})
+    positions = {**{k: _as_position(v, f"{k!r}") for k, v in stored.items()},
+                 **{str(k): _as_position(v, f"{k!r}") for k, v in (positions or {}).items()}}
     for pid, pl in cmap.places.items():
         g.add_node(pid, kind=PLACE, room=pl.room)
         if pid in positions:
@@ -197,6 +203,11 @@ def build_place_graph(cmap, positions: Mapping[Hashable, Sequence[float]] | None
                 anchor = nodes[int(np.argmin(np.linalg.norm(xy - np.array(positions[hid]), axis=1)))]
         if anchor is not None:
             g.add_edge(anchor, hid, kind="frontier")
+    # the map's own place graph (paths the robot travelled, place -- placeholder links)
+    for edge in getattr(cmap, "place_edges", ()):
+        a, b = sorted(edge)
+        if a in g and b in g and not g.has_edge(a, b):
+            g.add_edge(a, b, kind="path")
     return g
 
 

@@ -332,7 +332,7 @@ def test_object_observations_move_presence_and_category():
     with pytest.raises(QueryError, match=">= 0"):
         cmap.observe_objects("seen", "computer", -1)
     dist = cmap.object_count("none", "computer")
-    assert dist.values[-1] == f"{cmap.max_count}+" and len(dist) == cmap.max_count + 1
+    assert dist.states[-1] == f"{cmap.max_count}+" and len(dist) == cmap.max_count + 1
 
 
 def test_object_predictions_cover_every_room_and_class(loop_map):
@@ -640,7 +640,7 @@ def test_random_maps_give_normalised_finite_beliefs(spec):
 def test_distribution_type_of_answers(loop_map):
     d = loop_map.category("k")
     assert isinstance(d, Distribution) and d.variable == "k.category"
-    assert d.values == tuple(loop_map.categories)
+    assert d.states == tuple(loop_map.categories) == tuple(d.keys())
 
 
 def test_state_records_and_variable_names(loop_map):

@@ -257,7 +257,8 @@ def test_spark_dsg_export():
     cmap = rich_map()
     dsg = to_spark_dsg(cmap)
     json.dumps(dsg)  # serialisable
-    assert dsg["layer_ids"] == [2, 3, 4, 5]
+    assert [k["layer"] for k in dsg["layer_keys"]] == [2, 3, 4, 5]
+    assert all(e["info"]["type"] == "EdgeAttributes" for e in dsg["edges"])
     nodes = {n["id"]: n for n in dsg["nodes"]}
     assert len(nodes) == len(dsg["nodes"])  # unique ids
     rooms = [n for n in dsg["nodes"] if n["layer"] == 4]
@@ -271,7 +272,7 @@ def test_spark_dsg_export():
         probs = a["semantic_class_probabilities"]
         assert set(probs) == set(cmap.categories)
         assert sum(probs.values()) == pytest.approx(1.0)
-        assert cmap.categories[a["semantic_label"]] == a["metadata"]["label"] == cmap.category(a["name"]).map()
+        assert cmap.categories[a["semantic_label"]] == a["metadata"]["map_category"] == cmap.category(a["name"]).map()
         assert chr(n["id"] >> 56) == "R"
     assert all(chr(n["id"] >> 56) == "p" for n in places)
     assert all(chr(n["id"] >> 56) == "O" for n in objects)

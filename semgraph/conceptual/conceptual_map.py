@@ -845,13 +845,49 @@ class ConceptualMap:
         return out
 
     # ================================================================= queries & explanations
-    def query(self, text: str, **kwargs):
-        """Answer a textual query, e.g. ``"P(kitchen | room3)"``, ``"P(room3)"``,
-        ``"P(cereal_box in room3)"``, ``"E(computer in room3)"``, ``"P(placeholder7 leads_to kitchen)"``,
-        ``"MAP"``, ``"P(room3 = kitchen | room3.computer = 1)"``; see :mod:`semgraph.conceptual.query`."""
-        from semgraph.conceptual.query import evaluate
+    def query(self, text: str | None = None, *, variables: Sequence[str] | None = None,
+              evidence: Mapping[str, Any] | None = None):
+        """Answer a query.
 
-        return evaluate(self, text, **kwargs)
+        Textual: ``"P(kitchen | room3)"``, ``"P(office | room3)"`` (an abstract class sums its
+        categories), ``"P(room3)"``, ``"P(cereal_box in room3)"``, ``"E(computer in room3)"``,
+        ``"P(placeholder7 leads_to kitchen)"``, ``"MAP"``, ``"P(room3 = kitchen | room3.computer = 1)"``;
+        see :mod:`semgraph.conceptual.query`.
+
+        pgmpy style: ``query(variables=["room3", "room3.size"], evidence={"room2": "kitchen"})``
+        -- the marginal :class:`Distribution` of each variable (a room's category, ``ROOM.PROPERTY``
+        or ``ROOM.OBJECT`` count) given the evidence (what-if conditions; the map is unchanged);
+        one variable gives its Distribution, several a ``{variable: Distribution}`` dict.
+        """
+        if text is not None:
+            if variables is not None or evidence is not None:
+                raise QueryError("give a query string or variables=/evidence=, not both")
+            from semgraph.conceptual.query import evaluate
+
+            return evaluate(self, text)
+        if variables is None:
+            raise QueryError("query() needs a query string or variables=[...]")
+        if isinstance(variables, str):
+            variables = [variables]
+        target = self.given(evidence) if evidence else self
+        out = {v: target._variable_distribution(str(v)) for v in variables}
+        if not out:
+            raise QueryError("query(variables=[]): name at least one variable")
+        return next(iter(out.values())) if len(out) == 1 else out
+
+    def _variable_distribution(self, name: str) -> Distribution:
+        """The Distribution of ``ROOM`` / ``ROOM.category`` / ``ROOM.PROPERTY`` / ``ROOM.OBJECT``."""
+        if "." not in name or name in self.rooms:
+            return self.category(name)
+        room, attr = name.split(".", 1)
+        if attr == "category":
+            return self.category(room)
+        self._room(room)
+        try:
+            obj = self.resolve_object(attr)
+        except QueryError:
+            obj = None
+        return self.object_count(room, obj) if obj is not None else self.room_property(room, attr)
 
     def what_if(self, conditions: Mapping[str, Any] | Iterable[tuple[str, Any]]) -> "ConceptualMap":
         """A copy of the map with extra hard evidence (``{"room3.computer": 1, "room2": "kitchen",

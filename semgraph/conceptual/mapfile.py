@@ -453,38 +453,79 @@ def _symbol(prefix: str, index: int) -> int:
     return (ord(prefix) << 56) | index
 
 
+def _edge(source: int, target: int, weight: float = 1.0) -> dict:
+    return {"source": source, "target": target,
+            "info": {"type": "EdgeAttributes", "weight": float(weight), "weighted": weight != 1.0, "metadata": {}}}
+
+
+def _xyz(position, fallback=(0.0, 0.0)) -> list[float]:
+    p = list(position) if position is not None else list(fallback)
+    return [float(v) for v in (p + [0.0])[:3]]
+
+
 def to_spark_dsg(cmap) -> dict:
-    """The map as a Spark-DSG (Hydra) style scene graph: ``nodes`` (id, layer, attributes) and
-    ``edges`` (source, target, info); room nodes carry ``semantic_class_probabilities``."""
+    """The map as a Spark-DSG (Hydra) scene graph in the JSON layout of ``spark_dsg`` 1.1
+    (``DynamicSceneGraph.load`` reads it): layers 2 objects, 3 places, 4 rooms; edges with
+    ``EdgeAttributes``; nodes with their positions (metres; a room at its stored position or the
+    mean of its places', an object instance at its room's position) and attributes -- rooms carry
+    ``semantic_class_probabilities`` over the ontology's categories and ``semantic_label`` the index
+    of the MAP category; ``metadata`` keeps what Spark-DSG has no field for (place properties, room
+    labels, the category names).
+
+    Room-room edges are the map's connections; room-place edges its membership; place-place edges
+    its place graph; object nodes are the detected instances of each object search.
+    """
     cmap.infer()
     nodes, edges = [], []
     room_ids = {r: _symbol("R", i) for i, r in enumerate(cmap.rooms)}
     place_ids = {p: _symbol("p", i) for i, p in enumerate(cmap.places)}
-    for r, nid in room_ids.items():
-        dist = cmap.category(r)
-        nodes.append({"id": nid, "layer": _LAYER["rooms"], "attributes": {
-            "type": "RoomNodeAttributes", "name": r, "semantic_label": int(np.argmax(dist.probabilities)),
-            "semantic_class_probabilities": dist.as_dict(), "position": [0.0, 0.0, 0.0],
-            "metadata": {"label": dist.map(), "places": list(cmap.rooms[r].places)}}})
+    room_xy = {}
+    for r, room in cmap.rooms.items():
+        pts = [cmap.places[p].position for p in room.places if cmap.places[p].position is not None]
+        room_xy[r] = room.position if room.position is not None else (
+            tuple(np.mean(np.array([q[:2] for q in pts]), axis=0)) if pts else None)
+    rooms = list(cmap.rooms)
+    arrays = cmap._belief_arrays(rooms) if rooms else {"category": np.zeros((0, len(cmap.categories)))}
+    for i, r in enumerate(rooms):
+        probs = arrays["category"][i]
+        nodes.append({"id": room_ids[r], "layer": _LAYER["rooms"], "partition": 0, "attributes": {
+            "type": "RoomNodeAttributes", "name": r, "position": _xyz(room_xy[r]),
+            "semantic_label": int(np.argmax(probs)),
+            "semantic_class_probabilities": dict(zip(cmap.categories, map(float, probs))),
+            "metadata": {"map_category": cmap.categories[int(np.argmax(probs))], "places": list(cmap.rooms[r].places),
+                         **({"label": cmap.rooms[r].label} if cmap.rooms[r].label else {}),
+                         **({"description": cmap.rooms[r].description} if cmap.rooms[r].description else {})}}})
     for p, nid in place_ids.items():
         pl = cmap.places[p]
-        nodes.append({"id": nid, "layer": _LAYER["places"], "attributes": {
-            "type": "PlaceNodeAttributes", "name": p, "position": [0.0, 0.0, 0.0],
-            "metadata": {"properties": {k: dict(zip(cmap._prop_values[k], v.tolist()))
+        fallback = room_xy.get(pl.room) if pl.room is not None else None
+        nodes.append({"id": nid, "layer": _LAYER["places"], "partition": 0, "attributes": {
+            "type": "PlaceNodeAttributes", "name": p, "position": _xyz(pl.position, fallback or (0.0, 0.0)),
+            "real_place": True,
+            "metadata": {"room": pl.room, "position_known": pl.position is not None,
+                         "properties": {k: dict(zip(cmap._prop_values[k], v.tolist()))
                                         for k, v in pl.properties.items()}}}})
         if pl.room is not None:
-            edges.append({"source": room_ids[pl.room], "target": nid, "info": {"weight": 1.0}})
+            edges.append(_edge(room_ids[pl.room], nid))
     for c in sorted(sorted(c) for c in cmap.connections):
-        edges.append({"source": room_ids[c[0]], "target": room_ids[c[1]], "info": {"weight": 1.0}})
+        edges.append(_edge(room_ids[c[0]], room_ids[c[1]]))
+    for e in sorted(sorted(e) for e in cmap.place_edges):
+        if e[0] in place_ids and e[1] in place_ids:
+            edges.append(_edge(place_ids[e[0]], place_ids[e[1]]))
     k = 0
     for (room, obj), o in cmap.object_observations.items():
         for _ in range(o.detected):
             nid = _symbol("O", k)
             k += 1
-            nodes.append({"id": nid, "layer": _LAYER["objects"], "attributes": {
+            nodes.append({"id": nid, "layer": _LAYER["objects"], "partition": 0, "attributes": {
                 "type": "ObjectNodeAttributes", "name": obj, "semantic_label": cmap.objects.index(obj),
-                "position": [0.0, 0.0, 0.0]}})
-            edges.append({"source": room_ids[room], "target": nid, "info": {"weight": 1.0}})
-    return {"directed": False, "layer_ids": sorted(_LAYER.values()), "nodes": nodes, "edges": edges,
+                "position": _xyz(room_xy.get(room)), "metadata": {"room": room, "position": "room centre"}}})
+            edges.append(_edge(room_ids[room], nid))
+    layers = [2, 3, 4, 5]
+    return {"SPARK_DSG_header": {"project_name": "main", "version": {"major": 1, "minor": 1, "patch": 3}},
+            "directed": False, "multigraph": False,
+            "layer_keys": [{"layer": lid, "partition": 0} for lid in layers],
+            "layer_names": {"OBJECTS": {"layer": 2, "partition": 0}, "PLACES": {"layer": 3, "partition": 0},
+                            "ROOMS": {"layer": 4, "partition": 0}, "BUILDINGS": {"layer": 5, "partition": 0}},
+            "nodes": nodes, "edges": edges,
             "metadata": {"generator": "semgraph", "ontology": cmap.ontology.name,
                          "semantic_labels": {"rooms": cmap.categories, "objects": cmap.objects}}}

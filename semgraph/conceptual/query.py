@@ -3,7 +3,8 @@
 Grammar (whitespace is free; names are room / place / placeholder ids, categories, objects and
 property values of the map's ontology; synonyms are accepted for categories and objects)::
 
-    P(CATEGORY | ROOM)                 -> float   P(room's category = CATEGORY)
+    P(CATEGORY | ROOM)                 -> float   P(room's category = CATEGORY); an abstract class
+                                                  ("office") sums its concrete categories
     P(ROOM)                            -> Distribution over categories
     P(ROOM = CATEGORY [| CONDITIONS])  -> float   (also ROOM.category = CATEGORY)
     P(ROOM.PROPERTY [= VALUE] ...)     -> Distribution / float  (room-level property)
@@ -56,6 +57,16 @@ def _count(text: str) -> int:
     return n
 
 
+def _categories(cmap, name: str) -> list[str]:
+    """The concrete categories a name, label, synonym or abstract class ("office") stands for."""
+    from semgraph.ontology import OntologyError
+
+    try:
+        return list(cmap.ontology.resolve_category(name))
+    except OntologyError:
+        raise did_you_mean("category", name, cmap.categories) from None
+
+
 def evaluate(cmap, text: str):
     """Evaluate a query string against a :class:`~semgraph.conceptual.ConceptualMap`.
 
@@ -88,8 +99,8 @@ def _evaluate(cmap, text: str):
             and "=" not in target and "." not in target and not {"in", "leads_to", "->"} & set(words)):
         room = conds[0][0]
         cmap._room(room)
-        cat = cmap.resolve_category(target)
-        return cmap.category(room)[cat]
+        dist = cmap.category(room)
+        return float(sum(dist[c] for c in _categories(cmap, target)))
     bad = [k for k, v in conds if v == ""]
     if bad:
         raise QueryError(f"condition {bad[0]!r} needs a value, e.g. 'room3 = kitchen' or 'room3.computer = 1'")
@@ -116,7 +127,8 @@ def _evaluate(cmap, text: str):
             room, attr = lhs.split(".", 1)
             cmap._room(room)
             if attr == "category":
-                return target_map.category(room)[cmap.resolve_category(rhs)]
+                dist = target_map.category(room)
+                return float(sum(dist[c] for c in _categories(cmap, rhs)))
             try:
                 obj = cmap.resolve_object(attr)
             except QueryError:
@@ -129,7 +141,8 @@ def _evaluate(cmap, text: str):
             prop = cmap._property_name(attr)
             return float(dist.probabilities[cmap.ontology.value_index(prop, rhs)])
         cmap._room(lhs)
-        return target_map.category(lhs)[cmap.resolve_category(rhs)]
+        dist = target_map.category(lhs)
+        return float(sum(dist[c] for c in _categories(cmap, rhs)))
     if len(tokens) != 1 and "=" not in target:
         raise QueryError(f"cannot parse {target!r}; see the grammar in semgraph.conceptual.query")
     name = tokens[0]

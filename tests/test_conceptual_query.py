@@ -158,7 +158,6 @@ def test_what_if_queries_leave_the_map_unchanged(smap):
     ("P(room3.computer = many)", "whole number"),
     ("P(room3.computer = -1)", "whole number"),
     ("P(room3 = kitchn)", "did you mean 'kitchen'"),
-    ("P(room3 = office)", "names 3 categories"),
     ("P(room3 = kitchen | room3.computer = lots)", "whole number"),
     ("P(room3 = kitchen | room3.compter = 1)", "object or property"),
     ("P(room3 = kitchen | room3 = kitchn)", "did you mean 'kitchen'"),

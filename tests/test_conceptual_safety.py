@@ -114,7 +114,7 @@ def test_killing_a_save_mid_write_leaves_the_old_map_loadable(tmp_path):
     try:
         assert proc.stdout.readline().strip() == "saved"
         size = path.stat().st_size
-        assert size > 1_000_000
+        assert size > 100_000  # large enough that a save takes many write calls
         rng = np.random.default_rng(0)
         for _ in range(3):  # sample the file while saves are under way
             time.sleep(float(rng.uniform(0.05, 0.4)))

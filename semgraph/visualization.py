@@ -543,6 +543,16 @@ def _events(history) -> list[dict]:
     if isinstance(history, (str, bytes)) or not isinstance(history, Iterable):
         raise ValueError(f"history must be a list of inference events, got {type(history).__name__}")
     events = list(history)
+    if events and all(isinstance(e, Mapping) and "changes" in e and "rooms" not in e for e in events):
+        # a version-2 map file's history (deltas): rebuild every event's full beliefs
+        from semgraph.conceptual.history import BeliefHistory
+
+        rebuilt = BeliefHistory()
+        for i, e in enumerate(events):
+            changes = dict(e["changes"])
+            changes.update({r: None for r in e.get("removed", ())})
+            rebuilt.record(e.get("time", 0.0), e.get("trigger", ""), changes, e.get("index", i))
+        events = list(rebuilt)
     if not events:
         raise ValueError("history is empty: run ConceptualMap.infer() (with record=True) to record inference "
                          "events before plotting the belief evolution")

@@ -241,7 +241,7 @@ def test_belief_evolution_lines_subsets_and_json_history(cmap, tmp_path):
     assert len(lab_axes[0].collections) == len(cmap.categories)  # stacked areas
     assert len(lab_axes[2].get_lines()) == 2  # robot, computer
     robot = lab_axes[2].get_lines()[0].get_ydata()
-    assert robot == pytest.approx([e["rooms"]["lab"]["objects"]["robot"] for e in hist[3:]])
+    assert robot == pytest.approx([e.rooms["lab"]["objects"]["robot"] for e in cmap.history[3:]])
     # no property / object panels at all
     fig = plot_belief_evolution(cmap, objects=[], properties=[])
     assert len(fig.axes) == 3

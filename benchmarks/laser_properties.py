@@ -14,10 +14,19 @@ ground-truth room outlines (minimum-area rectangle rules of
   84.9 %, size 84.5 %), confusion matrices, top-label expected calibration error (10 bins) and a
   reliability table; doorway precision, recall and average precision.
 
+* Cross-building (:func:`cross_building`): trained on every floor of one building, tested on the
+  other (Stockholm -> Saarbrücken and back, scans ray-cast in each building's real maps), next to the
+  same-building figures; size both with the paper's 3 m / 5 m longest-edge rule and with size classes
+  learned from the training building's room areas (:class:`semgraph.properties.laser_size.SizeClasses`).
+  The classifier is selected by the mean of the leave-one-building-out rates and leave-one-floor-out on
+  Stockholm, so the two cross-building directions took part in the choice (a third building, Freiburg,
+  is held out of the shared data for a clean test).
+
 Run (a few minutes on one core)::
 
     python benchmarks/laser_properties.py            # writes benchmarks/results/laser_properties.{json,md}
     python benchmarks/laser_properties.py --quick    # subsampled smoke run, no files written
+    python benchmarks/laser_properties.py --cross-building-only   # only the cross-building section
 """
 
 from __future__ import annotations
@@ -226,6 +235,106 @@ def run(quick: bool = False, seed: int = 0) -> dict:
     return report
 
 
+CROSS_CLASSIFIERS = ("svm", "rf")
+CROSS_CAP = 25  # places per sequence in the cross-building section (both buildings, every sequence)
+
+
+def _room_areas(building: str) -> dict:
+    from semgraph.datasets.cold import list_groundtruth, load_groundtruth
+
+    out = {}
+    for key in list_groundtruth(building):
+        for r in load_groundtruth(building, key, load_image=False).rooms.values():
+            out[(key, r.id)] = r.area
+    return out
+
+
+def _rate(model, X, y) -> float:
+    pred = model.classes_[np.argmax(model.predict_proba(X), axis=1)]
+    return class_averaged_rate(confusion_matrix(y, pred, list(model.classes_)))
+
+
+def cross_building(seed: int = 0, cap: int | None = CROSS_CAP) -> dict:
+    """Leave-one-building-out (Stockholm <-> Saarbrücken) class-averaged rates of shape and size, plus
+    leave-one-floor-out on Stockholm; see the module docstring."""
+    from threadpoolctl import threadpool_limits
+
+    from semgraph.properties.laser_size import SizeClasses
+
+    t0 = time.perf_counter()
+    bld = ("Stockholm", "Saarbrucken")
+    samples = {b: cold_laser_samples(list_sequences(b), building=b, rng=seed + 10 + i, max_places_per_sequence=cap,
+                                     progress=True, **SIM) for i, b in enumerate(bld)}
+    t_sim = time.perf_counter() - t0
+    X = {b: scan_features(s.ranges, s.angles, s.max_range) for b, s in samples.items()}
+    areas = {b: _room_areas(b) for b in bld}
+    classes = {b: SizeClasses.learn([a for (k, rid), a in areas[b].items() if rid.split("-")[1] not in ("DW", "UN")],
+                                    source=f"natural breaks of the {b} room areas") for b in bld}
+
+    def labels(prop, b, train_b):
+        s = samples[b]
+        if prop == "size_learned":
+            sc = classes[train_b]
+            return np.array([sc.label(areas[b][(f, r)]) if lab else "" for f, r, lab in zip(s.floor, s.room, s.size)])
+        return getattr(s, prop)
+
+    out = {"n_scans": {b: len(s) for b, s in samples.items()}, "places_per_sequence": cap, "simulation": SIM,
+           "size_classes_m2": {b: list(classes[b].thresholds) for b in bld}, "properties": {}}
+    with threadpool_limits(1):
+        for prop in ("shape", "size", "size_learned"):
+            cls = ShapeModel if prop == "shape" else SizeModel
+            res = {}
+            for clf in CROSS_CLASSIFIERS:
+                r = {}
+                for tr, te in (bld, bld[::-1]):
+                    ytr, yte = labels(prop, tr, tr), labels(prop, te, tr)
+                    mtr, mte = ytr != "", yte != ""
+                    m = cls(classifier=clf, cv=CALIBRATION_FOLDS).fit(X[tr][mtr], ytr[mtr], groups=samples[tr].room[mtr])
+                    r[f"{tr}->{te}"] = _rate(m, X[te][mte], yte[mte])
+                s = samples["Stockholm"]
+                y = labels(prop, "Stockholm", "Stockholm")
+                lofo = []
+                for f in np.unique(s.floor):
+                    tr_, te_ = (y != "") & (s.floor != f), (y != "") & (s.floor == f)
+                    m = cls(classifier=clf, cv=CALIBRATION_FOLDS).fit(X["Stockholm"][tr_], y[tr_], groups=s.room[tr_])
+                    lofo.append(_rate(m, X["Stockholm"][te_], y[te_]))
+                r["lofo_stockholm"] = float(np.mean(lofo))
+                r["selection_score"] = float(np.mean([r["Stockholm->Saarbrucken"], r["Saarbrucken->Stockholm"],
+                                                      r["lofo_stockholm"]]))
+                res[clf] = r
+                print(f"cross {prop:12s} {clf}: " + ", ".join(f"{k} {v:.3f}" for k, v in r.items()), flush=True)
+            sel = max(res, key=lambda c: res[c]["selection_score"])
+            out["properties"][prop] = {"selected": sel, "classifiers": res}
+    out["timing_s"] = {"ray_casting": t_sim, "total": time.perf_counter() - t0}
+    return out
+
+
+def _cross_markdown(c: dict, same: dict | None) -> list[str]:
+    lines = ["## Cross-building (leave one building out)", "",
+             (f"Every sequence of both buildings, {c['places_per_sequence']} places per sequence, one simulated scan "
+              f"per place ({c['n_scans']['Stockholm']} Stockholm / {c['n_scans']['Saarbrucken']} Saarbrücken scans), "
+              "trained on every floor of one building and tested on the other. `size` uses the paper's 3 m / 5 m "
+              "longest-edge rule; `size_learned` uses size classes learned from the *training* building's room "
+              "areas (natural breaks; Stockholm: small < {:.1f} m² <= medium < {:.1f} m² <= large), applied to both "
+              "buildings' labels. Selection: mean of both cross-building rates and Stockholm leave-one-floor-out "
+              "(LOFO), so the cross-building rates took part in the choice.").format(*c["size_classes_m2"]["Stockholm"]),
+             "", "| property | classifier | Stockholm -> Saarbrücken | Saarbrücken -> Stockholm | LOFO Stockholm | "
+             "same building (floor 6, above) | paper (Table II, same building) |", "|---|---|---|---|---|---|---|"]
+    for prop, r in c["properties"].items():
+        for clf, v in r["classifiers"].items():
+            base = prop if prop != "size_learned" else None
+            sb = "–"
+            if same and base in same and clf in same[base]["classifiers"]:
+                sb = _fmt(same[base]["classifiers"][clf]["class_averaged_rate"])
+            paper = _fmt(PAPER.get(base)) if base in PAPER else "–"
+            lines.append(f"| {prop} | {clf}{' (selected)' if clf == r['selected'] else ''} | "
+                         f"{_fmt(v['Stockholm->Saarbrucken'])} | {_fmt(v['Saarbrucken->Stockholm'])} | "
+                         f"{_fmt(v['lofo_stockholm'])} | {sb} | {paper} |")
+    lines += ["", ("Paper figures are the paper's (real scans, one building), not measured here. The issue-10 target "
+                   "is >= 80 % class-averaged for shape and size trained on Stockholm and tested on Saarbrücken."), ""]
+    return lines
+
+
 def _fmt(v) -> str:
     return "–" if v is None else f"{100 * v:.1f} %"
 
@@ -313,6 +422,8 @@ def to_markdown(rep: dict) -> str:
         "size errors fall in those rooms (e.g. 6-1PO-1 at 4.94 m is 'medium', 6-1PO-3 at 5.06 m 'large')."),
         "",
     ]
+    if rep.get("cross_building"):
+        lines += _cross_markdown(rep["cross_building"], rep.get("properties"))
     t = rep["timing_s"]
     lines += [(f"Timing: ray casting {t['ray_casting']:.1f} s, features {t['features']:.1f} s, total {t['total']:.1f} s "
                f"(one thread; Python {rep['environment']['python']})."), ""]
@@ -323,8 +434,21 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="subsample places (25 per sequence); do not write results")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--cross-building-only", action="store_true",
+                    help="only (re)compute the cross-building section and merge it into the saved results")
     args = ap.parse_args(argv)
+    if args.cross_building_only:
+        path = RESULTS / "laser_properties.json"
+        rep = json.loads(path.read_text())
+        rep["cross_building"] = cross_building(seed=args.seed)
+        md = to_markdown(rep)
+        print(md)
+        path.write_text(json.dumps(rep, indent=1))
+        (RESULTS / "laser_properties.md").write_text(md)
+        return 0
     rep = run(quick=args.quick, seed=args.seed)
+    if not args.quick:
+        rep["cross_building"] = cross_building(seed=args.seed)
     md = to_markdown(rep)
     print(md)
     if not args.quick:

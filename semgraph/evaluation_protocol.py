@@ -115,8 +115,12 @@ def input_provenance(world_model: str = DEFAULT_WORLD_MODEL) -> dict[str, str]:
         "odometry": "SIMULATED: true increments of the route plus Gaussian noise",
         "room appearance (looks)": f"SIMULATED: one look per room drawn from {wm.describe()}; matched world: "
                                    "the ontology's most probable appearance per category",
-        "appearance classifier": f"SIMULATED: reports the room's look with rate {wm.appearance_rate:g} per frame "
-                                 f"(a PARAMETER: {wm.classifier_source or 'set in the world model'}), not a measurement",
+        "appearance classifier": ("SIMULATED: per frame, a draw from the world model's classifier confusion (rows = the "
+                                  "room's look, errors to similar-looking appearances)" if wm.classifier_confusion is not None
+                                  else "SIMULATED: reports the room's look, uniform errors")
+                                 + f"; recognition rate {wm.appearance_rate:g} is a PARAMETER "
+                                   f"({wm.classifier_source or 'set in the world model'}), not a measurement; matched "
+                                   "world: the same rate with uniform errors",
         "objects": f"SIMULATED: count distributions of {wm.describe()}; matched world: the ontology's Poisson rates",
         "object detections": f"SIMULATED: pinhole camera, occlusion by the real walls, per-class detector rates of "
                              f"world model `{wm.name}`; matched world: the ontology's detector model",

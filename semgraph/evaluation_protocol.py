@@ -186,6 +186,7 @@ def train_protocol_models(
     seed: int = 0,
     world: str = "independent",
     world_model: str = DEFAULT_WORLD_MODEL,
+    size_classes: str = "paper",
     progress: bool = False,
 ) -> ProtocolModels:
     """Ontology and laser shape/size models from the COLD ``floors`` of ``building``.
@@ -247,12 +248,22 @@ def train_protocol_models(
                                  max_places_per_sequence=max_places_per_sequence, rng=seed, progress=progress)
     X = scan_features(samples.ranges, samples.angles, samples.max_range)
     mask = samples.has_room_label
+    size_labels = samples.size
+    size_info = {"rule": "paper", "description": "longest edge of the fitted rectangle: small < 3 m <= medium < 5 m <= large"}
+    if size_classes not in ("paper", "learned"):
+        raise ProtocolError(f"size_classes must be 'paper' or 'learned', got {size_classes!r}")
+    if size_classes == "learned" and ontology_source == "learned":
+        sc, areas = _learned_size_classes(building, floors)
+        size_labels = np.array([sc.label(areas[(f, r)]) if lab else "" for f, r, lab in
+                                zip(samples.floor, samples.room, samples.size)])
+        onto = _with_size_table(onto, maps, sc)
+        size_info = {"rule": "learned", "thresholds_m2": list(sc.thresholds), "description": sc.source}
     models: dict[str, Any] = {}
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1):
         for prop, cls in (("shape", ShapeModel), ("size", SizeModel)):
-            y = getattr(samples, prop)[mask]
+            y = (size_labels if prop == "size" else samples.shape)[mask]
             models[prop] = cls(classifier=classifier, cv=3, random_state=seed).fit(X[mask], y, groups=samples.room[mask])
     info = {
         "building": building,
@@ -267,9 +278,58 @@ def train_protocol_models(
         "max_range_m": max_range,
         "world": world,
         "world_model": world_model if world == "independent" else None,
+        "size_classes": size_info,
         "seconds": {"ontology": t_onto, "total": time.perf_counter() - t0},
     }
     return ProtocolModels(onto, models, info)
+
+
+def _learned_size_classes(building: str, floors: Sequence[str]):
+    """``(SizeClasses, {(map key, room id): area m²})`` from the training maps' room outlines."""
+    from semgraph.datasets import cold
+    from semgraph.properties.laser_size import SizeClasses
+
+    areas = {}
+    for f in floors:
+        key = cold.groundtruth_key(building, f)
+        for r in cold.load_groundtruth(building, key, load_image=False).rooms.values():
+            areas[(key, r.id)] = r.area
+    sc = SizeClasses.learn([a for (k, rid), a in areas.items() if rid.split("-")[1] not in ("DW", "UN")],
+                           source=f"natural breaks of the room areas of COLD {building} {', '.join(floors)}")
+    return sc, areas
+
+
+def _with_size_table(onto, maps, sc, alpha: float = 1.0):
+    """``onto`` with P(size | category) recounted from the annotated rooms with the classes ``sc``
+    (``(count + alpha) / (n + 3 alpha)`` per category; default row from the pooled counts)."""
+    import copy
+
+    from semgraph.ontology.learning import cold_category
+    from semgraph.ontology.schema import PropertySpec
+
+    vals = list(onto.property_values("size"))
+    counts: dict[str, np.ndarray] = {}
+    for m in maps:
+        for r in m.rooms.values():
+            cat = cold_category(r.category)
+            if cat is None or r.polygon is None or len(r.polygon) < 3:
+                continue
+            x, y = np.asarray(r.polygon, dtype=float).T
+            area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+            counts.setdefault(cat, np.zeros(len(vals)))[vals.index(sc.label(area))] += 1
+
+    def row(c):
+        p = (c + alpha) / (c.sum() + alpha * len(vals))
+        return {v: round(float(q), 6) for v, q in zip(vals, p)}
+
+    out = copy.deepcopy(onto)
+    pooled = sum(counts.values()) if counts else np.zeros(len(vals))
+    out.properties["size"] = PropertySpec("size", vals, row(pooled), {c: row(v) for c, v in counts.items()},
+                                          description=f"learned size classes (floor area < {sc.thresholds[0]:.1f} m² "
+                                                      f"small, < {sc.thresholds[1]:.1f} m² medium, else large; "
+                                                      f"{sc.source}); (count + {alpha:g}) / row total")
+    out.clear_cache()
+    return out.validate()
 
 
 def _cache_dir() -> Path:
@@ -510,7 +570,10 @@ def run_robot(robot, models: ProtocolModels, *, probe_placeholders: bool = True,
     x0, y0, _ = robot.true_poses[0]
     xmin, ymin, xmax, ymax = world_bounds(robot.world)
     r = max(abs(xmin - x0), abs(xmax - x0), abs(ymin - y0), abs(ymax - y0)) + 2.0
-    cfg = MapperConfig(ontology=models.ontology, laser_models=dict(models.laser_models), grid_bounds=(-r, -r, r, r))
+    # the rule-based room geometry uses the paper's 5 m size rule: off when the size classes are learned
+    learned_sizes = (models.info.get("size_classes") or {}).get("rule") == "learned"
+    cfg = MapperConfig(ontology=models.ontology, laser_models=dict(models.laser_models), grid_bounds=(-r, -r, r, r),
+                       **({"room_geometry": False} if learned_sizes else {}))
     mapper = SemanticMapper(cfg)
     out = SequenceRun(None, building, sequence)
     cmap = mapper.cmap
@@ -1171,6 +1234,7 @@ def run_evaluation(
     train_floors: Sequence[str] | None = None,
     test_buildings: Sequence[str] | None = None,
     per_map: int | None = 2,
+    size_classes: str = "paper",
 ) -> tuple[dict, dict[str, Path | None]]:
     """The whole protocol: models, batch of test sequences (:func:`semgraph.evaluation.run_batch`),
     aggregation, ``paper_eval.json`` / ``paper_eval.md`` and PNGs in ``out`` (``paper_eval_quick.*``
@@ -1209,7 +1273,7 @@ def run_evaluation(
     train_places = 8 if quick else 40
     models = load_or_train_models(building=train_b, floors=tuple(floors), ontology_source=ontology_source,
                                   max_places_per_sequence=train_places, world="independent", world_model=world_model,
-                                  progress=progress)
+                                  size_classes=size_classes, progress=progress)
     t_models = time.perf_counter() - t0
     indep = {"world": "independent", "world_model": world_model}
     if custom:

@@ -91,3 +91,24 @@ def test_gap_filling_removes_isolated_max_range_beams_from_the_area():
     assert f0[1, i_area] > 1.2 * f0[0, i_area]
     assert f8[1, i_area] == pytest.approx(f8[0, i_area], rel=1e-6)
     assert f8[1, i_nr] == pytest.approx(6 / 180)  # still counted
+
+
+def test_protocol_size_table_is_recounted_with_the_learned_classes():
+    from semgraph.evaluation_protocol import _with_size_table
+    from semgraph.ontology import load_ontology
+    from semgraph.ontology.learning import AnnotatedMap, AnnotatedRoom
+
+    def box(w, h):
+        return np.array([[0, 0], [w, 0], [w, h], [0, h]], dtype=float)
+
+    rooms = {"1-BA-1": AnnotatedRoom("1-BA-1", "BA", box(2, 2)), "1-1PO-1": AnnotatedRoom("1-1PO-1", "1PO", box(2.4, 5)),
+             "1-1PO-2": AnnotatedRoom("1-1PO-2", "1PO", box(2.5, 5.1)), "1-KT-1": AnnotatedRoom("1-KT-1", "KT", box(5, 6)),
+             "1-PT-1": AnnotatedRoom("1-PT-1", "PT", box(4, 4))}
+    sc = SizeClasses((9.0, 22.0))
+    onto = _with_size_table(load_ontology("office"), [AnnotatedMap("m", rooms)], sc)
+    vals = onto.property_values("size")
+    row = onto.property_table("size")[onto.category_index("single_office")]
+    # two single offices of 12 / 12.75 m²: both medium, (2 + 1) / (2 + 3)
+    assert row[vals.index("medium")] == pytest.approx(3 / 5, abs=1e-5)
+    assert onto.property_table("size")[onto.category_index("kitchen")][vals.index("large")] == pytest.approx(2 / 4, abs=1e-5)
+    assert "9.0 m²" in onto.properties["size"].description

@@ -52,6 +52,9 @@ def register(subparsers) -> None:
                    "--per-map per map); writes eval_<train>_to_<test>.{json,md}")
     p.add_argument("--per-map", type=int, default=2,
                    help="with --test: sequences per ground-truth map (0: all; default: %(default)s)")
+    p.add_argument("--size-classes", choices=("paper", "learned"), default="paper",
+                   help="size classes of the laser size model and the ontology: the paper's 3 m / 5 m rule (default) or "
+                   "learned from the training rooms' areas")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("-o", "--out", default="benchmarks/results", help="output folder (default: %(default)s)")
@@ -78,7 +81,7 @@ def run(args) -> int:
                                        ontology_source=args.ontology_source, figures=not args.no_figures,
                                        progress=not args.quiet, train_building=args.train,
                                        train_floors=args.train_floors, test_buildings=args.test,
-                                       per_map=args.per_map or None)
+                                       per_map=args.per_map or None, size_classes=args.size_classes)
     except ProtocolError as exc:
         raise CLIError(str(exc)) from None
     print(paths["md"].read_text())

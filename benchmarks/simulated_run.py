@@ -74,7 +74,18 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="2 COLD sequences and 2 plans; write nothing")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--render-only", action="store_true",
+                    help="rewrite results/simulated_run.md from the saved JSON (no simulation)")
     args = ap.parse_args(argv)
+    if args.render_only:
+        path = RESULTS / "simulated_run.json"
+        out = json.loads(path.read_text())
+        for r in out["rows"]:  # the appearance agreement checks a parameter: keep it under that name only
+            if "appearance_top1" in r:
+                r["appearance_top1_check_of_parameter"] = r.pop("appearance_top1")
+        path.write_text(json.dumps(out, indent=1))
+        (RESULTS / "simulated_run.md").write_text(render(out))
+        return 0
     from semgraph.datasets import cold, floorplans
 
     cfg = RobotConfig()
@@ -113,27 +124,38 @@ def main(argv=None) -> int:
         return 0
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "simulated_run.json").write_text(json.dumps(out, indent=1))
+    (RESULTS / "simulated_run.md").write_text(render(out))
+    return 0
+
+
+def render(out: dict) -> str:
+    """Markdown of a results dict (also of files written before the independent world existed)."""
+    cold_world = out.get("parameters_not_results", {}).get(
+        "cold_world_model", None)
     cols = ["source", "steps", "path_m", "setup_s", "simulate_s", "ms_per_step", "rooms_visited", "true_detections",
             "false_detections", "objects_seen", "objects_in_visited_rooms", "odometry_drift_m"]
+    if cold_world:
+        world = (f"on COLD the room looks, objects, appearance-classifier confusion and detector rates of the world "
+                 f"model `{cold_world}` (hand-set, not the ontology); on floor plans the office ontology's tables")
+    else:
+        world = ("looks and objects drawn from the office ontology's tables (these rows were generated before the "
+                 "independent world model existed; `python benchmarks/simulated_run.py` regenerates them with it)")
     lines = [
         "# Simulated robot runs (SIMULATION: real maps and routes, simulated sensors)",
         "",
-        f"COLD floor-6 world built once in {world_s:.2f} s. Command: `python benchmarks/simulated_run.py`.",
+        f"COLD floor-6 world built once in {out['cold_world_build_s']:.2f} s. Command: `python benchmarks/simulated_run.py`.",
         "",
         "What is real: the maps, room outlines and the recorded COLD routes (floor plans: the annotated plans). "
-        "What is simulated: odometry and laser noise; on COLD the room looks, objects, appearance-classifier "
-        "confusion and detector rates of the world model `office_world` (hand-set, not the ontology); on floor "
-        "plans the office ontology's tables. The detections below are counts of simulated events. The "
-        "appearance classifier runs at the paper's 84.9 % -- a simulation PARAMETER, so its agreement is not "
-        "reported here as a result (the JSON keeps it as `appearance_top1_check_of_parameter`).",
+        f"What is simulated: odometry and laser noise; {world}. The detections below are counts of simulated "
+        "events. The appearance classifier runs at the paper's 84.9 % -- a simulation PARAMETER, so its agreement "
+        "is not reported here as a result (the JSON keeps it only as a check of the parameter).",
         "",
         "| " + " | ".join(cols) + " |",
         "|" + "---|" * len(cols),
     ]
-    for r in rows:
+    for r in out["rows"]:
         lines.append("| " + " | ".join(str(r[c]) for c in cols) + " |")
-    (RESULTS / "simulated_run.md").write_text("\n".join(lines) + "\n")
-    return 0
+    return "\n".join(lines) + "\n"
 
 
 if __name__ == "__main__":

@@ -235,7 +235,7 @@ def run(quick: bool = False, seed: int = 0) -> dict:
     return report
 
 
-CROSS_CLASSIFIERS = ("svm", "rf")
+CROSS_CLASSIFIERS = ("svm",)  # rf is ten times slower to fit; it did not help in the trial runs
 CROSS_CAP = 25  # places per sequence in the cross-building section (both buildings, every sequence)
 
 

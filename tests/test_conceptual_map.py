@@ -258,8 +258,9 @@ def test_history_records_every_room_on_every_inference_event(loop_map):
         assert math.isclose(sum(b["category"].values()), 1.0, abs_tol=1e-9)
         assert set(b["properties"]) == set(cmap.properties)
         assert set(b["objects"]) == set(cmap.objects)
-        assert b["category"] == cmap.category(r).as_dict()
-    assert ev.rooms["a"]["objects"]["computer"] == pytest.approx(cmap.object_presence("a", "computer"))
+        # compact history: each room as last recorded, within history_tolerance of its belief now
+        assert b["category"] == pytest.approx(cmap.category(r).as_dict(), abs=cmap.history_tolerance)
+    assert ev.rooms["a"]["objects"]["computer"] == pytest.approx(cmap.object_presence("a", "computer"), abs=1e-3)
     # the history shows the evolution: the computer observation moved room a's belief
     assert cmap.history[-1].rooms["a"]["objects"]["computer"] > cmap.history[0].rooms["a"]["objects"]["computer"]
 
@@ -331,7 +332,7 @@ def test_object_observations_move_presence_and_category():
     with pytest.raises(QueryError, match=">= 0"):
         cmap.observe_objects("seen", "computer", -1)
     dist = cmap.object_count("none", "computer")
-    assert dist.values[-1] == f"{cmap.max_count}+" and len(dist) == cmap.max_count + 1
+    assert dist.states[-1] == f"{cmap.max_count}+" and len(dist) == cmap.max_count + 1
 
 
 def test_object_predictions_cover_every_room_and_class(loop_map):
@@ -639,7 +640,7 @@ def test_random_maps_give_normalised_finite_beliefs(spec):
 def test_distribution_type_of_answers(loop_map):
     d = loop_map.category("k")
     assert isinstance(d, Distribution) and d.variable == "k.category"
-    assert d.values == tuple(loop_map.categories)
+    assert d.states == tuple(loop_map.categories) == tuple(d.keys())
 
 
 def test_state_records_and_variable_names(loop_map):

@@ -5,7 +5,11 @@ every layer up to date.
 (real data converted to them works the same way):
 
 * :class:`Odometry` -> a new pose-graph key with a ``BetweenFactorPose2`` (GTSAM, iSAM2 updates);
-* :class:`LaserScan` -> occupancy-grid update at the current pose estimate; the laser doorway
+* :class:`LaserScan` -> registered against the recent local map and checked for loop closures
+  (:class:`~semgraph.slam.scan_slam.ScanSLAM`: scan-matching and robust loop-closure factors, iSAM2
+  after every scan, every pose re-read after a closure so places / doorways / placeholders anchored
+  to pose keys move with them); occupancy-grid update at the registered pose (the grid is re-ray-cast
+  from the optimised keyframe poses after a loop closure, when it is next read); the laser doorway
   detector's score; a place every ``place_spacing`` metres (anchored to the pose key); the laser
   property models (shape, size, ... -- any fitted :class:`~semgraph.properties.PropertyModel` whose
   input is the scan's geometric features), accumulated per place over viewpoints; room formation
@@ -59,6 +63,9 @@ class MapperConfig:
     #: used instead of the hand-designed laser template of :func:`semgraph.topology.detect_doorway`
     doorway_model: Any = None
     appearance_map: Mapping[str, str] | None = None  # sensor class -> ontology appearance value
+    #: pose-graph front end (scan matching, loop closures); ``ScanSLAMConfig(scan_matching=False)``
+    #: is the odometry-only graph
+    slam: Any = None
 
 
 class SemanticMapper:
@@ -67,7 +74,7 @@ class SemanticMapper:
     def __init__(self, config: MapperConfig | None = None, **overrides) -> None:
         from semgraph.properties import ObjectMapper, ViewpointAccumulator
         from semgraph.slam.occupancy_grid import OccupancyGrid
-        from semgraph.slam.pose_graph import PoseGraph
+        from semgraph.slam.scan_slam import ScanSLAM, ScanSLAMConfig
         from semgraph.slam.scan_update import InverseSensorModel
         from semgraph.topology import PlaceTracker, RoomTracker
 
@@ -79,13 +86,11 @@ class SemanticMapper:
         self.config = cfg
         self.cmap = ConceptualMap(cfg.ontology, change_threshold=cfg.change_threshold)
         self.ontology = self.cmap.ontology
-        self.pose_graph = PoseGraph()
-        self.key = 0
-        self.pose_graph.add_pose(0, np.zeros(3))
-        self.pose_graph.add_prior(0, np.zeros(3), sigmas=(1e-3, 1e-3, 1e-3))
-        self._dr = {0: np.zeros(3)}  # current pose estimates (dead reckoning, refreshed from iSAM2)
+        self.slam = ScanSLAM(cfg.slam if cfg.slam is not None else ScanSLAMConfig())
+        self._dr = self.slam.poses  # current pose estimates: the same dict, refreshed in place from iSAM2
         xmin, ymin, xmax, ymax = cfg.grid_bounds or (-40.0, -40.0, 40.0, 40.0)
-        self.grid = OccupancyGrid.empty(xmax - xmin, ymax - ymin, cfg.grid_resolution, (xmin, ymin, 0.0))
+        self._grid = OccupancyGrid.empty(xmax - xmin, ymax - ymin, cfg.grid_resolution, (xmin, ymin, 0.0))
+        self._grid_revision = 0
         self.sensor_model = InverseSensorModel()
         self.tracker = PlaceTracker(spacing=cfg.place_spacing)
         self.rooms = RoomTracker(threshold=cfg.doorway_threshold)
@@ -106,6 +111,28 @@ class SemanticMapper:
         self.inference_events = 0
 
     # ------------------------------------------------------------------ helpers
+    @property
+    def pose_graph(self):
+        """The GTSAM pose graph (:class:`~semgraph.slam.pose_graph.PoseGraph`) of the SLAM front end."""
+        return self.slam.pose_graph
+
+    @property
+    def key(self) -> int:
+        """Pose-graph key of the current pose."""
+        return self.slam.key
+
+    @property
+    def grid(self):
+        """The occupancy grid, consistent with the optimised poses: after a loop closure, re-ray-cast
+        from every keyframe when some keyframe moved by more than half a cell (or 0.01 rad) since it
+        was integrated."""
+        if self._grid_revision != self.slam.revision:
+            moved, turned = self.slam.grid_moved()
+            if moved > 0.5 * self._grid.resolution or turned > 0.01:
+                self.slam.rebuild_grid(self._grid, self.sensor_model)
+            self._grid_revision = self.slam.revision
+        return self._grid
+
     @property
     def poses(self) -> dict[int, np.ndarray]:
         return self._dr
@@ -171,33 +198,31 @@ class SemanticMapper:
 
     # ------------------------------------------------------------------ SLAM
     def _odometry(self, msg) -> None:
-        prev = self.key
-        self.key += 1
-        delta = np.array([msg.dx, msg.dy, msg.dtheta])
         cov = np.asarray(msg.covariance, dtype=float)
         if cov.shape != (3, 3) or np.linalg.det(cov) <= 0:
             cov = np.diag([1e-4, 1e-4, 1e-4])
-        self.pose_graph.add_odometry(prev, self.key, delta, covariance=cov)
-        x, y, th = self._dr[prev]
-        c, s = np.cos(th), np.sin(th)
-        self._dr[self.key] = np.array([x + c * delta[0] - s * delta[1], y + s * delta[0] + c * delta[1],
-                                       (th + delta[2] + np.pi) % (2 * np.pi) - np.pi])
+        self.slam.add_odometry(np.array([msg.dx, msg.dy, msg.dtheta]), cov)
 
     def _update_poses(self, force: bool = False) -> None:
-        """iSAM2 update of the pose graph; the place positions follow the estimates."""
-        if force or self.key % 50 == 0:
+        """iSAM2 update of the pose graph (the front end updates after every scan; ``force``: also
+        when odometry arrived after the last scan) and every pose re-read."""
+        if force:
             self.pose_graph.update(compute_error=False)
-            self._dr = {k: np.asarray(v, dtype=float) for k, v in self.pose_graph.current_poses().items()}
+            self.slam.refresh()
 
     def _laser(self, msg) -> None:
-        from semgraph.slam.scan_update import integrate_scans
+        from dataclasses import replace
 
-        self._update_poses()
-        pose = self.pose()
+        from semgraph.slam.scan_update import integrate_scan
+
         ranges = np.asarray(msg.ranges, dtype=float)
         angles = np.asarray(msg.angles, dtype=float)
-        integrate_scans(self.grid, [pose], [np.minimum(ranges, msg.max_range)], angles,
-                        type(self.sensor_model)(max_range=msg.max_range))
+        self.slam.add_scan(ranges, angles, msg.max_range, msg.min_range)
+        pose = self.pose()
+        if self.slam.last_is_keyframe:  # (a stale grid is re-ray-cast from all keyframes when next read)
+            integrate_scan(self._grid, pose, np.minimum(ranges, msg.max_range), angles,
+                           replace(self.sensor_model, max_range=msg.max_range))
+            self.slam.integrated[self.key] = pose.copy()
         score = self._doorway_score(ranges, angles, msg.max_range)
         n_before = len(self.tracker.tmap.places())
         old_doorways = self.tracker.tmap.doorway_probabilities()

@@ -112,7 +112,7 @@ class OptimizationResult:
 
 @dataclass
 class FactorRecord:
-    """Bookkeeping of one factor added to the graph (``kind``: prior / odometry / loop_closure)."""
+    """Bookkeeping of one factor added to the graph (``kind``: prior / odometry / scan_match / loop_closure)."""
 
     kind: str
     keys: tuple[int, ...]
@@ -262,6 +262,22 @@ class PoseGraph:
                 raise ValueError(f"loop closure {i} -> {j}: pose {k} has no value yet")
         kernel = self.robust if robust is None else self._check_robust(robust)
         self._between("loop_closure", i, j, measurement, info, kernel)
+
+    def add_scan_match(self, i: int, j: int, measurement, information=None, covariance=None, sigmas=None) -> None:
+        """Scan-matching ``BetweenFactorPose2`` ``i -> j`` (Gaussian, ``kind`` ``"scan_match"``): the
+        registered pose of scan ``j`` in the frame of ``i``.  Both poses must already have values."""
+        info = _information_arg(information, covariance, sigmas)
+        for k in (i, j):
+            if not self.initial.exists(self._key(k)):
+                raise ValueError(f"scan match {i} -> {j}: pose {k} has no value yet")
+        self._between("scan_match", i, j, measurement, info, "none")
+
+    def pose(self, key: int) -> np.ndarray:
+        """``(x, y, theta)`` of ``key`` in the latest estimate (initial value if not optimised yet)."""
+        k = self._key(key)
+        src = self._estimate if self._estimate is not None and self._estimate.exists(k) else self.initial
+        p = src.atPose2(k)
+        return np.array([p.x(), p.y(), p.theta()])
 
     @classmethod
     def from_data(

@@ -87,6 +87,20 @@ class PointMap:
         pts, normals = pts[keep], normals[keep]
         return cls(pts, normals, cKDTree(pts) if len(pts) else cKDTree(np.zeros((0, 2))))
 
+    @classmethod
+    def from_frames(cls, frames) -> "PointMap":
+        """Union of per-frame maps: ``frames`` yields ``(pose, points (n, 2), normals (n, 2))`` in each
+        frame's robot coordinates (normals estimated once per frame); only the KD-tree is rebuilt."""
+        pts, nrm = [], []
+        for pose, p, n in frames:
+            pts.append(transform_points(pose, p))
+            c, s = np.cos(pose[2]), np.sin(pose[2])
+            nrm.append(np.column_stack([c * n[:, 0] - s * n[:, 1], s * n[:, 0] + c * n[:, 1]]))
+        if not pts:
+            return cls(np.zeros((0, 2)), np.zeros((0, 2)), cKDTree(np.zeros((0, 2))))
+        points = np.vstack(pts)
+        return cls(points, np.vstack(nrm), cKDTree(points))
+
     def __len__(self) -> int:
         return len(self.points)
 
@@ -118,9 +132,9 @@ class ScanMatch:
         return float(np.sqrt(max(np.linalg.eigvalsh(self.covariance[:2, :2]).max(), 0.0)))
 
 
-def match_scan(points: np.ndarray, target: PointMap, initial_pose, *, max_iterations: int = 30,
+def match_scan(points: np.ndarray, target: PointMap, initial_pose, *, max_iterations: int = 20,
                max_distance: float = 1.0, min_distance: float = 0.25, inlier_distance: float = 0.1,
-               huber: float = 0.05, tolerance: float = 1e-4, min_sigma: float = 0.01,
+               huber: float = 0.05, tolerance: float = 1e-3, min_sigma: float = 0.01,
                inflation: float = 4.0) -> ScanMatch | None:
     """Register robot-frame ``points`` ``(n, 2)`` onto ``target`` starting at ``initial_pose``.
 

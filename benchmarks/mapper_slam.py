@@ -1,0 +1,212 @@
+"""The mapper's pose graph against the simulator's true poses: demo tour and every COLD Stockholm floor-6 route.
+
+Usage::
+
+    nice python benchmarks/mapper_slam.py              # writes benchmarks/results/mapper_slam.{json,md,png}
+    nice python benchmarks/mapper_slam.py --routes floor6_cloudy_a1 --max-steps 300   # quick look
+
+SIMULATION: a simulated robot (noisy odometry, 360-degree laser ray-cast in the floor's map) drives the
+demo's tour of the bundled floor plan (``semgraph demo``: ``experiments.demo_robot``) and every recorded
+COLD Stockholm floor-6 route (``SimulatedRobot.from_cold``).  The whole :class:`semgraph.mapper.SemanticMapper`
+(scan matching, loop closures, places, doorways, rooms, placeholders, conceptual inference) consumes the
+stream; the :class:`~semgraph.simulation.messages.GroundTruth` side channel is read only here, by the
+benchmark, never by the mapper.
+
+Measured per run:
+
+* absolute trajectory error (ATE): position error of every pose of the mapper's final estimate against
+  the true pose expressed in the start frame (the map frame is the robot's start pose: no fitting),
+  RMS and max in metres, max heading error in degrees; the same for dead reckoning (the composed
+  odometry of the same stream -- what the odometry-only pose graph returned before scan matching);
+* loop closures accepted and the largest disagreement of a closure with the true relative pose;
+* per-scan cost: CPU time of the calling thread (``time.thread_time``, i.e. the cost on one core,
+  robust to the other jobs of a shared machine; BLAS is limited to one thread) of ``mapper.process``
+  on each laser scan (the whole pipeline for that scan, including scan matching, closure search,
+  iSAM2, places, rooms and conceptual inference) and of the SLAM front end alone
+  (``ScanSLAM.add_scan``), percentiles in milliseconds; the wall-clock percentiles and the load
+  average are recorded too.
+
+The PNG shows the demo's trajectories (truth, dead reckoning, SLAM) over the mapper's occupancy grid.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")  # one core: the per-scan figures are single-threaded CPU time
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def _between(a, b):
+    from semgraph.slam.scan_slam import between
+
+    return between(a, b)
+
+
+def run_robot(robot, label: str, config=None) -> dict:
+    """Drive ``robot`` through the mapper; ATE, closures and per-scan timings."""
+    from semgraph.experiments import world_bounds
+    from semgraph.mapper import MapperConfig, SemanticMapper
+    from semgraph.slam.scan_slam import compose
+
+    cfg = config or MapperConfig()
+    x0, y0, _ = robot.true_poses[0]
+    xmin, ymin, xmax, ymax = world_bounds(robot.world)
+    r = max(abs(xmin - x0), abs(xmax - x0), abs(ymin - y0), abs(ymax - y0)) + 2.0
+    cfg.grid_bounds = (-r, -r, r, r)
+    mapper = SemanticMapper(cfg)
+    truth: dict[int, np.ndarray] = {}
+    dead = [np.zeros(3)]
+    scan_ms, scan_cpu_ms = [], []
+    t0 = time.perf_counter()
+    load0 = os.getloadavg()[0]
+    for msg in robot.run():
+        if msg.kind == "ground_truth":
+            truth[msg.step] = np.asarray(msg.pose)
+            continue
+        if msg.kind == "odometry":
+            dead.append(compose(dead[-1], msg.delta))
+        t, c = time.perf_counter(), time.thread_time()
+        mapper.process(msg)
+        if msg.kind == "laser_scan":
+            scan_ms.append(1e3 * (time.perf_counter() - t))
+            scan_cpu_ms.append(1e3 * (time.thread_time() - c))
+    mapper.finish()
+    seconds = time.perf_counter() - t0
+    steps = sorted(truth)
+    p0 = truth[steps[0]]
+    rel = np.array([_between(p0, truth[k]) for k in steps])
+    est = np.array([mapper.poses[k] for k in steps])
+    dr = np.array(dead)[steps]
+
+    def ate(p):
+        e = np.hypot(*(p[:, :2] - rel[:, :2]).T)
+        h = np.abs((p[:, 2] - rel[:, 2] + np.pi) % (2 * np.pi) - np.pi)
+        return {"rms_m": float(np.sqrt(np.mean(e**2))), "max_m": float(e.max()), "max_heading_deg": float(np.degrees(h.max()))}
+
+    closure_err = [float(np.hypot(*(_between(rel[lc.key_from], rel[lc.key_to])[:2] - lc.measurement[:2])))
+                   for lc in mapper.slam.loop_closures]
+    front = np.array(mapper.slam.cpu_seconds) * 1e3
+    ms = np.array(scan_cpu_ms)
+    wall = np.array(scan_ms)
+    out = {
+        "run": label, "steps": len(steps), "ate_slam": ate(est), "ate_dead_reckoning": ate(dr),
+        "loop_closures": len(mapper.slam.loop_closures), "scan_factors": mapper.slam.n_scan_factors,
+        "max_closure_error_m": max(closure_err) if closure_err else None,
+        "mapper_scan_ms": {q: float(np.percentile(ms, int(q[1:]))) for q in ("p50", "p90", "p99")} | {"max": float(ms.max())},
+        "mapper_scan_wall_ms": {q: float(np.percentile(wall, int(q[1:]))) for q in ("p50", "p99")},
+        "slam_scan_ms": {q: float(np.percentile(front, int(q[1:]))) for q in ("p50", "p90", "p99")} | {"max": float(front.max())},
+        "seconds": seconds, "load_average": [load0, os.getloadavg()[0]],
+        "summary": mapper.summary(),
+    }
+    out["_arrays"] = (rel, dr, est, mapper)
+    return out
+
+
+def main(argv=None) -> int:
+    from semgraph.datasets import cold
+    from semgraph.experiments import demo_robot
+    from semgraph.simulation import SimulatedRobot
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--routes", nargs="*", default=None, help="COLD Stockholm sequences (default: every floor-6 route)")
+    ap.add_argument("--no-demo", action="store_true")
+    ap.add_argument("--max-steps", type=int, default=None)
+    ap.add_argument("--out", default=str(RESULTS / "mapper_slam"))
+    args = ap.parse_args(argv)
+    routes = args.routes if args.routes is not None else [s for s in cold.list_sequences("Stockholm") if s.startswith("floor6")]
+    rows = []
+    warnings.simplefilter("ignore", UserWarning)
+    if not args.no_demo:
+        row = run_robot(demo_robot(max_steps=args.max_steps), "demo (Off-2 floor plan)")
+        _figure(row, Path(args.out + ".png"))
+        rows.append(row)
+        print(_line(row), flush=True)
+    for seq in routes:
+        row = run_robot(SimulatedRobot.from_cold("Stockholm", seq, max_steps=args.max_steps), f"COLD Stockholm {seq}")
+        rows.append(row)
+        print(_line(row), flush=True)
+    for r in rows:
+        r.pop("_arrays", None)
+    all_ms = {k: max(r[k]["p99"] for r in rows) for k in ("mapper_scan_ms", "slam_scan_ms")}
+    result = {"benchmark": "mapper_slam", "command": "nice python benchmarks/mapper_slam.py", "runs": rows,
+              "goal": {"ate_rms_m": 0.3, "ate_max_m": 1.0, "scan_ms_p99": 100.0},
+              "worst": {"ate_rms_m": max(r["ate_slam"]["rms_m"] for r in rows),
+                        "ate_max_m": max(r["ate_slam"]["max_m"] for r in rows),
+                        "mapper_scan_ms_p99": all_ms["mapper_scan_ms"], "slam_scan_ms_p99": all_ms["slam_scan_ms"]}}
+    Path(args.out + ".json").write_text(json.dumps(result, indent=1))
+    Path(args.out + ".md").write_text(_markdown(result))
+    print(_markdown(result))
+    return 0
+
+
+def _line(r: dict) -> str:
+    return (f"{r['run']}: {r['steps']} steps, ATE {r['ate_slam']['rms_m']:.3f} m RMS / {r['ate_slam']['max_m']:.3f} m max "
+            f"(dead reckoning {r['ate_dead_reckoning']['rms_m']:.2f} / {r['ate_dead_reckoning']['max_m']:.2f}), "
+            f"{r['loop_closures']} closures, mapper p99 {r['mapper_scan_ms']['p99']:.0f} ms/scan, "
+            f"SLAM p99 {r['slam_scan_ms']['p99']:.0f} ms/scan, load {r['load_average'][0]:.1f}")
+
+
+def _markdown(res: dict) -> str:
+    lines = ["# Mapper pose graph vs. the simulator's true poses (measured)", "",
+             "SIMULATION (simulated robot on the demo floor plan and on COLD Stockholm floor 6 ground-truth maps). "
+             "ATE = position error against the true pose in the start frame (no fitting). Times are wall-clock on a "
+             "shared 2-core machine: per-scan costs are CPU time of the mapper's thread (one core); the load average (1 min) is given per run.", "",
+             "| run | steps | ATE RMS [m] | ATE max [m] | max heading err [deg] | dead reckoning RMS / max [m] | "
+             "closures | max closure err [m] | mapper CPU ms/scan p50 / p99 | SLAM CPU ms/scan p50 / p99 | load |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in res["runs"]:
+        a, d = r["ate_slam"], r["ate_dead_reckoning"]
+        ce = "-" if r["max_closure_error_m"] is None else f"{r['max_closure_error_m']:.3f}"
+        lines.append(f"| {r['run']} | {r['steps']} | {a['rms_m']:.3f} | {a['max_m']:.3f} | {a['max_heading_deg']:.1f} | "
+                     f"{d['rms_m']:.2f} / {d['max_m']:.2f} | {r['loop_closures']} | {ce} | "
+                     f"{r['mapper_scan_ms']['p50']:.0f} / {r['mapper_scan_ms']['p99']:.0f} | "
+                     f"{r['slam_scan_ms']['p50']:.0f} / {r['slam_scan_ms']['p99']:.0f} | {r['load_average'][0]:.1f} |")
+    w, g = res["worst"], res["goal"]
+    lines += ["", f"Worst run: ATE {w['ate_rms_m']:.3f} m RMS (goal <= {g['ate_rms_m']}), {w['ate_max_m']:.3f} m max "
+              f"(goal <= {g['ate_max_m']}); mapper p99 {w['mapper_scan_ms_p99']:.0f} ms/scan, SLAM front end p99 "
+              f"{w['slam_scan_ms_p99']:.0f} ms/scan (goal <= {g['scan_ms_p99']:.0f} ms on one core).", ""]
+    return "\n".join(lines)
+
+
+def _figure(row: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rel, dr, est, mapper = row["_arrays"]
+    grid = mapper.grid
+    fig, ax = plt.subplots(figsize=(9, 9))
+    ax.imshow(grid.probabilities(), origin="lower", cmap="gray_r", extent=grid.extent(), vmin=0, vmax=1)
+    ax.plot(dr[:, 0], dr[:, 1], color="tab:red", lw=0.8, label="dead reckoning (odometry only)")
+    ax.plot(rel[:, 0], rel[:, 1], color="tab:green", lw=2.0, alpha=0.6, label="true poses")
+    ax.plot(est[:, 0], est[:, 1], color="tab:blue", lw=0.8, label="mapper (scan matching + loop closures)")
+    for lc in mapper.slam.loop_closures:
+        a, b = mapper.poses[lc.key_from], mapper.poses[lc.key_to]
+        ax.plot([a[0], b[0]], [a[1], b[1]], color="orange", lw=0.5)
+    pts = np.vstack([rel[:, :2], est[:, :2]])
+    lo, hi = pts.min(0) - 3, pts.max(0) + 3
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    a = row["ate_slam"]
+    ax.set_title(f"{row['run']}: ATE {a['rms_m']:.3f} m RMS, {a['max_m']:.3f} m max; {row['loop_closures']} loop closures (orange)")
+    ax.legend(loc="lower right", fontsize=8)
+    ax.set_xlabel("x [m] (start frame)")
+    ax.set_ylabel("y [m]")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,349 @@
+"""Laser SLAM front end: odometry + scan-to-local-map registration + loop closures on a GTSAM pose graph.
+
+:class:`ScanSLAM` owns a :class:`~semgraph.slam.pose_graph.PoseGraph` whose keys are consecutive
+integers (key 0 = the start pose, the origin of the map frame).  Per input:
+
+* :meth:`ScanSLAM.add_odometry` -- a new key with an odometry ``BetweenFactorPose2`` (Gaussian);
+* :meth:`ScanSLAM.add_scan` -- the scan taken at the current key is registered (point-to-line ICP,
+  :mod:`~semgraph.slam.scan_matching`) against the **local map** (the points of the last
+  ``local_keyframes`` keyframes at their current estimates), starting from the odometry prediction;
+  a good match enters the graph as a ``BetweenFactorPose2`` from the previous scan's key with the
+  match covariance (body frame).  A scan becomes a keyframe after ``keyframe_distance`` metres or
+  ``keyframe_angle`` radians of motion.
+* **Loop closures** (keyframes only, every ``loop_every``-th): older keyframes (outside the local
+  window and more than ``loop_min_travel`` metres of travel ago) within ``loop_radius`` metres of the
+  current estimate are candidates, nearest first (after an accepted closure the next attempt waits
+  ``loop_cooldown`` more keyframes); the scan is registered against the candidate's
+  sub-map (keyframes ``c - loop_submap .. c + loop_submap``) from the current estimate and from a few
+  perturbed starts; the match is accepted when it is *geometrically verified*: inlier fraction
+  ``>= loop_min_inliers``, RMS residual ``<= loop_max_rms`` metres and well constrained in every
+  direction (largest translational std ``<= loop_max_std`` metres).  Accepted closures are robust
+  factors (``robust``, Cauchy by default) and iSAM2 relinearises with ``loop_iterations`` extra
+  updates.
+
+After every scan iSAM2 updates; :attr:`ScanSLAM.poses` (``{key: (x, y, theta)}``, metres / radians)
+is refreshed **in place**, so anything holding that dict (places anchored to keys) reads the optimised
+poses.  :attr:`ScanSLAM.revision` increases when a loop closure moved the estimate (so a grid built
+from the scans can be rebuilt, :meth:`ScanSLAM.rebuild_grid`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from semgraph.slam.pose_graph import PoseGraph
+from semgraph.slam.scan_matching import (
+    PointMap,
+    ScanMatch,
+    match_scan,
+    scan_to_points,
+    world_to_body_covariance,
+)
+
+
+def compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """SE(2) composition ``a (+) b`` of ``(x, y, theta)`` poses."""
+    c, s = np.cos(a[2]), np.sin(a[2])
+    return np.array([a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], _wrap(a[2] + b[2])])
+
+
+def between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a^-1 (+) b``: pose ``b`` in the frame of ``a``."""
+    c, s = np.cos(a[2]), np.sin(a[2])
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    return np.array([c * dx + s * dy, -s * dx + c * dy, _wrap(b[2] - a[2])])
+
+
+def _wrap(a: float) -> float:
+    return float((a + np.pi) % (2 * np.pi) - np.pi)
+
+
+@dataclass
+class ScanSLAMConfig:
+    """Settings of :class:`ScanSLAM` (metres, radians).
+
+    ``scan_matching=False`` gives the odometry-only graph (dead reckoning); ``loop_closures=False``
+    keeps scan matching without closures.  ``min_inliers``: a sequential match needs this inlier
+    fraction to enter the graph; ``match_inflation`` multiplies the match covariance (ICP's Hessian
+    covariance is optimistic because neighbouring residuals are correlated).
+    """
+
+    scan_matching: bool = True
+    loop_closures: bool = True
+    local_keyframes: int = 12
+    keyframe_distance: float = 0.3
+    keyframe_angle: float = 0.25
+    min_inliers: float = 0.3
+    match_inflation: float = 4.0
+    loop_radius: float = 4.0
+    loop_min_travel: float = 8.0
+    loop_every: int = 3
+    loop_cooldown: int = 6
+    loop_candidates: int = 2
+    loop_submap: int = 3
+    loop_min_inliers: float = 0.6
+    loop_max_rms: float = 0.05
+    loop_max_std: float = 0.1
+    loop_iterations: int = 2
+    robust: str = "cauchy"
+
+
+@dataclass
+class Keyframe:
+    """A keyframe: pose key, robot-frame points ``(n, 2)``, the distance travelled at its time (m)
+    and its raw scan (``ranges`` m, ``angles`` rad, ``max_range``, ``min_range``) for grid rebuilds."""
+
+    key: int
+    points: np.ndarray
+    travelled: float
+    ranges: np.ndarray
+    angles: np.ndarray
+    max_range: float
+    min_range: float
+    map_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    map_normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+
+    def __post_init__(self) -> None:
+        own = PointMap.from_points(self.points)  # normals once, in the keyframe's own frame
+        self.map_points, self.map_normals = own.points, own.normals
+
+
+@dataclass
+class LoopClosure:
+    """An accepted loop closure ``key_from -> key_to`` (``correction``: metres the match moved the estimate)."""
+
+    key_from: int
+    key_to: int
+    measurement: np.ndarray
+    inlier_fraction: float
+    rms: float
+    correction: float
+
+
+@dataclass
+class ScanSLAM:
+    """See the module docstring.  ``odometry_sigmas``: covariance used for an invalid odometry
+    covariance; ``full_refresh``: re-read every pose from iSAM2 at least every this many scans."""
+
+    config: ScanSLAMConfig = field(default_factory=ScanSLAMConfig)
+    odometry_sigmas: tuple[float, float, float] = (0.01, 0.01, 0.01)
+    full_refresh: int = 50
+
+    def __post_init__(self) -> None:
+        self.pose_graph = PoseGraph(robust=self.config.robust)
+        self.key = 0
+        self.pose_graph.add_pose(0, np.zeros(3))
+        self.pose_graph.add_prior(0, np.zeros(3), sigmas=(1e-3, 1e-3, 1e-3))
+        self.poses: dict[int, np.ndarray] = {0: np.zeros(3)}
+        self.keyframes: list[Keyframe] = []
+        self.loop_closures: list[LoopClosure] = []
+        self.scan_keys: list[int] = []
+        self.n_scan_factors = 0
+        self.n_odometry = 0
+        self.n_loop_attempts = 0
+        self.revision = 0
+        self.seconds: list[float] = []  # wall time of each add_scan
+        self.cpu_seconds: list[float] = []  # CPU time of the calling thread in each add_scan
+        self._last_scan_key: int | None = None
+        self._travelled = 0.0
+        self._local: PointMap | None = None
+        self._local_sig: tuple | None = None
+        self._keyframes_since_loop = 0
+        self._since_refresh = 0
+        self._refreshed_to = 0
+        self.last_is_keyframe = False
+        self.integrated: dict[int, np.ndarray] = {}  # keyframe key -> pose at which it entered the grid
+
+    # ------------------------------------------------------------------ inputs
+    def add_odometry(self, delta, covariance=None) -> int:
+        """New key ``key + 1`` with the odometry increment ``delta`` (robot frame of the previous key)."""
+        delta = np.asarray(delta, dtype=np.float64).reshape(3)
+        cov = None if covariance is None else np.asarray(covariance, dtype=np.float64)
+        if cov is None or cov.shape != (3, 3) or not np.all(np.isfinite(cov)) or np.linalg.eigvalsh(cov).min() <= 0:
+            cov = np.diag(np.square(self.odometry_sigmas))
+        prev = self.key
+        self.key += 1
+        self.pose_graph.add_odometry(prev, self.key, delta, covariance=cov)
+        self.poses[self.key] = compose(self.poses[prev], delta)
+        self._travelled += float(np.hypot(delta[0], delta[1]))
+        self.n_odometry += 1
+        return self.key
+
+    def add_scan(self, ranges, angles, max_range: float, min_range: float = 0.0) -> ScanMatch | None:
+        """Register the scan taken at the current key (see the module docstring); returns the
+        sequential match (``None``: not matched).  A second scan at the same key is ignored."""
+        t0, c0 = time.perf_counter(), time.thread_time()
+        key = self.key
+        if self.scan_keys and self.scan_keys[-1] == key:
+            return None
+        self.scan_keys.append(key)
+        cfg = self.config
+        pts = scan_to_points(ranges, angles, max_range, min_range)
+        match = None
+        closed = False
+        if cfg.scan_matching and self._last_scan_key is not None and self.keyframes:
+            local = self._local_map()
+            match = match_scan(pts, local, self.poses[key], inflation=cfg.match_inflation)
+            if match is not None and match.inlier_fraction >= cfg.min_inliers and np.all(np.isfinite(match.pose)):
+                i = self._last_scan_key
+                z = between(self.poses[i], match.pose)
+                cov = world_to_body_covariance(match.pose, match.covariance)
+                self.pose_graph.add_scan_match(i, key, z, covariance=cov)
+                self.poses[key] = match.pose.copy()
+                self.n_scan_factors += 1
+            else:
+                match = None
+        is_key = self._is_keyframe(key) and len(pts) >= 10
+        self.last_is_keyframe = is_key
+        if is_key:
+            self.keyframes.append(Keyframe(key, pts, self._travelled, np.asarray(ranges, dtype=np.float64),
+                                           np.asarray(angles, dtype=np.float64), float(max_range), float(min_range)))
+            self._keyframes_since_loop += 1
+            if cfg.scan_matching and cfg.loop_closures and self._keyframes_since_loop >= cfg.loop_every:
+                closed = self._try_loop_closure(pts)
+        self._last_scan_key = key
+        self._optimise(extra=cfg.loop_iterations if closed else 0)
+        if closed:
+            self.revision += 1
+        self.seconds.append(time.perf_counter() - t0)
+        self.cpu_seconds.append(time.thread_time() - c0)
+        return match
+
+    # ------------------------------------------------------------------ internals
+    def _is_keyframe(self, key: int) -> bool:
+        if not self.keyframes:
+            return True
+        d = between(self.poses[self.keyframes[-1].key], self.poses[key])
+        return bool(np.hypot(d[0], d[1]) >= self.config.keyframe_distance or abs(d[2]) >= self.config.keyframe_angle)
+
+    def _submap(self, frames: list[Keyframe]) -> PointMap:
+        return PointMap.from_frames((self.poses[f.key], f.map_points, f.map_normals) for f in frames)
+
+    def _local_map(self) -> PointMap:
+        frames = self.keyframes[-self.config.local_keyframes :]
+        sig = (tuple(f.key for f in frames), self.revision, tuple(np.round(self.poses[frames[-1].key], 6)))
+        if self._local is None or sig != self._local_sig:
+            self._local = self._submap(frames)
+            self._local_sig = sig
+        return self._local
+
+    def _try_loop_closure(self, pts: np.ndarray) -> bool:
+        cfg = self.config
+        key = self.key
+        local_keys = {f.key for f in self.keyframes[-cfg.local_keyframes :]}
+        here = self.poses[key]
+        cands = []
+        for idx, f in enumerate(self.keyframes[:-1]):
+            if f.key in local_keys or self._travelled - f.travelled < cfg.loop_min_travel:
+                continue
+            d = float(np.hypot(*(self.poses[f.key][:2] - here[:2])))
+            if d <= cfg.loop_radius:
+                cands.append((d, idx))
+        if not cands:
+            return False
+        cands.sort()
+        # one candidate per neighbourhood: skip candidates whose sub-maps overlap an earlier one
+        chosen: list[int] = []
+        for _, idx in cands:
+            if all(abs(idx - c) > cfg.loop_submap for c in chosen):
+                chosen.append(idx)
+            if len(chosen) >= cfg.loop_candidates:
+                break
+        self.n_loop_attempts += 1
+        self._keyframes_since_loop = 0  # next attempt after loop_every more keyframes
+        for idx in chosen:
+            lo, hi = max(0, idx - cfg.loop_submap), idx + cfg.loop_submap + 1
+            sub = self._submap([f for f in self.keyframes[lo:hi] if f.key not in local_keys])
+            best = None
+            for start in self._starts(here):
+                m = match_scan(pts, sub, start, inflation=cfg.match_inflation)
+                if m is not None and (best is None or m.inlier_fraction > best.inlier_fraction + 1e-9):
+                    best = m
+                if best is not None and (self._verified(best) or best.inlier_fraction < 0.25):
+                    break  # verified, or nothing of this sub-map in view
+            if best is None or not self._verified(best):
+                continue
+            c = self.keyframes[idx].key
+            z = between(self.poses[c], best.pose)
+            cov = world_to_body_covariance(best.pose, best.covariance)
+            self.pose_graph.add_loop_closure(c, key, z, covariance=cov)
+            self.loop_closures.append(LoopClosure(c, key, z, best.inlier_fraction, best.rms,
+                                                  float(np.hypot(*(best.pose[:2] - here[:2])))))
+            self._keyframes_since_loop = -cfg.loop_cooldown  # the area is anchored: wait longer
+            return True
+        return False
+
+    @staticmethod
+    def _starts(pose: np.ndarray) -> list[np.ndarray]:
+        """The current estimate and perturbed starts (+-0.1 rad, +-0.3 m) for the closure search."""
+        return [pose] + [pose + np.array(d) for d in ((0, 0, 0.1), (0, 0, -0.1), (0.3, 0, 0), (-0.3, 0, 0),
+                                                        (0, 0.3, 0), (0, -0.3, 0))]
+
+    def _verified(self, m: ScanMatch) -> bool:
+        cfg = self.config
+        return bool(m.inlier_fraction >= cfg.loop_min_inliers and m.rms <= cfg.loop_max_rms
+                    and m.max_std() <= cfg.loop_max_std and np.sqrt(m.covariance[2, 2]) <= 0.05)
+
+    def _optimise(self, extra: int = 0) -> None:
+        """iSAM2 step; all poses are re-read after a closure (and every ``full_refresh`` scans), else
+        only the keys since the last scan and the local window (older poses move by microns)."""
+        self.pose_graph.update(extra_iterations=extra, compute_error=False)
+        self._since_refresh += 1
+        if extra or self._since_refresh >= self.full_refresh:
+            keys = list(self.poses)
+            self._since_refresh = 0
+        else:
+            first = self.keyframes[-self.config.local_keyframes].key if len(self.keyframes) >= self.config.local_keyframes else 0
+            keys = range(min(first, self._refreshed_to), self.key + 1)
+        for k in keys:
+            self.poses[k] = self.pose_graph.pose(k)
+        self._refreshed_to = self.key
+
+    def refresh(self) -> None:
+        """Re-read every pose from the latest estimate (in place)."""
+        if self.pose_graph.is_optimized:
+            for k in list(self.poses):
+                self.poses[k] = self.pose_graph.pose(k)
+            self._since_refresh = 0
+
+    def rebuild_grid(self, grid, sensor_model) -> None:
+        """Clear ``grid`` (an :class:`~semgraph.slam.occupancy_grid.OccupancyGrid`) and ray-cast every
+        keyframe scan at its current pose estimate (``sensor_model``: an ``InverseSensorModel``;
+        its ``max_range`` is replaced by each scan's own)."""
+        from dataclasses import replace
+
+        from semgraph.slam.scan_update import integrate_scan
+
+        grid.log_odds[...] = 0.0
+        for f in self.keyframes:
+            integrate_scan(grid, self.poses[f.key], np.minimum(f.ranges, f.max_range), f.angles,
+                           replace(sensor_model, max_range=f.max_range))
+            self.integrated[f.key] = self.poses[f.key].copy()
+
+    def grid_moved(self) -> tuple[float, float]:
+        """Largest ``(metres, radians)`` any keyframe moved since it was ray-cast into the grid
+        (poses recorded in :attr:`integrated` by the caller's incremental updates and by
+        :meth:`rebuild_grid`)."""
+        if not self.integrated:
+            return 0.0, 0.0
+        keys = list(self.integrated)
+        then = np.array([self.integrated[k] for k in keys])
+        now = np.array([self.poses[k] for k in keys])
+        dth = np.abs((now[:, 2] - then[:, 2] + np.pi) % (2 * np.pi) - np.pi)
+        return float(np.hypot(*(now[:, :2] - then[:, :2]).T).max()), float(dth.max())
+
+    # ------------------------------------------------------------------ outputs
+    def keyframe_poses(self) -> tuple[list[int], np.ndarray]:
+        """``(keys, (n, 3) poses)`` of the keyframes at the current estimate."""
+        keys = [f.key for f in self.keyframes]
+        return keys, np.array([self.poses[k] for k in keys]).reshape(-1, 3)
+
+    def summary(self) -> dict:
+        sec = np.array(self.cpu_seconds) if self.cpu_seconds else np.zeros(1)
+        return {"poses": self.key + 1, "odometry_factors": self.n_odometry, "scan_factors": self.n_scan_factors,
+                "loop_closures": len(self.loop_closures), "loop_attempts": self.n_loop_attempts,
+                "keyframes": len(self.keyframes), "scan_cpu_ms_p50": float(1e3 * np.percentile(sec, 50)),
+                "scan_cpu_ms_p99": float(1e3 * np.percentile(sec, 99)), "scan_cpu_ms_max": float(1e3 * sec.max())}

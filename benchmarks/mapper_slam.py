@@ -88,28 +88,60 @@ def run_robot(robot, label: str, config=None) -> dict:
     est = np.array([mapper.poses[k] for k in steps])
     dr = np.array(dead)[steps]
 
-    def ate(p):
-        e = np.hypot(*(p[:, :2] - rel[:, :2]).T)
-        h = np.abs((p[:, 2] - rel[:, 2] + np.pi) % (2 * np.pi) - np.pi)
-        return {"rms_m": float(np.sqrt(np.mean(e**2))), "max_m": float(e.max()), "max_heading_deg": float(np.degrees(h.max()))}
-
-    closure_err = [float(np.hypot(*(_between(rel[lc.key_from], rel[lc.key_to])[:2] - lc.measurement[:2])))
-                   for lc in mapper.slam.loop_closures]
-    front = np.array(mapper.slam.cpu_seconds) * 1e3
     ms = np.array(scan_cpu_ms)
     wall = np.array(scan_ms)
-    out = {
-        "run": label, "steps": len(steps), "ate_slam": ate(est), "ate_dead_reckoning": ate(dr),
-        "loop_closures": len(mapper.slam.loop_closures), "scan_factors": mapper.slam.n_scan_factors,
-        "max_closure_error_m": max(closure_err) if closure_err else None,
-        "mapper_scan_ms": {q: float(np.percentile(ms, int(q[1:]))) for q in ("p50", "p90", "p99")} | {"max": float(ms.max())},
-        "mapper_scan_wall_ms": {q: float(np.percentile(wall, int(q[1:]))) for q in ("p50", "p99")},
-        "slam_scan_ms": {q: float(np.percentile(front, int(q[1:]))) for q in ("p50", "p90", "p99")} | {"max": float(front.max())},
-        "seconds": seconds, "load_average": [load0, os.getloadavg()[0]],
-        "summary": mapper.summary(),
-    }
+    out = _scores(label, rel, dr, est, mapper.slam)
+    out.update(mapper_scan_ms={q: float(np.percentile(ms, int(q[1:]))) for q in ("p50", "p90", "p99")} | {"max": float(ms.max())},
+               mapper_scan_wall_ms={q: float(np.percentile(wall, int(q[1:]))) for q in ("p50", "p99")},
+               seconds=seconds, load_average=[load0, os.getloadavg()[0]], summary=mapper.summary())
     out["_arrays"] = (rel, dr, est, mapper)
+    out["mode"] = "whole mapper"
     return out
+
+
+def run_slam_only(robot, label: str) -> dict:
+    """ATE of the SLAM front end alone on ``robot``'s odometry + laser stream.  The mapper's poses are
+    exactly this front end's (nothing else in the mapper writes them), so the ATE equals the whole
+    mapper's on the same stream; per-scan cost here is the front end's only."""
+    from semgraph.slam.scan_slam import ScanSLAM, compose
+
+    slam = ScanSLAM()
+    truth, dead = {}, [np.zeros(3)]
+    t0, load0 = time.perf_counter(), os.getloadavg()[0]
+    for msg in robot.run():
+        if msg.kind == "ground_truth":
+            truth[msg.step] = np.asarray(msg.pose)
+        elif msg.kind == "odometry":
+            dead.append(compose(dead[-1], msg.delta))
+            slam.add_odometry(msg.delta, msg.covariance)
+        elif msg.kind == "laser_scan":
+            slam.add_scan(msg.ranges, msg.angles, msg.max_range, msg.min_range)
+    slam.pose_graph.update(compute_error=False)
+    slam.refresh()
+    steps = sorted(truth)
+    rel = np.array([_between(truth[steps[0]], truth[k]) for k in steps])
+    est = np.array([slam.poses[k] for k in steps])
+    row = _scores(label, rel, np.array(dead)[steps], est, slam)
+    row.update(seconds=time.perf_counter() - t0, load_average=[load0, os.getloadavg()[0]], mode="SLAM front end only",
+               mapper_scan_ms=None, mapper_scan_wall_ms=None)
+    return row
+
+
+def _ate(p, rel):
+    e = np.hypot(*(p[:, :2] - rel[:, :2]).T)
+    h = np.abs((p[:, 2] - rel[:, 2] + np.pi) % (2 * np.pi) - np.pi)
+    return {"rms_m": float(np.sqrt(np.mean(e**2))), "max_m": float(e.max()), "max_heading_deg": float(np.degrees(h.max()))}
+
+
+def _scores(label, rel, dr, est, slam) -> dict:
+    closure_err = [float(np.hypot(*(_between(rel[lc.key_from], rel[lc.key_to])[:2] - lc.measurement[:2])))
+                   for lc in slam.loop_closures]
+    front = np.array(slam.cpu_seconds) * 1e3
+    return {"run": label, "steps": len(rel), "ate_slam": _ate(est, rel), "ate_dead_reckoning": _ate(dr, rel),
+            "loop_closures": len(slam.loop_closures), "scan_factors": slam.n_scan_factors,
+            "max_closure_error_m": max(closure_err) if closure_err else None,
+            "slam_scan_ms": {q: float(np.percentile(front, int(q[1:]))) for q in ("p50", "p90", "p99")}
+            | {"max": float(front.max())}}
 
 
 def main(argv=None) -> int:
@@ -122,7 +154,12 @@ def main(argv=None) -> int:
     ap.add_argument("--no-demo", action="store_true")
     ap.add_argument("--max-steps", type=int, default=None)
     ap.add_argument("--out", default=str(RESULTS / "mapper_slam"))
+    ap.add_argument("--slam-only-routes", action="store_true",
+                    help="COLD routes through the SLAM front end only (same poses as the mapper, much cheaper)")
     args = ap.parse_args(argv)
+    import sys
+
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     routes = args.routes if args.routes is not None else [s for s in cold.list_sequences("Stockholm") if s.startswith("floor6")]
     rows = []
     warnings.simplefilter("ignore", UserWarning)
@@ -132,27 +169,39 @@ def main(argv=None) -> int:
         rows.append(row)
         print(_line(row), flush=True)
     for seq in routes:
-        row = run_robot(SimulatedRobot.from_cold("Stockholm", seq, max_steps=args.max_steps), f"COLD Stockholm {seq}")
+        robot = SimulatedRobot.from_cold("Stockholm", seq, max_steps=args.max_steps)
+        label = f"COLD Stockholm {seq}"
+        row = run_slam_only(robot, label) if args.slam_only_routes else run_robot(robot, label)
         rows.append(row)
         print(_line(row), flush=True)
+        _write(rows, args, partial=True)
+    _write(rows, args, partial=False)
+    return 0
+
+
+def _write(rows, args, partial: bool) -> None:
     for r in rows:
         r.pop("_arrays", None)
-    all_ms = {k: max(r[k]["p99"] for r in rows) for k in ("mapper_scan_ms", "slam_scan_ms")}
-    result = {"benchmark": "mapper_slam", "command": "nice python benchmarks/mapper_slam.py", "runs": rows,
+    mapper = [r["mapper_scan_ms"]["p99"] for r in rows if r.get("mapper_scan_ms")]
+    all_ms = {"mapper_scan_ms": max(mapper) if mapper else None,
+              "slam_scan_ms": max(r["slam_scan_ms"]["p99"] for r in rows)}
+    result = {"benchmark": "mapper_slam", "command": "nice python benchmarks/mapper_slam.py " + " ".join(args.argv),
+              "partial": partial, "runs": rows,
               "goal": {"ate_rms_m": 0.3, "ate_max_m": 1.0, "scan_ms_p99": 100.0},
               "worst": {"ate_rms_m": max(r["ate_slam"]["rms_m"] for r in rows),
                         "ate_max_m": max(r["ate_slam"]["max_m"] for r in rows),
                         "mapper_scan_ms_p99": all_ms["mapper_scan_ms"], "slam_scan_ms_p99": all_ms["slam_scan_ms"]}}
     Path(args.out + ".json").write_text(json.dumps(result, indent=1))
     Path(args.out + ".md").write_text(_markdown(result))
-    print(_markdown(result))
-    return 0
+    if not partial:
+        print(_markdown(result))
 
 
 def _line(r: dict) -> str:
     return (f"{r['run']}: {r['steps']} steps, ATE {r['ate_slam']['rms_m']:.3f} m RMS / {r['ate_slam']['max_m']:.3f} m max "
             f"(dead reckoning {r['ate_dead_reckoning']['rms_m']:.2f} / {r['ate_dead_reckoning']['max_m']:.2f}), "
-            f"{r['loop_closures']} closures, mapper p99 {r['mapper_scan_ms']['p99']:.0f} ms/scan, "
+            f"{r['loop_closures']} closures, mapper p99 "
+            f"{'-' if not r.get('mapper_scan_ms') else format(r['mapper_scan_ms']['p99'], '.0f')} ms/scan, "
             f"SLAM p99 {r['slam_scan_ms']['p99']:.0f} ms/scan, load {r['load_average'][0]:.1f}")
 
 
@@ -167,13 +216,15 @@ def _markdown(res: dict) -> str:
     for r in res["runs"]:
         a, d = r["ate_slam"], r["ate_dead_reckoning"]
         ce = "-" if r["max_closure_error_m"] is None else f"{r['max_closure_error_m']:.3f}"
+        mm = ("- (SLAM only)" if not r.get("mapper_scan_ms") else
+              f"{r['mapper_scan_ms']['p50']:.0f} / {r['mapper_scan_ms']['p99']:.0f}")
         lines.append(f"| {r['run']} | {r['steps']} | {a['rms_m']:.3f} | {a['max_m']:.3f} | {a['max_heading_deg']:.1f} | "
-                     f"{d['rms_m']:.2f} / {d['max_m']:.2f} | {r['loop_closures']} | {ce} | "
-                     f"{r['mapper_scan_ms']['p50']:.0f} / {r['mapper_scan_ms']['p99']:.0f} | "
+                     f"{d['rms_m']:.2f} / {d['max_m']:.2f} | {r['loop_closures']} | {ce} | {mm} | "
                      f"{r['slam_scan_ms']['p50']:.0f} / {r['slam_scan_ms']['p99']:.0f} | {r['load_average'][0]:.1f} |")
     w, g = res["worst"], res["goal"]
+    mp = "-" if w["mapper_scan_ms_p99"] is None else f"{w['mapper_scan_ms_p99']:.0f}"
     lines += ["", f"Worst run: ATE {w['ate_rms_m']:.3f} m RMS (goal <= {g['ate_rms_m']}), {w['ate_max_m']:.3f} m max "
-              f"(goal <= {g['ate_max_m']}); mapper p99 {w['mapper_scan_ms_p99']:.0f} ms/scan, SLAM front end p99 "
+              f"(goal <= {g['ate_max_m']}); mapper p99 {mp} ms/scan, SLAM front end p99 "
               f"{w['slam_scan_ms_p99']:.0f} ms/scan (goal <= {g['scan_ms_p99']:.0f} ms on one core).", ""]
     return "\n".join(lines)
 

@@ -55,6 +55,11 @@ def register(subparsers) -> None:
                    help="learned tables from COLD floors 4/5/7 on top of 'office', or 'office' as shipped")
     p.add_argument("--train-places", type=int, default=40,
                    help="training places per COLD sequence for the laser models (0: all; default: %(default)s)")
+    p.add_argument("--log", metavar="FILE",
+                   help="REAL DATA instead of a simulation: a CARMEN log (.log/.clf[.gz]) or a ROS 1 / ROS 2 bag "
+                   "(LaserScan + Odometry); the pipeline runs on its laser and odometry (see --scan-topic)")
+    p.add_argument("--scan-topic", default=None, help="LaserScan topic of a bag (default: the only one)")
+    p.add_argument("--odom-topic", default=None, help="Odometry topic of a bag (default: the only one)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("-o", "--out", default="semgraph-run-output", help="output folder (default: %(default)s)")
@@ -108,7 +113,29 @@ def _floorplan_robot(args, models):
     return SimulatedRobot.from_floorplan(str(plan), config=config, seed=args.seed, max_steps=args.max_steps, world=world)
 
 
+def _run_log(args) -> int:
+    """``--log FILE``: the pipeline on a real log (no simulation, nothing scored against ground truth
+    except the trajectory when the log carries corrected poses)."""
+    from semgraph.cli import CLIError
+    from semgraph.log_run import run_log, write_log_outputs
+    from semgraph.robot_logs import LogFormatError, read_log
+
+    t_start = time.perf_counter()
+    try:
+        log = read_log(args.log, scan_topic=args.scan_topic, odom_topic=args.odom_topic)
+    except (LogFormatError, OSError, ValueError) as exc:
+        raise CLIError(f"--log {args.log}: {exc}") from None
+    result = run_log(log, progress=not args.quiet)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    text = write_log_outputs(result, out, figures=not args.no_figures, seconds=time.perf_counter() - t_start)
+    print(text)
+    return 0
+
+
 def run(args) -> int:
+    if getattr(args, "log", None):
+        return _run_log(args)
     from semgraph import evaluation_protocol as ep
     from semgraph.ontology import save_ontology
 

@@ -263,14 +263,15 @@ class PoseGraph:
         kernel = self.robust if robust is None else self._check_robust(robust)
         self._between("loop_closure", i, j, measurement, info, kernel)
 
-    def add_scan_match(self, i: int, j: int, measurement, information=None, covariance=None, sigmas=None) -> None:
-        """Scan-matching ``BetweenFactorPose2`` ``i -> j`` (Gaussian, ``kind`` ``"scan_match"``): the
-        registered pose of scan ``j`` in the frame of ``i``.  Both poses must already have values."""
+    def add_scan_match(self, i: int, j: int, measurement, information=None, covariance=None, sigmas=None,
+                       robust: str = "none") -> None:
+        """Scan-matching ``BetweenFactorPose2`` ``i -> j`` (``kind`` ``"scan_match"``; Gaussian unless
+        ``robust``): the registered pose of scan ``j`` in the frame of ``i``.  Both poses must have values."""
         info = _information_arg(information, covariance, sigmas)
         for k in (i, j):
             if not self.initial.exists(self._key(k)):
                 raise ValueError(f"scan match {i} -> {j}: pose {k} has no value yet")
-        self._between("scan_match", i, j, measurement, info, "none")
+        self._between("scan_match", i, j, measurement, info, self._check_robust(robust))
 
     def pose(self, key: int) -> np.ndarray:
         """``(x, y, theta)`` of ``key`` in the latest estimate (initial value if not optimised yet)."""

@@ -7,8 +7,10 @@ integers (key 0 = the start pose, the origin of the map frame).  Per input:
 * :meth:`ScanSLAM.add_scan` -- the scan taken at the current key is registered (point-to-line ICP,
   :mod:`~semgraph.slam.scan_matching`) against the **local map** (the points of the last
   ``local_keyframes`` keyframes at their current estimates), starting from the odometry prediction;
-  a good match enters the graph as a ``BetweenFactorPose2`` from the previous scan's key with the
-  match covariance (body frame).  A scan becomes a keyframe after ``keyframe_distance`` metres or
+  a good match (consistent with the odometry prediction: squared Mahalanobis distance under
+  odometry + match covariance below ``odometry_gate``) enters the graph as a ``BetweenFactorPose2``
+  from the previous scan's key with the match covariance (body frame) and a Cauchy kernel
+  (``scan_robust``), so a wrong match that slipped through cannot outweigh the odometry.  A scan becomes a keyframe after ``keyframe_distance`` metres or
   ``keyframe_angle`` radians of motion.
 * **Loop closures** (keyframes only, every ``loop_every``-th): older keyframes (outside the local
   window and more than ``loop_min_travel`` metres of travel ago) within ``loop_radius`` metres of the
@@ -89,6 +91,11 @@ class ScanSLAMConfig:
     loop_max_std: float = 0.1
     loop_iterations: int = 2
     robust: str = "cauchy"
+    #: kernel of the sequential scan-matching factors ("none": Gaussian)
+    scan_robust: str = "cauchy"
+    #: reject a sequential match whose squared Mahalanobis distance from the odometry prediction
+    #: (odometry + match covariance) exceeds this (chi^2, 3 dof; None: no gate)
+    odometry_gate: float | None = 16.27  # chi^2 (3 dof) 99.9 % quantile
 
 
 @dataclass
@@ -155,6 +162,8 @@ class ScanSLAM:
         self._since_refresh = 0
         self._refreshed_to = 0
         self.last_is_keyframe = False
+        self._odometry_cov: np.ndarray | None = None
+        self.n_gated = 0
         self.integrated: dict[int, np.ndarray] = {}  # keyframe key -> pose at which it entered the grid
 
     # ------------------------------------------------------------------ inputs
@@ -167,6 +176,8 @@ class ScanSLAM:
         prev = self.key
         self.key += 1
         self.pose_graph.add_odometry(prev, self.key, delta, covariance=cov)
+        self._odometry_cov = cov if self._odometry_cov is None or self.scan_keys and self.scan_keys[-1] == prev \
+            else self._odometry_cov + cov  # since the last scan (first-order sum)
         self.poses[self.key] = compose(self.poses[prev], delta)
         self._travelled += float(np.hypot(delta[0], delta[1]))
         self.n_odometry += 1
@@ -187,11 +198,18 @@ class ScanSLAM:
         if cfg.scan_matching and self._last_scan_key is not None and self.keyframes:
             local = self._local_map()
             match = match_scan(pts, local, self.poses[key], inflation=cfg.match_inflation)
+            if match is not None and cfg.odometry_gate is not None and self._odometry_cov is not None:
+                # Mahalanobis distance of the match from the odometry prediction (body frame of the prediction)
+                r = between(self.poses[key], match.pose)
+                m2 = float(r @ np.linalg.solve(self._odometry_cov + world_to_body_covariance(match.pose, match.covariance), r))
+                if m2 > cfg.odometry_gate:
+                    self.n_gated += 1
+                    match = None
             if match is not None and match.inlier_fraction >= cfg.min_inliers and np.all(np.isfinite(match.pose)):
                 i = self._last_scan_key
                 z = between(self.poses[i], match.pose)
                 cov = world_to_body_covariance(match.pose, match.covariance)
-                self.pose_graph.add_scan_match(i, key, z, covariance=cov)
+                self.pose_graph.add_scan_match(i, key, z, covariance=cov, robust=cfg.scan_robust)
                 self.poses[key] = match.pose.copy()
                 self.n_scan_factors += 1
             else:
@@ -344,6 +362,6 @@ class ScanSLAM:
     def summary(self) -> dict:
         sec = np.array(self.cpu_seconds) if self.cpu_seconds else np.zeros(1)
         return {"poses": self.key + 1, "odometry_factors": self.n_odometry, "scan_factors": self.n_scan_factors,
-                "loop_closures": len(self.loop_closures), "loop_attempts": self.n_loop_attempts,
+                "loop_closures": len(self.loop_closures), "loop_attempts": self.n_loop_attempts, "gated_matches": self.n_gated,
                 "keyframes": len(self.keyframes), "scan_cpu_ms_p50": float(1e3 * np.percentile(sec, 50)),
                 "scan_cpu_ms_p99": float(1e3 * np.percentile(sec, 99)), "scan_cpu_ms_max": float(1e3 * sec.max())}

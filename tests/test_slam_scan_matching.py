@@ -121,7 +121,8 @@ def test_scan_slam_beats_dead_reckoning_and_closes_the_loop():
     slam = _run(ScanSLAMConfig(loop_min_travel=6.0), truth, np.random.default_rng(1))
     assert _ate(dead, truth) > 0.5  # the biased odometry drifts
     assert _ate(slam, truth) < 0.1
-    assert slam.n_scan_factors == len(truth) - 1
+    # every scan is matched; the few whose match disagrees with the (biased) odometry beyond chi^2 99.9 % are gated
+    assert slam.n_scan_factors + slam.n_gated == len(truth) - 1 and slam.n_scan_factors >= 0.9 * (len(truth) - 1)
     assert slam.loop_closures, "the second lap revisits the first: closures must be found"
     for lc in slam.loop_closures:  # every accepted closure agrees with the true relative pose
         rel = between(between(truth[0], truth[lc.key_from]), between(truth[0], truth[lc.key_to]))

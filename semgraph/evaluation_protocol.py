@@ -453,6 +453,9 @@ def rebuild_map(cmap, *, connectivity: bool = True, properties: Sequence[str] | 
     keep = None if properties is None else set(properties)
     for r, room in cmap.rooms.items():
         new.add_room(r, places=list(room.places))
+        for prop, vec in room.geometry.items():
+            if keep is None or prop in keep:
+                new.set_room_geometry(r, prop, vec)
     for p, pl in cmap.places.items():
         if p not in new.places:
             new.add_place(p, pl.room)

@@ -52,7 +52,10 @@ class MapperConfig:
     object_room_radius: float = 3.0
     object_min_observations: int = 3  # instances seen fewer times are treated as false alarms
     infer_every: int = 1  # infer (if something changed) every n-th scan
-    room_geometry: bool = True  # shape/size of rooms from the mapped free space (paper's rectangle rules)
+    #: shape/size of each room measured on the laser map (rectangle fit, soft paper boundaries) as ONE
+    #: soft factor per room; off by default: it is computed from the same scans as the per-place laser
+    #: models, and on partly explored rooms it is the weaker source (docs/model_factors.md)
+    room_geometry: bool = False
     room_geometry_confidence: float = 0.6
     laser_models: Mapping[str, Any] = field(default_factory=dict)
     #: a fitted doorway classifier on scan features (e.g. :class:`semgraph.properties.DoorwayModel`)
@@ -313,15 +316,23 @@ class SemanticMapper:
         self._n_topology_changes += 1
 
     def _room_geometry(self) -> None:
-        """Shape and size of each room from the laser map: the free cells nearest to the room's places
-        (within 2.5 m) are fitted with a minimum-area rectangle and labelled by the paper's rules
-        (side ratio (0, 0.4] elongated, (0.4, 0.8) rectangular, [0.8, 1] square; longest edge < 3 m
-        small, < 5 m medium, >= 5 m large); each place of the room gets that value with probability
-        ``room_geometry_confidence`` (the rest spread evenly) as its shape / size observation."""
+        """Shape and size of each room from the laser map, as one soft factor per room.
+
+        The free cells nearest to the room's places (within 2.5 m) are fitted with a minimum-area
+        rectangle; its side ratio and longest edge give soft likelihoods over the shape / size values
+        (the paper's boundaries as logistic edges, :func:`~semgraph.properties.room_geometry.soft_shape_likelihood`
+        / ``soft_size_likelihood``), tempered towards uniform by ``room_geometry_confidence`` and set
+        on the room-level property variable (:meth:`ConceptualMap.set_room_geometry`: replaced on
+        re-measurement).  The places' own property-model outputs are left untouched."""
         import cv2
         from scipy.spatial import cKDTree
 
-        from semgraph.properties.room_geometry import shape_label, size_label
+        from semgraph.properties.room_geometry import (
+            SHAPE_CLASSES,
+            SIZE_CLASSES,
+            soft_shape_likelihood,
+            soft_size_likelihood,
+        )
 
         ids, xy = self.tracker.tmap.place_positions(self._dr)
         if len(ids) < 2:
@@ -335,21 +346,21 @@ class SemanticMapper:
         ok = np.isfinite(d)
         cells, k = cells[ok], k[ok]
         room_of_cell = np.array([assignment.get(int(ids[i]), -1) for i in k])
-        conf = self.config.room_geometry_confidence
+        conf = float(np.clip(self.config.room_geometry_confidence, 0.0, 1.0))
         for rid in set(assignment.values()):
+            room = self.room_name(rid)
             pts = cells[room_of_cell == rid]
-            if len(pts) < 10:
+            if len(pts) < 10 or room not in self.cmap.rooms:
                 continue
             (_, _), (w, h), _ = cv2.minAreaRect(pts.astype(np.float32))
             long_edge, short_edge = max(w, h) + self.grid.resolution, min(w, h) + self.grid.resolution
-            labels = {"shape": shape_label(min(1.0, short_edge / long_edge)), "size": size_label(long_edge)}
-            for prop, value in labels.items():
+            liks = {"shape": (SHAPE_CLASSES, soft_shape_likelihood(min(1.0, short_edge / long_edge))),
+                    "size": (SIZE_CLASSES, soft_size_likelihood(long_edge))}
+            for prop, (states, lik) in liks.items():
                 if prop not in self.ontology.property_names:
                     continue
-                values = self.ontology.property_values(prop)
-                vec = {v: (conf if v == value else (1 - conf) / max(1, len(values) - 1)) for v in values}
-                for place in self.cmap.rooms[self.room_name(rid)].places:
-                    self.cmap.set_place_property(place, prop, vec)
+                lik = dict(zip(states, conf * lik / lik.sum() + (1.0 - conf) / len(lik)))
+                self.cmap.set_room_geometry(room, prop, lik)
 
     def _refresh_placeholders(self) -> None:
         from semgraph.topology import GridView, refresh_placeholders

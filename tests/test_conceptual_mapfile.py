@@ -326,3 +326,22 @@ def test_generated_assertion_ids_avoid_the_explicit_ones(tmp_path):
     # round trip keeps them
     save_map(cmap, tmp_path / "ids2.json")
     assert list(load_map(tmp_path / "ids2.json").assertions) == list(cmap.assertions)
+
+
+def test_room_geometry_is_one_room_factor_and_round_trips(tmp_path):
+    from semgraph.conceptual import ConceptualMap
+
+    cmap = ConceptualMap("office")
+    cmap.add_room("r1", places=["p1"])
+    cmap.set_place_property("p1", "shape", [0.2, 0.3, 0.5])
+    assert cmap.set_room_geometry("r1", "size", {"medium": 0.6, "large": 0.4})
+    assert not cmap.set_room_geometry("r1", "size", {"medium": 0.6, "large": 0.4})  # same: no change
+    cmap.set_room_geometry("r1", "size", {"medium": 0.3, "large": 0.7})  # replaced, not added
+    assert list(cmap.graph.likelihoods[cmap.room_property_var("r1", "size")]) == [0.0, 0.3, 0.7]
+    assert "size" not in cmap.places["p1"].properties
+    cmap.infer()
+    cmap.save(tmp_path / "m.json")
+    back = ConceptualMap.load(tmp_path / "m.json")
+    back.infer()
+    assert list(back.rooms["r1"].geometry["size"]) == [0.0, 0.3, 0.7]
+    assert back.category("r1").probabilities == pytest.approx(cmap.category("r1").probabilities, abs=1e-12)

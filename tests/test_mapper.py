@@ -18,7 +18,7 @@ def short_run():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         robot = demo_robot(seed=1, max_steps=260)
-    return map_world(robot, MapperConfig(placeholder_every=60))
+    return map_world(robot, MapperConfig(placeholder_every=60, room_geometry=True))
 
 
 def test_bundled_floorplan_ships_with_its_licence():
@@ -37,9 +37,11 @@ def test_pipeline_builds_places_rooms_and_beliefs(short_run):
         assert r.places, room
         d = cmap.category(room)
         assert d.probabilities.sum() == pytest.approx(1.0)
-    # property observations came from the sensors (appearance) and the laser map (shape/size)
+    # property observations came from the sensors (appearance, per place) and the laser map
+    # (shape/size, one room-level observation per room, never copied onto the places)
     props = {k for p in cmap.places.values() for k in p.properties}
-    assert {"appearance", "shape", "size"} <= props
+    assert "appearance" in props and not {"shape", "size"} & props
+    assert any({"shape", "size"} <= set(r.geometry) for r in cmap.rooms.values())
     # place positions follow the pose graph estimates
     pos = m.place_positions()
     assert len(pos) == s["places"] and all(np.all(np.isfinite(v)) for v in pos.values())
@@ -110,3 +112,55 @@ def test_mapper_uses_a_configured_doorway_model():
     probs = run.mapper.tracker.tmap.doorway_probabilities()
     assert probs and min(probs.values()) >= 0.9 - 1e-9  # every place scored by the model
     assert run.mapper.rooms.room_map.doorway_places  # and they became doorway places
+
+
+class _FixedLaserModel:
+    """A stand-in per-place laser classifier (sklearn protocol) with a fixed output."""
+
+    def __init__(self, classes, proba):
+        self.classes_ = np.array(classes)
+        self._p = np.asarray(proba, dtype=float)
+
+    def predict_proba(self, X):
+        return np.tile(self._p, (len(X), 1))
+
+
+def test_each_property_source_enters_the_map_once():
+    """Per place: one factor p(k | category) per observed property, carrying the property model's own
+    output (not overwritten by the room geometry); per room: at most one geometry likelihood per
+    property on the room-level variable. Counted on the factor graph itself."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        robot = demo_robot(seed=3, max_steps=220)
+    shape_p, size_p = [0.7, 0.2, 0.1], [0.1, 0.3, 0.6]
+    models = {"shape": _FixedLaserModel(["elongated", "rectangular", "square"], shape_p),
+              "size": _FixedLaserModel(["small", "medium", "large"], size_p)}
+    run = map_world(robot, MapperConfig(laser_models=models, room_geometry=True, placeholder_every=50))
+    cmap = run.cmap
+    g = cmap.graph
+    names = [f.name for f in g.factors.values()]
+    n_place_props = 0
+    for room in cmap.rooms.values():
+        for place in room.places:
+            for prop, vec in cmap.places[place].properties.items():
+                n_place_props += 1
+                assert names.count(f"p({prop}|{place})") == 1, (place, prop)
+                assert len(g.factors_of(cmap.place_var(place, prop))) == 1
+                if prop in models:  # the model's output, unchanged by the room-level geometry
+                    assert np.allclose(vec, shape_p if prop == "shape" else size_p), (place, prop, vec)
+    assert n_place_props >= 2 * sum(len(r.places) for r in cmap.rooms.values())
+    # no place factor outside the rooms' places, none twice
+    place_factors = [n for n in names if n.startswith("p(") and "|p" in n]
+    assert len(place_factors) == len(set(place_factors)) == n_place_props
+    # room level: one structural p(k | room) factor per property and at most one geometry likelihood
+    measured = 0
+    for r, room in cmap.rooms.items():
+        for prop in ("shape", "size"):
+            assert names.count(f"p({prop}|{r})") == 1
+            var = cmap.room_property_var(r, prop)
+            assert (var in g.likelihoods) == (prop in room.geometry)
+            measured += prop in room.geometry
+    assert measured >= 2
+    # with the room geometry off (the default) no room-level likelihood exists at all
+    off = map_world(demo_robot(seed=3, max_steps=120), MapperConfig(laser_models=models, placeholder_every=50))
+    assert not any(r.geometry for r in off.cmap.rooms.values())

@@ -52,7 +52,7 @@ def run(args) -> int:
         robot = demo_robot(args.floorplan, seed=args.seed, max_steps=args.max_steps)
     from semgraph.mapper import MapperConfig
 
-    result = map_world(robot, MapperConfig(placeholder_every=100), progress=not args.quiet)
+    result = map_world(robot, MapperConfig(placeholder_every=100, room_geometry=True), progress=not args.quiet)
     cmap = result.cmap
     scores = score_run(result)
     cmap.save(out / "semantic_map.json")

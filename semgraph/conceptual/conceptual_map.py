@@ -67,8 +67,13 @@ class Place:
 
 @dataclass
 class Room:
+    """A room: its places and its room-level geometry observations ``{property: likelihood over values}``
+    (at most one per property: e.g. shape / size of the room measured on the laser map, one soft
+    factor on the room-level property variable, never copied onto the places)."""
+
     id: str
     places: list[str] = field(default_factory=list)
+    geometry: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 @dataclass
@@ -422,6 +427,22 @@ class ConceptualMap:
         else:
             self.graph.set_likelihood(self.place_var(place, prop), vec)
         self._mark(f"{prop} of place {place} changed")
+        return True
+
+    def set_room_geometry(self, room: str, prop: str, likelihood) -> bool:
+        """Room-level observation of ``prop`` (e.g. shape / size measured on the map): ONE soft factor
+        on the room's property variable ``room.prop`` -- replaced, never added up, when it is measured
+        again. ``likelihood``: vector or ``{value: weight}`` over the property's values. Returns True
+        when it changed by more than ``change_threshold``."""
+        prop = self._property_name(prop)
+        r = self._room(room)
+        vec = self._as_distribution(prop, likelihood)
+        old = r.geometry.get(prop)
+        if old is not None and float(np.max(np.abs(old - vec))) <= self.change_threshold:
+            return False
+        r.geometry[prop] = vec
+        self.graph.set_likelihood(self.room_property_var(room, prop), vec)
+        self._mark(f"{prop} of room {room} measured")
         return True
 
     def clear_place_property(self, place: str, prop: str) -> None:

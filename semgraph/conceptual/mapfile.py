@@ -7,7 +7,9 @@ a problem can be written by hand::
       "format": "semgraph-map", "version": 1,
       "ontology": "office",                      # bundled name or a path to a YAML ontology
       "settings": {"max_count": 16, "change_threshold": 0.05, "placeholder_space_scale": 5.0},
-      "rooms": [{"id": "room1", "places": ["p1", "p2"]}, {"id": "room2"}],
+      "rooms": [{"id": "room1", "places": ["p1", "p2"],
+                 "geometry": {"size": {"medium": 0.6, "large": 0.4}}},   # optional room-level factor
+                {"id": "room2"}],
       "connections": [["room1", "room2"]],
       "places": [{"id": "p1", "properties": {
                     "shape": {"square": 0.7, "rectangular": 0.3},   # distribution (normalised on load)
@@ -59,7 +61,9 @@ def map_to_dict(cmap, *, beliefs: bool = True, history: bool = True) -> dict:
         "ontology": getattr(cmap, "ontology_ref", None) or source or onto.name,
         "settings": {"max_count": cmap.max_count, "change_threshold": cmap.change_threshold,
                      "placeholder_space_scale": cmap.placeholder_space_scale},
-        "rooms": [{"id": r.id, "places": list(r.places)} for r in cmap.rooms.values()],
+        "rooms": [{"id": r.id, "places": list(r.places),
+                   **({"geometry": {k: dict(zip(cmap._prop_values[k], v.tolist())) for k, v in r.geometry.items()}}
+                      if r.geometry else {})} for r in cmap.rooms.values()],
         "connections": sorted(sorted(c) for c in cmap.connections),
         "places": [{"id": p.id, "properties": {k: dict(zip(cmap._prop_values[k], v.tolist()))
                                                for k, v in p.properties.items()}}
@@ -164,7 +168,7 @@ def map_from_dict(data: dict, *, path=None, ontology=None):
                 place_props[str(p["id"])]["__room__"] = p["room"]
         for i, r in enumerate(_as_list(data["rooms"], path, "rooms")):
             key = f"rooms[{i}]"
-            r = _as_obj(r, path, key, required=("id",), allowed=("id", "places", "label", "position"))
+            r = _as_obj(r, path, key, required=("id",), allowed=("id", "places", "label", "position", "geometry"))
             room_id = str(r["id"])
             if room_id in cmap.rooms:
                 raise _err(path, f"{key}.id", f"duplicate room id {room_id!r}")
@@ -175,6 +179,11 @@ def map_from_dict(data: dict, *, path=None, ontology=None):
                     raise _err(path, f"{key}.places[{j}]",
                                f"place {pid!r} is already in room {cmap.places[pid].room!r}")
                 cmap.add_place(pid, room_id)
+            for k, dist in _as_obj(r.get("geometry", {}), path, f"{key}.geometry").items():
+                try:
+                    cmap.set_room_geometry(room_id, k, dist)
+                except (ValueError, KeyError, TypeError) as exc:
+                    raise _err(path, f"{key}.geometry.{k}", str(exc)) from exc
         for pid, props in place_props.items():
             room = props.pop("__room__", None)
             key = f"places[{place_index[pid]}]"

@@ -26,6 +26,8 @@ __all__ = [
     "room_geometry",
     "shape_label",
     "size_label",
+    "soft_shape_likelihood",
+    "soft_size_likelihood",
 ]
 
 #: State names of the shape property, in the order used by the models.
@@ -65,6 +67,38 @@ def size_label(long_edge: float) -> str:
     if v < MEDIUM_MAX:
         return "medium"
     return "large"
+
+
+def _logistic(x: float) -> float:
+    return float(0.5 * (1.0 + np.tanh(0.5 * x)))
+
+
+def soft_shape_likelihood(ratio: float, width: float = 0.08) -> np.ndarray:
+    """``(3,)`` likelihood over :data:`SHAPE_CLASSES` of a measured side ratio ``short / long`` in
+    ``(0, 1]``: the paper's boundaries (0.4, 0.8) as logistic edges of ``width`` (ratio units), so a
+    measurement near a boundary supports both neighbours instead of flipping a hard label."""
+    r = float(ratio)
+    if not (np.isfinite(r) and 0.0 < r <= 1.0 + 1e-12):
+        raise RoomGeometryError(f"side ratio short/long must lie in (0, 1], got {ratio}")
+    if not width > 0:
+        raise RoomGeometryError(f"soft boundary width must be positive, got {width}")
+    lo = _logistic((ELONGATED_MAX - r) / width)
+    hi = _logistic((r - SQUARE_MIN) / width)
+    return np.array([lo, max(0.0, 1.0 - lo - hi), hi])
+
+
+def soft_size_likelihood(long_edge: float, width: float = 0.5) -> np.ndarray:
+    """``(3,)`` likelihood over :data:`SIZE_CLASSES` of a measured longest edge (metres, > 0): the
+    3 m / 5 m boundaries as logistic edges of ``width`` metres (an office of 4.8-5.1 m is then about
+    as much "medium" as "large", not a coin flip decided by the threshold)."""
+    v = float(long_edge)
+    if not (np.isfinite(v) and v > 0.0):
+        raise RoomGeometryError(f"longest edge must be a positive number of metres, got {long_edge}")
+    if not width > 0:
+        raise RoomGeometryError(f"soft boundary width must be positive, got {width}")
+    lo = _logistic((SMALL_MAX - v) / width)
+    hi = _logistic((v - MEDIUM_MAX) / width)
+    return np.array([lo, max(0.0, 1.0 - lo - hi), hi])
 
 
 @dataclass(frozen=True)

@@ -94,7 +94,8 @@ __all__ = [
 TRAIN_BUILDING = "Stockholm"
 TRAIN_FLOORS = ("floor4", "floor5", "floor7")
 #: Map variants scored on the same final rooms (see the module docstring).
-ABLATIONS = ("full", "no_connectivity", "no_appearance", "no_objects", "objects_naive_bayes", "prior")
+ABLATIONS = ("full", "no_connectivity", "uniform_prior", "joint_connectivity", "no_appearance", "no_objects",
+             "objects_naive_bayes", "prior")
 #: The paper's floor-6 result (Pronobis & Jensfelt 2012, Sec. VII-B).
 PAPER_FLOOR6 = ("all rooms of part A classified correctly; all but one room of part B classified correctly "
                 "(real robot, real sensors, floor 6 of COLD Stockholm)")
@@ -114,6 +115,10 @@ class ProtocolModels:
     ontology: Any
     laser_models: dict[str, Any]
     info: dict[str, Any] = field(default_factory=dict)
+    #: learned P(doorway | scan) (:class:`~semgraph.properties.DoorwayModel`), the mapper's door detector
+    doorway_model: Any = None
+    #: the same ontology with the former joint-distribution connectivity (for the comparison ablation)
+    joint_connectivity: Any = None
 
 
 def _train_sequences(building: str, floors: Sequence[str]) -> list[str]:
@@ -135,6 +140,7 @@ def train_protocol_models(
     n_beams: int = 180,
     max_range: float = 10.0,
     seed: int = 0,
+    doorway_model: bool = True,
     progress: bool = False,
 ) -> ProtocolModels:
     """Ontology and laser shape/size models from the COLD ``floors`` of ``building``.
@@ -144,13 +150,17 @@ def train_protocol_models(
     (default ``svm``, the paper's; ``rf`` scores a little higher in ``benchmarks/laser_properties.py`` but
     its per-scan prediction is ten times slower, which dominates a mapping run).
     ``max_places_per_sequence`` subsamples training places (None: all).  ``n_beams`` / ``max_range``
-    (metres) must match the test robot's laser.
+    (metres) must match the test robot's laser.  ``doorway_model``: also fit the learned doorway
+    classifier (:class:`~semgraph.properties.DoorwayModel`, on all places with the COLD ``DW`` label)
+    that the mapper then uses as its door detector.  The connectivity pseudo-count is chosen by
+    leave-one-floor-out over the training floors (:func:`~semgraph.ontology.learning.select_connectivity_alpha`).
     """
     from semgraph.ontology import load_ontology
     from semgraph.ontology.learning import (
         COLD_TO_OFFICE,
         annotated_maps_from_cold,
         learn_ontology,
+        select_connectivity_alpha,
     )
     from semgraph.properties.laser_features import scan_features
     from semgraph.properties.room_geometry import cold_laser_samples
@@ -160,11 +170,20 @@ def train_protocol_models(
         raise ProtocolError(f"ontology_source must be 'learned' or 'office', got {ontology_source!r}")
     t0 = time.perf_counter()
     office = load_ontology("office")
+    conn_info: dict[str, Any] = {}
+    joint = None
     if ontology_source == "learned":
         maps = annotated_maps_from_cold(building, floors=list(floors))
+        alpha, scores = select_connectivity_alpha(maps, COLD_TO_OFFICE, office.category_names)
+        conn_info = {"model": "pmi", "alpha": alpha, "selected_by": "leave-one-floor-out held-out log P(neighbour category)",
+                     "heldout_loglik": {str(a): v for a, v in scores.items()}}
+        desc = (f"office ontology with connectivity, priors and shape/size/doorway tables learned on COLD "
+                f"{building} {', '.join(floors)}")
         onto = learn_ontology(maps, category_map=COLD_TO_OFFICE, base=office, name="office_cold457",
-                              description=f"office ontology with connectivity, priors and shape/size/doorway "
-                                          f"tables learned on COLD {building} {', '.join(floors)}")
+                              description=desc, connectivity_alpha=alpha)
+        joint = learn_ontology(maps, category_map=COLD_TO_OFFICE, base=office, name="office_cold457_joint",
+                               description=desc + " (joint-distribution connectivity, alpha 1)",
+                               connectivity_model="joint", connectivity_alpha=1.0)
     else:
         onto = office
     t_onto = time.perf_counter() - t0
@@ -180,6 +199,12 @@ def train_protocol_models(
         for prop, cls in (("shape", ShapeModel), ("size", SizeModel)):
             y = getattr(samples, prop)[mask]
             models[prop] = cls(classifier=classifier, cv=3, random_state=seed).fit(X[mask], y, groups=samples.room[mask])
+        door = None
+        if doorway_model:
+            from semgraph.properties.doorway import DoorwayModel
+
+            door = DoorwayModel(classifier=classifier, cv=3, random_state=seed).fit(X, samples.doorway,
+                                                                                    groups=samples.room)
     info = {
         "building": building,
         "floors": list(floors),
@@ -188,12 +213,19 @@ def train_protocol_models(
         "classifier": classifier,
         "train_sequences": len(seqs),
         "train_scans": int(mask.sum()),
+        "doorway_model": None if door is None else {"train_scans": len(samples), "doorways": int(samples.doorway.sum()),
+                                                    "classifier": classifier},
+        "connectivity": conn_info,
         "max_places_per_sequence": max_places_per_sequence,
         "n_beams": n_beams,
         "max_range_m": max_range,
         "seconds": {"ontology": t_onto, "total": time.perf_counter() - t0},
     }
-    return ProtocolModels(onto, models, info)
+    return ProtocolModels(onto, models, info, doorway_model=door, joint_connectivity=joint)
+
+
+#: bump when what :func:`train_protocol_models` produces changes (old cache entries are then not used)
+_MODELS_VERSION = 2
 
 
 def _cache_dir() -> Path:
@@ -203,8 +235,8 @@ def _cache_dir() -> Path:
 def load_or_train_models(cache: str | Path | None = None, **kwargs) -> ProtocolModels:
     """:func:`train_protocol_models` with a pickle cache keyed by the arguments (``cache``: a folder;
     default ``$SEMGRAPH_CACHE`` or ``~/.cache/semgraph``)."""
-    key = hashlib.sha1(json.dumps(sorted((k, v) for k, v in kwargs.items() if k != "progress"),
-                                  default=str).encode()).hexdigest()[:12]
+    items = sorted((k, v) for k, v in kwargs.items() if k != "progress") + [("__version__", _MODELS_VERSION)]
+    key = hashlib.sha1(json.dumps(items, default=str).encode()).hexdigest()[:12]
     folder = Path(cache) if cache is not None else _cache_dir()
     path = folder / f"protocol_models_{key}.pkl"
     if path.exists():
@@ -255,6 +287,10 @@ class SequenceRun:
     infer_seconds: list[float] = field(default_factory=list)
     placeholder_probes: list[dict] = field(default_factory=list)
     seconds: dict[str, float] = field(default_factory=dict)
+    #: the ontology with the former joint phi_rc, for the ``joint_connectivity`` ablation (None: the map's)
+    joint_ontology: Any = None
+    #: how the world's rooms got their appearance ("typical" / "sampled"), for the Bayes ceiling
+    world_appearance: str = "typical"
 
 
 WORLD_APPEARANCES = ("typical", "sampled")
@@ -371,6 +407,7 @@ def run_sequence(
     out = run_robot(robot, models, probe_placeholders=probe_placeholders, progress=progress,
                     label=(building, sequence))
     out.seconds["setup"] = time.perf_counter() - t0 - out.seconds["run"]
+    out.world_appearance = world_appearance
     return out
 
 
@@ -385,9 +422,10 @@ def run_robot(robot, models: ProtocolModels, *, probe_placeholders: bool = True,
     x0, y0, _ = robot.true_poses[0]
     xmin, ymin, xmax, ymax = world_bounds(robot.world)
     r = max(abs(xmin - x0), abs(xmax - x0), abs(ymin - y0), abs(ymax - y0)) + 2.0
-    cfg = MapperConfig(ontology=models.ontology, laser_models=dict(models.laser_models), grid_bounds=(-r, -r, r, r))
+    cfg = MapperConfig(ontology=models.ontology, laser_models=dict(models.laser_models), grid_bounds=(-r, -r, r, r),
+                       doorway_model=getattr(models, "doorway_model", None))
     mapper = SemanticMapper(cfg)
-    out = SequenceRun(None, building, sequence)
+    out = SequenceRun(None, building, sequence, joint_ontology=getattr(models, "joint_connectivity", None))
     cmap = mapper.cmap
     inner = cmap.infer
 
@@ -440,16 +478,21 @@ def run_robot(robot, models: ProtocolModels, *, probe_placeholders: bool = True,
 
 # ------------------------------------------------------------------------------------------ ablations
 def rebuild_map(cmap, *, connectivity: bool = True, properties: Sequence[str] | None = None, objects: bool = True,
-                assertions: bool = True, skip_objects_of: Sequence[str] = ()):
+                assertions: bool = True, skip_objects_of: Sequence[str] = (), category_prior: str | None = None,
+                ontology=None):
     """A fresh :class:`~semgraph.conceptual.ConceptualMap` over ``cmap``'s ontology with the same rooms,
     places and evidence, minus what is switched off: room connections (``connectivity=False``:
     independent rooms), place property observations not in ``properties`` (None: all), object
-    observations (all, or those of the rooms in ``skip_objects_of``), human assertions.  Not yet inferred."""
+    observations (all, or those of the rooms in ``skip_objects_of``), human assertions.  ``category_prior``
+    ("ontology" / "uniform", default: as ``cmap``) and ``ontology`` (same categories, e.g. another
+    connectivity table) swap the room prior factor or the tables.  Not yet inferred."""
     from semgraph.conceptual import ConceptualMap
 
-    new = ConceptualMap(cmap.ontology, max_count=cmap.max_count, change_threshold=cmap.change_threshold,
+    new = ConceptualMap(ontology if ontology is not None else cmap.ontology, max_count=cmap.max_count,
+                        change_threshold=cmap.change_threshold,
                         placeholder_space_scale=cmap.placeholder_space_scale, objects=list(cmap.objects),
-                        bp_options=cmap.bp_options)
+                        bp_options=cmap.bp_options,
+                        category_prior=category_prior or getattr(cmap, "category_prior", "ontology"))
     keep = None if properties is None else set(properties)
     for r, room in cmap.rooms.items():
         new.add_room(r, places=list(room.places))
@@ -502,11 +545,14 @@ def _category_matrix(cmap, rooms: Sequence[str]) -> np.ndarray:
     return np.array([cmap.category(r).probabilities for r in rooms], dtype=float).reshape(len(rooms), -1)
 
 
-def ablation_probabilities(cmap, rooms: Sequence[str]) -> dict[str, np.ndarray]:
-    """Category posteriors of every :data:`ABLATIONS` variant for ``rooms`` (same column order)."""
+def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None) -> dict[str, np.ndarray]:
+    """Category posteriors of every :data:`ABLATIONS` variant for ``rooms`` (same column order).
+    ``joint_ontology``: the ontology with the former joint-distribution phi_rc (default: the map's own)."""
     props_no_app = [p for p in cmap.properties if p != "appearance"]
     out = {"full": _category_matrix(cmap, rooms),
            "no_connectivity": _category_matrix(rebuild_map(cmap, connectivity=False), rooms),
+           "uniform_prior": _category_matrix(rebuild_map(cmap, category_prior="uniform"), rooms),
+           "joint_connectivity": _category_matrix(rebuild_map(cmap, ontology=joint_ontology), rooms),
            "no_appearance": _category_matrix(rebuild_map(cmap, properties=props_no_app), rooms),
            "no_objects": _category_matrix(rebuild_map(cmap, objects=False), rooms),
            "objects_naive_bayes": naive_bayes_proba(cmap, rooms)}
@@ -546,6 +592,94 @@ def _ground_truth(run) -> dict[str, tuple[str | None, str | None]]:
     return room_ground_truth(run)
 
 
+def ceiling_posteriors(world, ontology, true_rooms: Sequence[str], *, appearance: str = "typical") -> np.ndarray:
+    """``(n, n_categories)`` Bayes posteriors of the categories of ``true_rooms`` given everything the
+    protocol's world generated for them, observed perfectly, under the ontology's model: the room's
+    true object counts (Poisson rates), its appearance value (``"typical"`` world: the category's most
+    probable value, i.e. an indicator; ``"sampled"``: P(value | category)) and its outline's shape /
+    size (rectangle rules, the ontology's tables).  Its accuracy is the protocol's Bayes ceiling: no
+    classifier of the simulated evidence can do better on average when the world is drawn from this
+    model; with an independent world it is the ontology's own reference, not a bound."""
+    from scipy.stats import poisson
+
+    from semgraph.evaluation.metrics import bayes_posterior
+    from semgraph.ontology.learning import shape_of, size_of
+
+    cats = ontology.category_names
+    prior = np.asarray(ontology.category_prior(), dtype=float)
+    props = ontology.property_names
+    objs = ontology.object_names
+    rates = {o: np.asarray(ontology.object_rate(o), dtype=float) for o in objs}
+    L = np.zeros((len(true_rooms), len(cats)))
+    for i, tr in enumerate(true_rooms):
+        room = world.rooms[tr]
+        counts = world.object_counts(tr)
+        for o in objs:
+            L[i] += poisson.logpmf(int(counts.get(o, 0)), np.maximum(rates[o], 1e-12))
+        if room.appearance is not None and "appearance" in props:
+            table = np.asarray(ontology.property_table("appearance"), dtype=float)
+            k = ontology.value_index("appearance", room.appearance)
+            if appearance == "typical":
+                L[i] += np.where(np.argmax(table, axis=1) == k, 0.0, -np.inf)
+            else:
+                L[i] += np.log(np.maximum(table[:, k], 1e-300))
+        for prop, rule in (("shape", shape_of), ("size", size_of)):
+            if prop not in props:
+                continue
+            try:
+                value = rule(room.polygon)
+            except ValueError:
+                continue
+            table = np.asarray(ontology.property_table(prop), dtype=float)
+            L[i] += np.log(np.maximum(table[:, ontology.value_index(prop, value)], 1e-300))
+    return bayes_posterior(np.log(np.maximum(prior, 1e-300)), L)
+
+
+def _room_level_scores(run, rows: list[dict], P_full: np.ndarray, rooms: Sequence[str], *,
+                       appearance: str = "typical") -> dict:
+    """Place-level accuracy, every visited true room (judged by the mapped room holding most of its
+    places; not mapped = wrong), segmentation counts and the Bayes ceiling (module docstring, point 3)."""
+    from semgraph.evaluation.metrics import segmentation_counts
+
+    cmap, world, m = run.cmap, run.world, run.mapper
+    cats = cmap.categories
+    key_of = {m.place_name(p.id): p.pose_key for p in m.tracker.tmap.places()}
+    pred = {r: cats[int(np.argmax(P_full[i]))] for i, r in enumerate(rooms)}
+    for r in cmap.rooms:
+        if r not in pred:
+            pred[r] = cmap.category(r).map()
+    overlap: dict[str, dict[str, int]] = {}
+    n_places = n_places_ok = 0
+    for r, room in cmap.rooms.items():
+        cnt: dict[str, int] = {}
+        for p in room.places:
+            tr, cat = run.truth_by_step.get(key_of.get(p, -1), (None, None))
+            if tr is None or cat is None or cat not in cats:
+                continue
+            cnt[tr] = cnt.get(tr, 0) + 1
+            n_places += 1
+            n_places_ok += int(pred[r] == cat)
+        overlap[r] = cnt
+    visited = sorted({v[0] for v in run.truth_by_step.values() if v[0] is not None
+                      and world.rooms[v[0]].category is not None and world.rooms[v[0]].category in cats})
+    ceil = ceiling_posteriors(world, cmap.ontology, visited, appearance=appearance) if visited else np.zeros((0, len(cats)))
+    vrows = []
+    for i, tr in enumerate(visited):
+        holders = [(cnt.get(tr, 0), r) for r, cnt in overlap.items() if cnt.get(tr, 0) > 0]
+        r = max(holders, key=lambda t: (t[0], t[1]))[1] if holders else None
+        cat = world.rooms[tr].category
+        vrows.append({"true_room": tr, "true_category": cat, "mapped_room": r, "map": None if r is None else pred[r],
+                      "correct": r is not None and pred[r] == cat,
+                      "ceiling_map": cats[int(np.argmax(ceil[i]))], "ceiling_p_true": float(ceil[i, cats.index(cat)])})
+    scored_true = {row["true_room"] for row in rows}
+    ceil_mapped = ceiling_posteriors(world, cmap.ontology, sorted(scored_true), appearance=appearance) if scored_true else None
+    ceil_of = {} if ceil_mapped is None else {tr: cats[int(np.argmax(ceil_mapped[k]))] for k, tr in enumerate(sorted(scored_true))}
+    return {"places_scored": n_places, "places_correct": n_places_ok,
+            "visited_true_rooms": vrows,
+            "mapped_rooms_ceiling_correct": int(sum(ceil_of[row["true_room"]] == row["true_category"] for row in rows)),
+            "segmentation": segmentation_counts(overlap)}
+
+
 def score_sequence(srun: SequenceRun, *, object_holdout: bool = True) -> dict:
     """JSON-ready scores of one run (module docstring, points 3-7)."""
     import resource
@@ -559,7 +693,7 @@ def score_sequence(srun: SequenceRun, *, object_holdout: bool = True) -> dict:
     rooms = [r for r, (_, c) in gt.items() if c is not None and c in cmap.categories]
     truth = {r: gt[r][1] for r in rooms}
     t0 = time.perf_counter()
-    probs = ablation_probabilities(cmap, rooms)
+    probs = ablation_probabilities(cmap, rooms, joint_ontology=getattr(srun, "joint_ontology", None))
     t_abl = time.perf_counter() - t0
     rows = []
     for i, r in enumerate(rooms):
@@ -577,6 +711,7 @@ def score_sequence(srun: SequenceRun, *, object_holdout: bool = True) -> dict:
         p = probs["full"][rooms.index(r)]
         true_room_rows.append({"true_room": tr, "true_category": truth[r], "mapped_room": r,
                                "map": cmap.categories[int(np.argmax(p))], "p_true": float(p[cmap.categories.index(truth[r])])})
+    extra = _room_level_scores(run, rows, probs["full"], rooms, appearance=srun.world_appearance)
     curve = accuracy_over_time(cmap.history, truth, cmap.categories, atol=1e-3) if cmap.history and truth else None
     presence = []
     t_obj = 0.0
@@ -612,6 +747,7 @@ def score_sequence(srun: SequenceRun, *, object_holdout: bool = True) -> dict:
                                    and world.rooms[v[0]].category is not None}),
         "rooms": rows,
         "true_rooms": true_room_rows,
+        **extra,
         "accuracy_over_events": None if curve is None else {"accuracy": curve.to_dict()["accuracy"],
                                                             "n_rooms": curve.n_rooms.tolist()},
         "object_presence": presence,
@@ -729,6 +865,62 @@ def _resample_curve(acc: list, n_points: int = 11) -> list[float | None]:
     return [_clean(float(v)) for v in a[idx]]
 
 
+def _sequence_room_level(r: dict) -> dict:
+    """Per-sequence place / visited-true-room / ceiling / segmentation figures (empty when absent)."""
+    if "visited_true_rooms" not in r:
+        return {}
+    v = r["visited_true_rooms"]
+    seg = r["segmentation"]
+    return {"places_scored": r["places_scored"], "places_correct": r["places_correct"],
+            "visited_true_rooms": len(v), "visited_true_rooms_correct": int(sum(t["correct"] for t in v)),
+            "visited_ceiling_correct": int(sum(t["ceiling_map"] == t["true_category"] for t in v)),
+            "mapped_rooms_ceiling_correct": r["mapped_rooms_ceiling_correct"],
+            "mapped_per_true": _clean(seg["mapped_per_true"]), "over_segmented": seg["over_segmented"],
+            "extra_pieces": seg["extra_pieces"], "under_segmented": seg["under_segmented"],
+            "wrong_visited_true_rooms": [f"{t['true_room']} ({t['true_category']} -> {t['map']})" for t in v
+                                         if not t["correct"]]}
+
+
+def _pooled_room_level(results: Sequence[dict], per_seq: Sequence[dict]) -> dict:
+    """Pooled figures of :func:`_sequence_room_level` and the per-true-room record over runs (the
+    paper's way: is each room of a part right in each run?)."""
+    sel = [p for p in per_seq if "visited_true_rooms" in p]
+    if not sel:
+        return {}
+
+    def frac(a, b):
+        na, nb = sum(p[a] for p in sel), sum(p[b] for p in sel)
+        return na / nb if nb else None
+
+    mapped = sum(r["segmentation"]["mapped_rooms"] for r in results if "segmentation" in r)
+    true = sum(r["segmentation"]["true_rooms"] for r in results if "segmentation" in r)
+    per_room: dict[str, dict[str, dict]] = {}
+    for r in results:
+        part = _part(r["sequence"], r.get("building", "Stockholm"))
+        for t in r.get("visited_true_rooms", []):
+            rec = per_room.setdefault(part, {}).setdefault(t["true_room"], {"category": t["true_category"],
+                                                                          "runs": 0, "correct": 0, "ceiling_correct": 0})
+            rec["runs"] += 1
+            rec["correct"] += int(t["correct"])
+            rec["ceiling_correct"] += int(t["ceiling_map"] == t["true_category"])
+    parts = {}
+    for part, rooms in sorted(per_room.items()):
+        parts[part] = {"true_rooms": len(rooms),
+                       "right_in_at_least_80pc_of_runs": int(sum(v["correct"] >= 0.8 * v["runs"] for v in rooms.values())),
+                       "ceiling_right_in_at_least_80pc_of_runs": int(sum(v["ceiling_correct"] >= 0.8 * v["runs"]
+                                                                         for v in rooms.values())),
+                       "rooms": dict(sorted(rooms.items()))}
+    return {"place_accuracy": frac("places_correct", "places_scored"),
+            "visited_true_room_accuracy": frac("visited_true_rooms_correct", "visited_true_rooms"),
+            "visited_true_rooms": int(sum(p["visited_true_rooms"] for p in sel)),
+            "visited_ceiling_accuracy": frac("visited_ceiling_correct", "visited_true_rooms"),
+            "mapped_room_ceiling_accuracy": frac("mapped_rooms_ceiling_correct", "rooms_scored"),
+            "mapped_rooms_per_true_room": (mapped / true) if true else None,
+            "over_segmented_true_rooms": int(sum(p["over_segmented"] for p in sel)),
+            "under_segmented_mapped_rooms": int(sum(p["under_segmented"] for p in sel)),
+            "per_true_room": parts}
+
+
 def aggregate(results: Sequence[dict], *, prior: np.ndarray | None = None) -> dict:
     """Pool per-sequence :func:`score_sequence` results: per-variant metrics (H9's
     :func:`~semgraph.evaluation.metrics.summarize` over all scored rooms), per-sequence and per-part
@@ -742,6 +934,8 @@ def aggregate(results: Sequence[dict], *, prior: np.ndarray | None = None) -> di
     y = [row["true_category"] for r in results for row in r["rooms"]]
     variants = {}
     for v in ABLATIONS:
+        if not all(v in row["proba"] for r in results for row in r["rooms"]):
+            continue
         P = np.array([row["proba"][v] for r in results for row in r["rooms"]], dtype=float)
         P = P / P.sum(axis=1, keepdims=True)
         s = summarize(P, y, classes)
@@ -758,7 +952,9 @@ def aggregate(results: Sequence[dict], *, prior: np.ndarray | None = None) -> di
                                              for t in tr if t["map"] != t["true_category"]],
                         "rooms_mapped": r["map_summary"]["rooms"], "true_rooms_visited": r["true_rooms_visited"],
                         **{f"accuracy_{v}": float(np.mean([int(np.argmax(row["proba"][v]) == classes.index(row["true_category"]))
-                                                             for row in r["rooms"]])) for v in ABLATIONS if v != "full"}})
+                                                             for row in r["rooms"] if v in row["proba"]] or [np.nan]))
+                           for v in ABLATIONS if v != "full"},
+                        **_sequence_room_level(r)})
     parts = {}
     for part in sorted({p["part"] for p in per_seq}):
         sel = [p for p in per_seq if p["part"] == part]
@@ -787,6 +983,7 @@ def aggregate(results: Sequence[dict], *, prior: np.ndarray | None = None) -> di
         "classes": classes,
         "sequences": len(results),
         "rooms_scored": len(y),
+        "room_level": _pooled_room_level(results, per_seq),
         "variants": variants,
         "per_sequence": per_seq,
         "parts": parts,
@@ -840,6 +1037,26 @@ def report_markdown(report: Mapping[str, Any]) -> str:
                     for p, s in agg["parts"].items()]
             lines += ["**Against the paper** (which classified every room of part A and all but one of part B): "
                       + "; ".join(bits) + ".", ""]
+        rl = agg.get("room_level") or {}
+        if rl:
+            ceil_note = ("Bayes ceiling = accuracy of the Bayes classifier that sees everything the simulated world "
+                         "generated for the room (its true object counts, its appearance value, its outline's "
+                         "shape/size) under the ontology's model")
+            lines += ["### Room categories at the end of each run", "",
+                      "| measure | value | Bayes ceiling |", "|---|---|---|",
+                      f"| mapped rooms right | {_pct(agg['variants']['full']['accuracy'])} | {_pct(rl['mapped_room_ceiling_accuracy'])} |",
+                      f"| places right (category of their mapped room) | {_pct(rl['place_accuracy'])} | – |",
+                      f"| visited true rooms right ({rl['visited_true_rooms']}; judged by the mapped room holding most of "
+                      f"their places, unmapped = wrong) | {_pct(rl['visited_true_room_accuracy'])} | {_pct(rl['visited_ceiling_accuracy'])} |",
+                      f"| mapped rooms per true room | {_num(rl['mapped_rooms_per_true_room'], '{:.2f}')} | – |",
+                      f"| true rooms split in several mapped rooms / mapped rooms merging true rooms | "
+                      f"{rl['over_segmented_true_rooms']} / {rl['under_segmented_mapped_rooms']} | – |", "",
+                      ceil_note + ".", ""]
+            for part, pr in rl["per_true_room"].items():
+                cells = "; ".join(f"{tr} ({v['category']}) {v['correct']}/{v['runs']}" for tr, v in pr["rooms"].items())
+                lines += [f"**Per true room over runs, part {part}** ({pr['right_in_at_least_80pc_of_runs']} of "
+                          f"{pr['true_rooms']} rooms right in at least 80 % of the runs; Bayes ceiling "
+                          f"{pr['ceiling_right_in_at_least_80pc_of_runs']}): {cells}.", ""]
         lines += ["### Ablations (final maps; all variants on the same rooms)", "",
                   "| variant | accuracy | class-averaged rate | ECE | Brier | log loss |", "|---|---|---|---|---|---|"]
         for v, s in agg["variants"].items():
@@ -850,12 +1067,19 @@ def report_markdown(report: Mapping[str, Any]) -> str:
             if r is not None:
                 lines.append(f"| {c} | {_pct(r)} |")
         lines += ["", "### Per sequence (full chain graph)", "",
-                  "| sequence | part | mapped rooms scored | accuracy | true rooms correct | wrong true rooms | no connectivity | objects NB |",
-                  "|---|---|---|---|---|---|---|---|"]
+                  "| sequence | part | mapped rooms scored | accuracy | visited true rooms right (ceiling) | wrong visited true rooms | "
+                  "mapped per true room | over- / under-segmented | places right | no connectivity | objects NB |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
         for p in agg["per_sequence"]:
-            lines.append(f"| {p['sequence']} | {p['part']} | {p['rooms_scored']} | {_pct(p['accuracy'])} | "
-                         f"{p['true_rooms_correct']} / {p['true_rooms']} | {'; '.join(p['wrong_true_rooms']) or '–'} | "
-                         f"{_pct(p['accuracy_no_connectivity'])} | {_pct(p['accuracy_objects_naive_bayes'])} |")
+            if "visited_true_rooms" in p:
+                vis = (f"{p['visited_true_rooms_correct']} / {p['visited_true_rooms']} ({p['visited_ceiling_correct']})",
+                       "; ".join(p["wrong_visited_true_rooms"]) or "–", _num(p["mapped_per_true"], "{:.2f}"),
+                       f"{p['over_segmented']} / {p['under_segmented']}",
+                       _pct(p["places_correct"] / p["places_scored"] if p["places_scored"] else None))
+            else:
+                vis = (f"{p['true_rooms_correct']} / {p['true_rooms']}", "; ".join(p["wrong_true_rooms"]) or "–", "–", "–", "–")
+            lines.append(f"| {p['sequence']} | {p['part']} | {p['rooms_scored']} | {_pct(p['accuracy'])} | " + " | ".join(vis)
+                         + f" | {_pct(p.get('accuracy_no_connectivity'))} | {_pct(p.get('accuracy_objects_naive_bayes'))} |")
         lines += ["", "| part | sequences | mapped-room accuracy | true rooms correct | sequences with every true room correct |",
                   "|---|---|---|---|---|"]
         for part, s in agg["parts"].items():
@@ -950,12 +1174,13 @@ def plot_summary(report: Mapping[str, Any], path: str | Path) -> Path:
     a1.set_title("accuracy over time (full chain graph)")
     names = list(report["tests"])
     width = 0.8 / max(1, len(names))
-    x = np.arange(len(ABLATIONS))
+    shown = [v for v in ABLATIONS if all(v in report["tests"][n]["variants"] for n in names)]
+    x = np.arange(len(shown))
     for i, name in enumerate(names):
-        acc = [report["tests"][name]["variants"][v]["accuracy"] for v in ABLATIONS]
+        acc = [report["tests"][name]["variants"][v]["accuracy"] for v in shown]
         a2.bar(x + i * width, acc, width, label=name)
     a2.set_xticks(x + width * (len(names) - 1) / 2)
-    a2.set_xticklabels([v.replace("_", "\n") for v in ABLATIONS], fontsize=8)
+    a2.set_xticklabels([v.replace("_", "\n") for v in shown], fontsize=8)
     a2.set_ylim(0, 1.0)
     a2.set_ylabel("accuracy (final maps)")
     a2.set_title("ablations")

@@ -45,6 +45,12 @@ class MapperConfig:
     grid_resolution: float = 0.1
     grid_bounds: tuple[float, float, float, float] | None = None  # (xmin, ymin, xmax, ymax); default +-40 m
     doorway_threshold: float = 0.5
+    #: a scan's doorway score raises only the place the robot is at (False) or also every place within
+    #: 0.5 m (True, the former behaviour, which grows doors into the rooms around them)
+    doorway_spread: bool = False
+    #: only door chains that separate two regions split rooms (the paper's rule); False: every
+    #: doorway candidate cuts the place graph
+    separating_doorways: bool = True
     change_threshold: float = 0.05
     placeholder_every: int = 50
     searched_after: int = 5
@@ -90,8 +96,9 @@ class SemanticMapper:
         xmin, ymin, xmax, ymax = cfg.grid_bounds or (-40.0, -40.0, 40.0, 40.0)
         self.grid = OccupancyGrid.empty(xmax - xmin, ymax - ymin, cfg.grid_resolution, (xmin, ymin, 0.0))
         self.sensor_model = InverseSensorModel()
-        self.tracker = PlaceTracker(spacing=cfg.place_spacing)
-        self.rooms = RoomTracker(threshold=cfg.doorway_threshold)
+        self.tracker = PlaceTracker(spacing=cfg.place_spacing, door_threshold=cfg.doorway_threshold,
+                                    spread_scores=cfg.doorway_spread)
+        self.rooms = RoomTracker(threshold=cfg.doorway_threshold, separating=cfg.separating_doorways)
         self.objects = ObjectMapper(association=cfg.object_association)
         self.accumulators: dict[str, Any] = {}
         for prop in list(cfg.laser_models) + ["appearance"]:
@@ -263,7 +270,7 @@ class SemanticMapper:
         if not vec.sum() > 0:
             return
         significant = acc.update(pid, vec / vec.sum(), heading)
-        if significant and self.tracker.tmap.place(pid).doorway_probability < self.config.doorway_threshold:
+        if significant:  # a doorway place is in no room: its observation waits, unlinked, until it is in one
             self.cmap.set_place_property(self.place_name(pid), prop, acc.distribution(pid), force=True)
 
     # ------------------------------------------------------------------ rooms
@@ -299,12 +306,10 @@ class SemanticMapper:
                 cmap.merge_rooms(self.room_name(keep), room)
             else:
                 cmap.remove_room(room)
-        wanted: set[frozenset[str]] = set()
-        for door, rids in rm.doorway_rooms.items():
-            names = sorted(self.room_name(r) for r in rids if r in rm.rooms)
-            for i in range(len(names)):
-                for j in range(i + 1, len(names)):
-                    wanted.add(frozenset((names[i], names[j])))
+        # rooms are connected when a door -- a chain of doorway places -- touches both (however many
+        # places the door has), or when a path between them was cut because it passes a doorway
+        wanted: set[frozenset[str]] = {frozenset(self.room_name(r) for r in pair) for pair in rm.connected_pairs()
+                                       if all(r in rm.rooms for r in pair)}
         for a, b in self.tracker.tmap.place_graph().edges:
             ra, rb = assignment.get(a), assignment.get(b)
             if ra is not None and rb is not None and ra != rb:

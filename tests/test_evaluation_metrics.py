@@ -255,3 +255,30 @@ def test_compare_to_baseline_deltas():
     assert out["baseline"]["accuracy"] == pytest.approx(2 / 6)  # the prior always says kitchen
     assert out["delta"]["accuracy"] == pytest.approx(4 / 6 - 2 / 6)
     assert out["delta"]["brier"] == pytest.approx(brier_score(PROBA, TRUE, CLASSES) - brier_score(prior, TRUE, CLASSES))
+
+
+def test_segmentation_counts_over_and_under():
+    from semgraph.evaluation.metrics import segmentation_counts
+
+    overlap = {"r1": {"corridor": 5}, "r2": {"corridor": 3}, "r3": {"office1": 4, "office2": 4},
+               "r4": {"office3": 6, "corridor": 1}, "r5": {}}
+    s = segmentation_counts(overlap)
+    # owners: corridor <- r1, r2; office1 <- r3 (tie broken by name); office3 <- r4
+    assert s["mapped_rooms"] == 4 and s["true_rooms"] == 3
+    assert s["mapped_per_true"] == pytest.approx(4 / 3)
+    assert s["over_segmented"] == 1 and s["extra_pieces"] == 1
+    assert s["under_segmented"] == 1  # r3 merges two offices; r4's one corridor place is below 25 %
+    with pytest.raises(EvaluationError, match="min_share"):
+        segmentation_counts(overlap, min_share=0.8)
+
+
+def test_bayes_posterior_matches_direct_products():
+    from semgraph.evaluation.metrics import bayes_posterior
+
+    prior = np.array([0.5, 0.3, 0.2])
+    lik = np.array([[0.1, 0.4, 0.4], [0.0, 1.0, 2.0]])
+    post = bayes_posterior(np.log(prior), np.log(np.where(lik > 0, lik, 1e-300)))
+    direct = prior * lik
+    np.testing.assert_allclose(post, direct / direct.sum(axis=1, keepdims=True), atol=1e-12)
+    with pytest.raises(EvaluationError, match="zero probability"):
+        bayes_posterior(np.log(prior), np.full((1, 3), -np.inf))

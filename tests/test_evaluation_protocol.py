@@ -282,3 +282,38 @@ def test_eval_passes_workers_and_ray_address_to_run_batch(shared_data, tmp_path,
     assert tests.count("Stockholm floor 6") == 18 == tests.count("Stockholm floor 6, sampled appearances")
     assert tests.count("Saarbrücken (trained on Stockholm)") == 8
     assert sum("figures_dir" in j for j in seen["jobs"]) == 1
+
+
+def test_ceiling_posteriors_against_a_direct_computation():
+    import math
+    from types import SimpleNamespace
+
+    from semgraph.ontology import load_ontology
+    from semgraph.ontology.learning import shape_of, size_of
+
+    onto = load_ontology("office")
+    square = np.array([[0, 0], [4, 0], [4, 4], [0, 4]], dtype=float)
+    rooms = {"a": SimpleNamespace(polygon=square, appearance=None, category="single_office"),
+             "b": SimpleNamespace(polygon=square * 2, appearance="office", category="double_office")}
+    counts = {"a": {"computer": 1}, "b": {"computer": 2, "book": 3}}
+    world = SimpleNamespace(rooms=rooms, object_counts=lambda r: counts[r])
+    P = ep.ceiling_posteriors(world, onto, ["a", "b"], appearance="sampled")
+    cats = onto.category_names
+    for i, r in enumerate(["a", "b"]):
+        w = []
+        for k, c in enumerate(cats):
+            v = onto.category_prior()[k]
+            for o in onto.object_names:
+                lam, n = onto.object_rate(o)[k], counts[r].get(o, 0)
+                v *= math.exp(-lam) * lam ** n / math.factorial(n)
+            if rooms[r].appearance:
+                v *= onto.property_table("appearance")[k, onto.value_index("appearance", rooms[r].appearance)]
+            v *= onto.property_table("shape")[k, onto.value_index("shape", shape_of(rooms[r].polygon))]
+            v *= onto.property_table("size")[k, onto.value_index("size", size_of(rooms[r].polygon))]
+            w.append(v)
+        np.testing.assert_allclose(P[i], np.array(w) / sum(w), rtol=1e-9, atol=1e-15)
+    # the typical world: the appearance value rules out every category whose typical value differs
+    T = ep.ceiling_posteriors(world, onto, ["b"], appearance="typical")[0]
+    typical = np.argmax(onto.property_table("appearance"), axis=1)
+    off = typical != onto.value_index("appearance", "office")
+    assert np.all(T[off] == 0.0) and T.sum() == pytest.approx(1.0)

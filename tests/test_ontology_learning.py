@@ -68,7 +68,7 @@ def test_counts_exact():
 
 
 def test_learned_tables_exact_and_normalised():
-    o = L.learn_ontology([tiny_map()], CMAP, name="tiny")
+    o = L.learn_ontology([tiny_map()], CMAP, name="tiny", connectivity_model="joint", connectivity_alpha=1.0)
     assert o.category_names == ["hallway", "kitchen", "office"]
     phi = o.connectivity_matrix()
     np.testing.assert_allclose(phi, np.array([[3, 2, 3], [2, 1, 1], [3, 1, 3]]) / 19, rtol=1e-5)
@@ -146,13 +146,15 @@ def test_real_cold_stockholm(data_path, tmp_path):
     assert "corridor" in learned.category_names and "kitchen" in learned.category_names
     for p in ("shape", "size", "doorway"):
         np.testing.assert_allclose(learned.property_table(p).sum(axis=1), 1.0)
-    assert learned.connectivity_matrix().sum() == pytest.approx(1.0, abs=1e-4)
     corridor = learned.category_names.index("corridor")
     assert learned.property_table("shape")[corridor].argmax() == 0  # corridors are elongated
     assert learned.property_table("doorway")[corridor, 0] > learned.property_default("doorway")[0]
     phi = learned.connectivity_matrix()
-    # corridors are the hub of the office floors
-    assert phi[corridor].sum() == max(phi.sum(axis=1))
+    # exp(PMI): corridors are the hub, so offices are favoured next to a corridor and not next to
+    # each other; the pair is not a probability (no prior inside)
+    office = learned.category_names.index("one_person_office")
+    assert phi[corridor, office] > 1.0 > phi[office, office]
+    assert learned.provenance["connectivity"]["model"] == "pmi"
 
 
 @pytest.mark.realdata
@@ -215,3 +217,43 @@ def test_annotated_map_from_floorplan():
     assert o.provenance["rooms_per_category"] == {"closet": 1, "hallway": 1, "single_office": 1}
     np.testing.assert_allclose(o.property_table("shape")[o.category_index("closet")], o.property_default("shape"))
     assert L.FLOORPLAN_TO_OFFICE["SHARED OFFICE"] == "double_office" and L.COLD_TO_OFFICE["PRO"] == "professors_office"
+
+
+def test_pmi_connectivity_against_a_direct_computation():
+    c = L.count_cooccurrences([tiny_map()], CMAP)
+    N = c.connectivity  # [[2, 1, 2], [1, 0, 0], [2, 0, 2]]
+    a = 0.1
+    phi = L.connectivity_table(N, alpha=a)
+    total = N.sum() + 9 * a
+    J = lambda i, j: (N[i, j] + a) / total  # noqa: E731
+    m = [sum(J(i, j) for j in range(3)) for i in range(3)]
+    for i in range(3):
+        for j in range(3):
+            assert phi[i, j] == pytest.approx(J(i, j) / (m[i] * m[j]))
+    np.testing.assert_allclose(phi, phi.T)
+    # hallway-hallway neutral: never below 1; other entries unchanged
+    neutral = L.connectivity_table(N, alpha=a, neutral=[0])
+    assert neutral[0, 0] == pytest.approx(max(1.0, phi[0, 0]))
+    np.testing.assert_allclose(np.delete(neutral.ravel(), 0), np.delete(phi.ravel(), 0))
+    # a category never seen at an edge carries no information
+    N2 = np.zeros((4, 4))
+    N2[:3, :3] = N
+    assert np.all(L.connectivity_table(N2, alpha=a)[3] == 1.0)
+    with pytest.raises(ValueError, match="symmetric"):
+        L.connectivity_table(np.array([[0, 1], [0, 0]]))
+    with pytest.raises(ValueError, match="pseudo-count"):
+        L.connectivity_table(N, alpha=0)
+
+
+def test_learned_pmi_written_with_provenance_and_alpha_selected_leave_one_out():
+    o = L.learn_ontology([tiny_map()], CMAP, name="tiny", connectivity_alpha=0.3)
+    prov = o.provenance["connectivity"]
+    assert prov == {"model": "pmi", "alpha": 0.3, "neutral_pairs": [["hallway", "hallway"]]}
+    c = L.count_cooccurrences([tiny_map()], CMAP)
+    np.testing.assert_allclose(o.connectivity_matrix(),
+                               L.connectivity_table(c.connectivity, alpha=0.3, neutral=[0]), rtol=1e-5)
+    best, scores = L.select_connectivity_alpha([tiny_map(), tiny_map()], CMAP, grid=(0.01, 1.0, 100.0))
+    # the held-out map is the same as the training one: the sharpest table predicts it best
+    assert best == 0.01 and scores[0.01] > scores[1.0] > scores[100.0]
+    with pytest.raises(ValueError, match="at least two"):
+        L.select_connectivity_alpha([tiny_map()], CMAP)

@@ -150,3 +150,20 @@ def test_door_scores_create_a_door_place_and_set_probabilities():
     assert at[11] == at[10]                              # 0.25 m further: still at the door place
     with pytest.raises(ValueError, match="pose 3"):
         tr.observe(3, poses, doorway_score=2.0)
+
+
+@pytest.mark.parametrize("spread", [True, False])
+def test_door_scores_stay_on_the_door_place_unless_spread(spread):
+    import numpy as np
+
+    from semgraph.topology.places import PlaceTracker
+
+    poses = {0: np.array([0.0, 0.0, 0.0]), 1: np.array([0.8, 0.0, 0.0]), 2: np.array([0.45, 0.0, 0.0])}
+    tr = PlaceTracker(spacing=1.0, spread_scores=spread)
+    a = tr.observe(0, poses, 0.0)
+    d = tr.observe(1, poses, 0.9)  # a door 0.8 m on: a new door place
+    assert d != a
+    assert tr.observe(2, poses, 0.95) == d  # nearest place: the door place
+    probs = tr.tmap.doorway_probabilities()
+    assert probs[d] == pytest.approx(0.95)
+    assert probs[a] == pytest.approx(0.95 if spread else 0.0)  # 0.45 m away: raised only when spreading

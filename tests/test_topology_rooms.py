@@ -156,3 +156,64 @@ def test_paths_bypassing_a_doorway_place_are_ignored():
     tr = RoomTracker()
     tr.update(g, {1: 0.9}, positions=pos)
     assert len(tr.room_map.rooms) == 2
+
+
+# ---------------------------------------------------------------------------- doors and separation
+def _chain_graph(n: int) -> nx.Graph:
+    g = nx.Graph()
+    g.add_edges_from((i, i + 1) for i in range(n - 1))
+    return g
+
+
+def test_a_multi_place_door_connects_the_rooms_on_both_sides():
+    from semgraph.topology.rooms import door_chains, form_rooms
+
+    # room A 0-1-2, a door of three doorway places 3-4-5, room B 6-7: no doorway place touches both rooms
+    g = _chain_graph(8)
+    probs = {3: 0.9, 4: 0.95, 5: 0.8}
+    rm = form_rooms(g, probs)
+    assert sorted(sorted(r.places) for r in rm.rooms.values()) == [[0, 1, 2], [6, 7]]
+    assert all(len(rs) <= 1 for rs in rm.doorway_rooms.values())  # the old single-place rule finds no link
+    assert door_chains(g, probs) == [frozenset({3, 4, 5})]
+    assert rm.doors == {frozenset({3, 4, 5}): frozenset({0, 1})}
+    assert rm.connected_pairs() == {frozenset({0, 1})}
+
+
+def test_only_separating_doorways_split_rooms():
+    from semgraph.topology.rooms import form_rooms, separating_doorways
+
+    loop = nx.cycle_graph(8)  # a corridor loop: a false doorway in it can be walked around
+    assert separating_doorways(loop, {2, 3}) == frozenset()
+    rm = form_rooms(loop, {2: 0.9, 3: 0.9}, separating=True)
+    assert len(rm.rooms) == 1 and not rm.doorway_places and not rm.connected_pairs()
+    assert len(form_rooms(loop, {2: 0.9, 3: 0.9}).rooms) == 1  # without the rule the loop stays whole too,
+    dead_end = _chain_graph(4)  # but a doorway at a dead end becomes its own "room boundary" otherwise
+    assert separating_doorways(dead_end, {3}) == frozenset()
+    assert form_rooms(dead_end, {3: 0.9}, separating=True).rooms[0].places == frozenset(range(4))
+    assert 3 not in form_rooms(dead_end, {3: 0.9}).rooms[0].places
+    # a real door (an office off the loop) still separates
+    g = loop.copy()
+    g.add_edges_from([(0, 10), (10, 11), (11, 12)])
+    rm = form_rooms(g, {2: 0.9, 10: 0.9}, separating=True)
+    assert rm.doorway_places == frozenset({10})
+    assert sorted(sorted(r.places) for r in rm.rooms.values()) == [[0, 1, 2, 3, 4, 5, 6, 7], [11, 12]]
+    assert rm.connected_pairs() == {frozenset(rm.rooms)}
+
+
+def test_mapper_links_rooms_across_a_multi_place_door():
+    import numpy as np
+
+    from semgraph.mapper import SemanticMapper
+
+    mapper = SemanticMapper()
+    tmap = mapper.tracker.tmap
+    xs = [0.0, 1.0, 2.0, 2.6, 3.2, 3.8, 4.8, 5.8]
+    ids = []
+    for k, x in enumerate(xs):
+        mapper._dr[k] = np.array([x, 0.0, 0.0])
+        ids.append(tmap.add_place(k, 0.9 if 3 <= k <= 5 else 0.0).id)
+    for a, b in zip(ids, ids[1:]):
+        tmap.add_path(a, b)
+    mapper._update_rooms()
+    assert len(mapper.cmap.rooms) == 2
+    assert mapper.cmap.connections == {frozenset(mapper.cmap.rooms)}

@@ -138,6 +138,7 @@ class ConceptualMap:
         placeholder_space_scale: float = 5.0,
         objects: Sequence[str] | None = None,
         bp_options: Mapping[str, Any] | None = None,
+        category_prior: str = "ontology",
     ) -> None:
         from semgraph.ontology import Ontology, load_ontology
 
@@ -156,7 +157,13 @@ class ConceptualMap:
         self.placeholder_space_scale = float(placeholder_space_scale)
         self.bp_options = dict(bp_options or {})
         # tables (n_categories first)
+        if category_prior not in ("ontology", "uniform"):
+            raise ValueError(f"category_prior must be 'ontology' or 'uniform', got {category_prior!r}")
+        #: the room prior factor: the ontology's category prior, or uniform (the original system's choice)
+        self.category_prior = category_prior
         self._prior = self.ontology.category_prior()
+        if category_prior == "uniform":
+            self._prior = np.full(len(self._prior), 1.0 / len(self._prior))
         self._connectivity = self.ontology.connectivity_matrix()
         self._prop_tables = {k: self.ontology.property_table(k) for k in self.properties}
         self._prop_values = {k: self.ontology.property_values(k) for k in self.properties}

@@ -48,6 +48,7 @@ __all__ = [
     "accuracy",
     "accuracy_over_time",
     "auroc",
+    "bayes_posterior",
     "brier_score",
     "check_probabilities",
     "class_averaged_rate",
@@ -61,6 +62,7 @@ __all__ = [
     "per_class_rates",
     "predictions",
     "reliability_table",
+    "segmentation_counts",
     "summarize",
 ]
 
@@ -556,6 +558,62 @@ def accuracy_over_time(history: Sequence, ground_truth, classes=None, *, atol: f
         n_unlabelled=n_unlabelled,
         classes=list(classes),
     )
+
+
+# --------------------------------------------------------------------------------------------------
+# segmentation and ceilings
+# --------------------------------------------------------------------------------------------------
+
+
+def segmentation_counts(overlap: Mapping[str, Mapping[str, int]], *, min_share: float = 0.25) -> dict[str, Any]:
+    """Over- and under-segmentation of mapped rooms against true rooms.
+
+    ``overlap``: mapped room -> {true room: number of the mapped room's places lying in it} (only
+    true rooms that count, e.g. categorised ones).  Each mapped room belongs to the true room holding
+    most of its places.  Returns ``mapped_rooms`` (with any true place), ``true_rooms`` (true rooms
+    that own at least one mapped room), ``mapped_per_true`` (their ratio; 1 = one mapped room per
+    true room), ``over_segmented`` (true rooms owning >= 2 mapped rooms), ``extra_pieces`` (mapped
+    rooms beyond the first of each true room) and ``under_segmented`` (mapped rooms in which at
+    least two true rooms each hold >= ``min_share`` of the places).
+    """
+    if not 0.0 < float(min_share) <= 0.5:
+        raise EvaluationError(f"min_share must lie in (0, 0.5], got {min_share}")
+    owner: dict[str, list[str]] = {}
+    under = 0
+    n_mapped = 0
+    for room, counts in overlap.items():
+        counts = {t: int(n) for t, n in counts.items() if int(n) > 0}
+        if any(n < 0 for n in counts.values()):
+            raise EvaluationError(f"negative place count in mapped room {room!r}")
+        if not counts:
+            continue
+        n_mapped += 1
+        total = sum(counts.values())
+        best = max(sorted(counts), key=lambda t: counts[t])
+        owner.setdefault(best, []).append(room)
+        if sum(n >= min_share * total for n in counts.values()) >= 2:
+            under += 1
+    n_true = len(owner)
+    return {"mapped_rooms": n_mapped, "true_rooms": n_true,
+            "mapped_per_true": (n_mapped / n_true) if n_true else float("nan"),
+            "over_segmented": sum(len(v) >= 2 for v in owner.values()),
+            "extra_pieces": sum(len(v) - 1 for v in owner.values()),
+            "under_segmented": under}
+
+
+def bayes_posterior(log_prior, log_likelihoods) -> np.ndarray:
+    """``(n, K)`` normalised posteriors from a ``(K,)`` log prior and ``(n, K)`` summed log
+    likelihoods (``-inf`` allowed; a row with no possible class raises)."""
+    lp = np.asarray(log_prior, dtype=float).reshape(1, -1)
+    ll = np.asarray(log_likelihoods, dtype=float)
+    if ll.ndim != 2 or ll.shape[1] != lp.shape[1]:
+        raise EvaluationError(f"log likelihoods must be (n, {lp.shape[1]}), got shape {ll.shape}")
+    z = lp + ll
+    m = np.max(z, axis=1, keepdims=True)
+    if not np.all(np.isfinite(m)):
+        raise EvaluationError("a row has zero probability for every class")
+    p = np.exp(z - m)
+    return p / p.sum(axis=1, keepdims=True)
 
 
 # --------------------------------------------------------------------------------------------------

@@ -9,9 +9,12 @@ place counts, plus the room adjacency -- built from the shared data by :func:`an
 What is learned (``alpha`` = Laplace pseudo-count, default 1):
 
 * **connectivity** -- ``N[a, b]`` = number of adjacent room pairs with categories ``a, b``, counted in both
-  orientations (so a same-category pair adds 2 to ``N[a, a]``); ``phi_rc = (N + alpha) / sum(N + alpha)``:
-  the joint distribution of the categories at the two ends of a room-adjacency edge (symmetric, sums to 1).
-  ``connectivity.default`` is the value of an unseen pair, ``alpha / sum(N + alpha)``.
+  orientations (so a same-category pair adds 2 to ``N[a, a]``); ``phi_rc`` is the exponentiated PMI
+  ``J[a, b] / (m[a] m[b])`` of the smoothed joint ``J = (N + alpha_c) / sum(N + alpha_c)`` (``alpha_c``
+  = ``connectivity_alpha``, default 0.1, choose it with :func:`select_connectivity_alpha` by
+  leave-one-floor-out): a normalised association that does not re-apply the category prior, with
+  hallway-hallway (``neutral_pairs``) not penalised (:func:`connectivity_table`).  ``"joint"`` keeps
+  the former table ``J`` itself.
 * **shape**, **size** -- from the room outline with the paper's rectangle rules (:func:`shape_of`,
   :func:`size_of`, on ``cv2.minAreaRect``); **doorway** -- per room category, doorway places adjacent to the
   room's places vs. the room's own places (COLD only).  Each row: ``(counts + alpha) / sum``; the
@@ -46,10 +49,15 @@ __all__ = [
     "CooccurrenceCounts",
     "annotated_map_from_floorplan",
     "annotated_maps_from_cold",
+    "CONNECTIVITY_MODELS",
+    "connectivity_heldout_loglik",
+    "connectivity_table",
     "count_cooccurrences",
+    "learn_connectivity",
     "learn_ontology",
     "rectangle_dims",
     "shape_of",
+    "select_connectivity_alpha",
     "size_of",
 ]
 
@@ -328,6 +336,105 @@ def _row_dict(values: Sequence[str], probs: np.ndarray) -> dict[str, float]:
     return dict(zip(values, r))
 
 
+CONNECTIVITY_MODELS = ("pmi", "joint")
+
+
+def connectivity_table(counts: np.ndarray, *, model: str = "pmi", alpha: float = 0.1,
+                       neutral: Sequence[int] = ()) -> np.ndarray:
+    """``(n, n)`` symmetric phi_rc from symmetric adjacency counts ``N`` (both orientations).
+
+    ``model="pmi"``: the exponentiated pointwise mutual information of the categories at the two ends
+    of a room-adjacency edge, ``J[a, b] / (m[a] m[b])`` with ``J = (N + alpha) / sum(N + alpha)`` and
+    ``m`` its marginals: 1 = "as often as chance", > 1 favoured, < 1 disfavoured.  It is a pure
+    association -- the category prior is not in it, so a link does not apply the prior again.  Rows of
+    categories never seen at an edge are 1 (no information), and the entries ``(i, i)`` of
+    ``neutral`` categories are at least 1 (e.g. hallway-hallway: a corridor mapped in pieces must not
+    push its pieces apart).  ``model="joint"``: the joint ``J`` itself (the previous definition).
+    """
+    N = np.asarray(counts, dtype=float)
+    if N.ndim != 2 or N.shape[0] != N.shape[1] or np.any(N < 0) or not np.allclose(N, N.T):
+        raise ValueError(f"adjacency counts must be a symmetric non-negative (n, n) matrix, got shape {N.shape}")
+    if not alpha > 0:
+        raise ValueError(f"connectivity pseudo-count must be > 0, got {alpha}")
+    if model not in CONNECTIVITY_MODELS:
+        raise ValueError(f"connectivity model must be one of {CONNECTIVITY_MODELS}, got {model!r}")
+    J = (N + alpha) / (N + alpha).sum()
+    if model == "joint":
+        return J
+    m = J.sum(axis=1)
+    phi = J / np.outer(m, m)
+    unseen = N.sum(axis=1) == 0
+    phi[unseen, :] = 1.0
+    phi[:, unseen] = 1.0
+    for i in neutral:
+        phi[i, i] = max(phi[i, i], 1.0)
+    return phi
+
+
+def learn_connectivity(counts: CooccurrenceCounts, *, model: str = "pmi", alpha: float = 0.1,
+                       neutral_pairs: Sequence[tuple[str, str]] = (("hallway", "hallway"),)) -> Connectivity:
+    """The ontology's :class:`~semgraph.ontology.schema.Connectivity` from co-occurrence counts
+    (:func:`connectivity_table`; every pair listed explicitly, ``default`` = the smallest entry)."""
+    cats = counts.categories
+    neutral = sorted({cats.index(a) for a, b in neutral_pairs if a == b and a in cats})
+    phi = connectivity_table(counts.connectivity, model=model, alpha=alpha, neutral=neutral)
+    given_c: dict[str, dict[str, float]] = {}
+    for i, a in enumerate(cats):
+        for j in range(i, len(cats)):
+            given_c.setdefault(a, {})[cats[j]] = _round(phi[i, j])
+    what = ("exp(PMI) of the categories at the two ends of a room-adjacency edge, J(a,b) / (m(a) m(b)) with "
+            f"J = (count + {alpha:g}) / total; unseen categories 1; neutral pairs "
+            f"{', '.join('-'.join(p) for p in neutral_pairs) or 'none'} at least 1") if model == "pmi" else (
+        f"joint distribution of the categories at the two ends of a room-adjacency edge: (count + {alpha:g}) / total")
+    return Connectivity(default=_round(float(phi.min())), given_category=given_c, description=what)
+
+
+def connectivity_heldout_loglik(train: CooccurrenceCounts, test: CooccurrenceCounts, prior: np.ndarray, *,
+                                model: str = "pmi", alpha: float = 0.1, neutral: Sequence[int] = ()) -> float:
+    """Mean log P(category of b | category of a) over the held-out adjacent pairs of ``test`` (both
+    orientations), where the model's prediction for a neighbour is ``prior(b) phi(a, b)`` normalised --
+    what the conceptual map infers for an unobserved room linked to a known one.  Both counts must use
+    the same category order; ``prior``: ``(n,)`` category prior of the training maps."""
+    phi = connectivity_table(train.connectivity, model=model, alpha=alpha, neutral=neutral)
+    pred = np.asarray(prior, dtype=float)[None, :] * phi
+    pred = pred / pred.sum(axis=1, keepdims=True)
+    N = test.connectivity
+    if N.sum() == 0:
+        return float("nan")
+    return float((N * np.log(np.maximum(pred, 1e-300))).sum() / N.sum())
+
+
+def select_connectivity_alpha(
+    maps: Sequence[AnnotatedMap],
+    category_map: Mapping[str, str | None] | None = None,
+    categories: Sequence[str] | None = None,
+    *,
+    model: str = "pmi",
+    grid: Sequence[float] = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0),
+    neutral_pairs: Sequence[tuple[str, str]] = (("hallway", "hallway"),),
+) -> tuple[float, dict[float, float]]:
+    """Pseudo-count of the connectivity chosen by leave-one-map-out (e.g. leave-one-floor-out) held-out
+    log-likelihood (:func:`connectivity_heldout_loglik`); returns ``(best alpha, {alpha: mean score})``.
+    Needs at least two maps."""
+    if len(maps) < 2:
+        raise ValueError("leave-one-map-out selection needs at least two annotated maps")
+    if categories is None:
+        categories = count_cooccurrences(maps, category_map, None, ()).categories
+    scores: dict[float, list[float]] = {float(a): [] for a in grid}
+    for k in range(len(maps)):
+        train = count_cooccurrences([m for i, m in enumerate(maps) if i != k], category_map, categories, ())
+        test = count_cooccurrences([maps[k]], category_map, categories, ())
+        neutral = sorted({train.categories.index(a) for a, b in neutral_pairs if a == b and a in train.categories})
+        prior = (train.rooms + 1.0) / (train.rooms + 1.0).sum()
+        for a in scores:
+            v = connectivity_heldout_loglik(train, test, prior, model=model, alpha=a, neutral=neutral)
+            if np.isfinite(v):
+                scores[a].append(v)
+    mean = {a: float(np.mean(v)) if v else float("-inf") for a, v in scores.items()}
+    best = max(mean, key=lambda a: (mean[a], -a))
+    return best, mean
+
+
 def learn_ontology(
     maps: Sequence[AnnotatedMap],
     category_map: Mapping[str, str | None] | None = None,
@@ -338,13 +445,18 @@ def learn_ontology(
     base: Ontology | None = None,
     category_synonyms: Mapping[str, Sequence[str]] | None = None,
     description: str | None = None,
+    connectivity_model: str = "pmi",
+    connectivity_alpha: float = 0.1,
+    neutral_pairs: Sequence[tuple[str, str]] = (("hallway", "hallway"),),
 ) -> Ontology:
     """Learn an ontology from annotated maps (see the module docstring for the exact counting rules).
 
     ``base``: an ontology to start from -- its categories (order, taxonomy, synonyms), objects, assertion
     model and other properties are kept; the learned connectivity, priors and learned properties replace
     its own.  Without ``base`` the categories are the mapped labels (``normalize_name`` of them when no
-    ``category_map`` is given) and the result has no objects.  ``alpha`` > 0 is the Laplace pseudo-count.
+    ``category_map`` is given) and the result has no objects.  ``alpha`` > 0 is the Laplace pseudo-count
+    of the property tables and priors; the connectivity is :func:`learn_connectivity` with
+    ``connectivity_model``, ``connectivity_alpha`` and ``neutral_pairs``.
     """
     if alpha <= 0:
         raise ValueError(f"alpha (Laplace pseudo-count) must be > 0, got {alpha}")
@@ -364,23 +476,8 @@ def learn_ontology(
     if counts.rooms.sum() == 0:
         raise ValueError("no room of the maps has one of the requested categories")
 
-    # connectivity: joint distribution over ordered category pairs of adjacent rooms
-    table = counts.connectivity + alpha
-    z = table.sum()
-    phi = table / z
-    given_c: dict[str, dict[str, float]] = {}
-    for i, a in enumerate(cats):
-        for j in range(i, len(cats)):
-            if counts.connectivity[i, j] > 0:
-                given_c.setdefault(a, {})[cats[j]] = _round(phi[i, j])
-    connectivity = Connectivity(
-        default=_round(alpha / z),
-        given_category=given_c,
-        description=(
-            f"joint distribution of the categories at the two ends of a room-adjacency edge: "
-            f"(count + {alpha:g}) / total over ordered pairs; default = unseen pair"
-        ),
-    )
+    connectivity = learn_connectivity(counts, model=connectivity_model, alpha=connectivity_alpha,
+                                      neutral_pairs=neutral_pairs)
 
     # properties
     learned_props: dict[str, PropertySpec] = {}
@@ -420,6 +517,8 @@ def learn_ontology(
         "maps": [m.source or m.name for m in maps],
         "rooms_per_category": {c: int(k) for c, k in zip(cats, counts.rooms)},
         "adjacent_pairs": int(counts.connectivity.sum() // 2),
+        "connectivity": {"model": connectivity_model, "alpha": connectivity_alpha,
+                         "neutral_pairs": [list(p) for p in neutral_pairs]},
         "outlines_skipped": counts.n_skipped_polygons,
     }
     if base is not None:

@@ -45,6 +45,8 @@ _EXPORTS = {
     "RoomMap": "rooms",
     "RoomTracker": "rooms",
     "form_rooms": "rooms",
+    "door_chains": "rooms",
+    "separating_doorways": "rooms",
     "apply_events": "rooms",
     "RoomCreated": "rooms",
     "RoomRemoved": "rooms",

@@ -218,6 +218,9 @@ class PlaceTracker:
         promote_radius: when a new place is due and a placeholder lies within this distance
             (metres), that placeholder is promoted instead (anchored to the current pose key).
         door_threshold, door_spacing: door places (see :meth:`observe`); metres for the spacing.
+        spread_scores: a scan's doorway score also raises every place within ``door_spacing`` (True,
+            the original behaviour), or only the place the robot is at (False: door scores stay on
+            the door places, so a door does not grow into the rooms on both sides).
         current: id of the place the robot is at (``None`` before the first pose).
     """
 
@@ -226,6 +229,7 @@ class PlaceTracker:
     promote_radius: float = 0.5
     door_threshold: float = 0.5
     door_spacing: float = 0.5
+    spread_scores: bool = True
     current: int | None = None
 
     def __post_init__(self) -> None:
@@ -239,7 +243,7 @@ class PlaceTracker:
         this pose.  A score ``>= door_threshold`` creates a *door place* right here unless a place
         already lies within ``door_spacing`` (so doorway places sit in the doors, as in Zender et
         al.); every place's doorway probability is the maximum score of the scans taken within
-        ``door_spacing`` of it.
+        ``door_spacing`` of it (``spread_scores``), or of the scans taken at it.
         """
         xy = _pose(poses, key)[:2]
         if doorway_score is not None and not 0.0 <= doorway_score <= 1.0:
@@ -250,7 +254,11 @@ class PlaceTracker:
         door = doorway_score is not None and doorway_score >= self.door_threshold
         if len(ids) and (d[i] <= self.spacing and not (door and d[i] > self.door_spacing)):
             self._arrive(int(ids[i]))
-            self._score(ids, d, doorway_score)
+            if self.spread_scores:
+                self._score(ids, d, doorway_score)
+            elif doorway_score is not None:
+                here = self.tmap.place(int(ids[i]))
+                here.doorway_probability = max(here.doorway_probability, float(doorway_score))
             return self.current  # type: ignore[return-value]
         # A placeholder reached before any other place becomes a place (its id is kept).
         phs = self.tmap.placeholders()
@@ -266,7 +274,8 @@ class PlaceTracker:
         self._arrive(place.id)
         if doorway_score is not None:
             place.doorway_probability = max(place.doorway_probability, float(doorway_score))
-            self._score(ids, d, doorway_score)
+            if self.spread_scores:
+                self._score(ids, d, doorway_score)
         return place.id
 
     def observe_trajectory(self, keys: Iterable[int], poses: Poses,

@@ -1,7 +1,10 @@
 """Room formation from doorway beliefs: clusters of places not separated by doorways, with stable ids.
 
-**Rooms.**  A place is a *doorway place* when its doorway probability is at least ``threshold``
-(default 0.5).  Removing the doorway places from the place graph, each connected component of the
+**Rooms.**  A place is a *doorway candidate* when its doorway probability is at least ``threshold``
+(default 0.5); with ``separating=True`` only the candidates of door chains that separate two regions
+are *doorway places* (:func:`separating_doorways`, the paper's rule), the others are ordinary places.
+A *door* is a connected chain of doorway places (:func:`door_chains`); it joins the rooms it touches
+(:meth:`RoomMap.connected_pairs`).  Removing the doorway places from the place graph, each connected component of the
 remaining places is a room (:func:`form_rooms`).  Doorway places belong to **no** room (the
 conceptual map of Pronobis & Jensfelt leaves them out as transition areas); instead each doorway
 place is *attached* to the rooms of its non-doorway neighbours (:attr:`RoomMap.doorway_rooms`), and
@@ -129,6 +132,16 @@ class RoomMap:
     rooms: dict[int, Room] = field(default_factory=dict)
     doorway_places: frozenset[int] = frozenset()
     doorway_rooms: dict[int, frozenset[int]] = field(default_factory=dict)
+    #: doors: connected chains of doorway places -> ids of the rooms the chain touches
+    doors: dict[frozenset[int], frozenset[int]] = field(default_factory=dict)
+
+    def connected_pairs(self) -> set[frozenset[int]]:
+        """Pairs of room ids joined by a door (a chain of doorway places touching both), each once."""
+        out: set[frozenset[int]] = set()
+        for rids in self.doors.values():
+            r = sorted(rids)
+            out.update(frozenset((r[i], r[j])) for i in range(len(r)) for j in range(i + 1, len(r)))
+        return out
 
     def assignment(self) -> dict[int, int]:
         """Place id -> room id (doorway places are absent)."""
@@ -156,6 +169,33 @@ def doorway_set(doorway_probability: Mapping[int, float], threshold: float = 0.5
     return frozenset(p for p, v in doorway_probability.items() if v >= threshold)
 
 
+def door_chains(graph: nx.Graph, doorways: Iterable[int]) -> list[frozenset[int]]:
+    """Doors: the connected components of the doorway places in ``graph`` (a door crossed by the
+    robot is usually a chain of 2-7 doorway places), sorted by smallest id."""
+    dw = [d for d in doorways if d in graph]
+    return sorted((frozenset(c) for c in nx.connected_components(graph.subgraph(dw))), key=min)
+
+
+def separating_doorways(graph: nx.Graph, doorways: Iterable[int]) -> frozenset[int]:
+    """The doorway places that really split a room: those of the door chains whose removal (that chain
+    alone) leaves their neighbouring places in different connected components (the paper's rule: a
+    doorway separates two regions).  A chain that can be walked around -- e.g. a false detection in a
+    corridor with a loop, or a chain at a dead end -- does not split anything and is not a door."""
+    keep: set[int] = set()
+    for chain in door_chains(graph, doorways):
+        nbrs = {n for d in chain for n in graph.neighbors(d) if n not in chain}
+        if len(nbrs) < 2:
+            continue
+        rest = graph.subgraph([n for n in graph.nodes if n not in chain])
+        comp_of = {}
+        for k, comp in enumerate(nx.connected_components(rest)):
+            for n in comp:
+                comp_of[n] = k
+        if len({comp_of[n] for n in nbrs}) >= 2:
+            keep.update(chain)
+    return frozenset(keep)
+
+
 def room_components(graph: nx.Graph, doorways: Iterable[int]) -> list[frozenset[int]]:
     """Connected components of ``graph`` after removing the ``doorways`` nodes, sorted by smallest id."""
     dw = set(doorways)
@@ -170,7 +210,8 @@ def doorway_respecting_graph(graph: nx.Graph, positions: Mapping[int, np.ndarray
 
     A path whose straight segment passes within ``door_radius`` metres of a doorway place it does
     not end at (e.g. a ``"visibility"`` path seen through the door) would join the rooms on both
-    sides although it "passes the doorway"; such edges are dropped.  ``positions``: node -> (x, y).
+    sides although it "passes the doorway"; such edges are dropped.  A path ending at any place of
+    a door chain (:func:`door_chains`) goes through that door and is kept.  ``positions``: node -> (x, y).
     Recompute it whenever doorway beliefs change (room formation stays non-monotonic).
     """
     out = graph.copy()
@@ -188,26 +229,48 @@ def doorway_respecting_graph(graph: nx.Graph, positions: Mapping[int, np.ndarray
     t = np.clip(np.einsum("edk,ek->ed", D[None, :, :] - A[:, None, :], AB) / L2[:, None], 0.0, 1.0)
     foot = A[:, None, :] + t[..., None] * AB[:, None, :]                   # (E, Dw, 2)
     near = np.linalg.norm(foot - D[None], axis=2) < door_radius
-    ends = np.array([[d == a or d == b for d in dw] for a, b in edges])
+    # an edge that ends in a door (any place of its chain) goes through it, it does not bypass it
+    chain_of = {d: k for k, chain in enumerate(door_chains(graph, dw)) for d in chain}
+    ends = np.array([[chain_of[d] in (chain_of.get(a), chain_of.get(b)) for d in dw] for a, b in edges])
     bad = np.any(near & ~ends, axis=1)
     out.remove_edges_from([e for e, x in zip(edges, bad) if x])
     return out
 
 
 def form_rooms(graph: nx.Graph, doorway_probability: Mapping[int, float], threshold: float = 0.5,
-               positions: Mapping[int, np.ndarray] | None = None, door_radius: float = 0.6) -> RoomMap:
+               positions: Mapping[int, np.ndarray] | None = None, door_radius: float = 0.6,
+               separating: bool = False) -> RoomMap:
     """One-shot room formation (ids 0..N-1 in order of each room's smallest place id).
 
     ``graph`` should be the place graph (e.g. :meth:`TopologicalMap.place_graph`); places missing
     from ``doorway_probability`` count as non-doorways.  With ``positions`` (node -> (x, y) m), paths
-    bypassing a doorway place are ignored first (:func:`doorway_respecting_graph`).
+    bypassing a doorway place are ignored first (:func:`doorway_respecting_graph`).  With
+    ``separating``, only door chains that separate two regions split rooms
+    (:func:`separating_doorways`); the other doorway candidates are ordinary places of their room.
     """
-    graph = _places_only(graph)
-    dw = doorway_set(doorway_probability, threshold) & set(graph.nodes)
-    if positions is not None:
-        graph = doorway_respecting_graph(graph, positions, dw, door_radius)
+    graph, dw = _room_graph(graph, doorway_probability, threshold, positions, door_radius, separating)
     comps = room_components(graph, dw)
     return _build_map(graph, dw, dict(enumerate(comps)))
+
+
+def _room_graph(graph: nx.Graph, doorway_probability: Mapping[int, float], threshold: float,
+                positions: Mapping[int, np.ndarray] | None, door_radius: float,
+                separating: bool) -> tuple[nx.Graph, frozenset[int]]:
+    """The place graph rooms are cut from (bypassing paths removed) and its doorway places (only the
+    separating chains when ``separating``; with ``positions`` the bypass test uses the candidates)."""
+    places = _places_only(graph)
+    dw = doorway_set(doorway_probability, threshold) & set(places.nodes)
+    graph = places if positions is None else doorway_respecting_graph(places, positions, dw, door_radius)
+    # a candidate that does not separate is an ordinary place: the paths its bypass test dropped come
+    # back, which may in turn show another chain can be walked around (a few rounds reach the fixed point)
+    for _ in range(4 if separating else 0):
+        sep = separating_doorways(graph, dw)
+        if sep == dw:
+            break
+        dw = sep
+        if positions is not None:
+            graph = doorway_respecting_graph(places, positions, dw, door_radius)
+    return graph, frozenset(dw)
 
 
 def _build_map(graph: nx.Graph, doorways: frozenset[int], rooms: Mapping[int, frozenset[int]]) -> RoomMap:
@@ -219,8 +282,9 @@ def _build_map(graph: nx.Graph, doorways: frozenset[int], rooms: Mapping[int, fr
     for d, rs in doorway_rooms.items():
         for r in rs:
             room_doors[r].add(d)
+    doors = {chain: frozenset().union(*(doorway_rooms[d] for d in chain)) for chain in door_chains(graph, doorways)}
     return RoomMap({rid: Room(rid, ps, frozenset(room_doors[rid])) for rid, ps in sorted(rooms.items())},
-                   frozenset(doorways), doorway_rooms)
+                   frozenset(doorways), doorway_rooms, doors)
 
 
 def match_components(previous: Mapping[int, frozenset[int]], components: list[frozenset[int]]) -> dict[int, int]:
@@ -264,6 +328,8 @@ class RoomTracker:
 
     threshold: float = 0.5
     door_radius: float = 0.6
+    #: only door chains that separate two regions split rooms (:func:`separating_doorways`)
+    separating: bool = False
     room_map: RoomMap = field(default_factory=RoomMap)
     next_id: int = 0
 
@@ -272,12 +338,11 @@ class RoomTracker:
         """Recompute the rooms of place graph ``graph`` and return the events of the change.
 
         With ``positions`` (node -> (x, y) m), paths bypassing a doorway place within
-        :attr:`door_radius` are ignored (:func:`doorway_respecting_graph`).
+        :attr:`door_radius` are ignored (:func:`doorway_respecting_graph`); with :attr:`separating`,
+        doorway candidates that separate nothing are ordinary places.
         """
-        graph = _places_only(graph)
-        dw = doorway_set(doorway_probability, self.threshold) & set(graph.nodes)
-        if positions is not None:
-            graph = doorway_respecting_graph(graph, positions, dw, self.door_radius)
+        graph, dw = _room_graph(graph, doorway_probability, self.threshold, positions, self.door_radius,
+                                self.separating)
         comps = room_components(graph, dw)
         previous = {rid: r.places for rid, r in self.room_map.rooms.items()}
         kept = match_components(previous, comps)

@@ -1116,6 +1116,17 @@ def report_markdown(report: Mapping[str, Any]) -> str:
                   f"{_num(s['inference_ms_median'], '{:.2f}')} ms, p95 {_num(s['inference_ms_p95'], '{:.2f}')} ms, max "
                   f"{_num(s['inference_ms_max'], '{:.1f}')} ms. Peak resident memory of a worker process "
                   f"{_num(s['peak_rss_mb_max'], '{:.0f}')} MB.", ""]
+    hist = report.get("history") or []
+    if hist:
+        lines += ["## History (earlier figures of this file and why they changed)", ""]
+        for i, h in enumerate(reversed(hist)):
+            lines.append(f"* **Earlier run {len(hist) - i}** (`{h.get('command')}`) -- superseded because: "
+                         f"{h.get('superseded_because')}")
+            for name, row in (h.get("headline") or {}).items():
+                bits = ", ".join(f"{k} {_pct(v) if isinstance(v, float) and k not in ('ece', 'mapped_rooms_per_true_room') else v}"
+                                 for k, v in row.items())
+                lines.append(f"  * {name}: {bits}")
+        lines.append("")
     failed = report.get("failed_jobs") or []
     if failed:
         lines += ["## Failed jobs", ""] + [f"* {f['building']} {f['sequence']}: {f['error']}" for f in failed] + [""]
@@ -1206,13 +1217,16 @@ def run_evaluation(
     ontology_source: str = "learned",
     figures: bool = True,
     progress: bool = True,
+    history_note: str | None = None,
 ) -> tuple[dict, dict[str, Path | None]]:
     """The whole protocol: models, batch of test sequences (:func:`semgraph.evaluation.run_batch`),
     aggregation, ``paper_eval.json`` / ``paper_eval.md`` and PNGs in ``out`` (``paper_eval_quick.*``
     with ``quick``: one floor-6 sequence truncated to 150 steps, 8 training places per sequence, no
     Saarbrücken, no sampled-appearance set).  Test sets: Stockholm floor 6 (typical appearances),
     Saarbrücken (``saarbrucken_per_map`` sequences per map, 0 skips), and Stockholm floor 6 with sampled
-    appearances (``sampled_appearance``).  Returns ``(report, {"json": .., "md": .., "summary_png": .., ...})``."""
+    appearances (``sampled_appearance``).  The headline figures of the results file this run replaces
+    are kept in its ``history`` with ``history_note`` (why they changed).
+    Returns ``(report, {"json": .., "md": .., "summary_png": .., ...})``."""
     import platform
     import sys
 
@@ -1286,6 +1300,7 @@ def run_evaluation(
                         "ray": ray_address},
     }
     paths: dict[str, Path | None] = {"json": out / f"{stem}.json", "md": out / f"{stem}.md"}
+    report["history"] = _history(paths["json"], history_note)
     if figures:
         paths["summary_png"] = plot_summary(report, out / f"{stem}_summary.png")
         for r in results:
@@ -1293,6 +1308,49 @@ def run_evaluation(
                 for i, f in enumerate(r.value["figures"]):
                     paths[f"run_png_{i}"] = Path(f)
     md = report_markdown(report)
-    paths["json"].write_text(json.dumps(_round_floats(report), indent=1))
-    paths["md"].write_text(md)
+    _write_atomic(paths["json"], json.dumps(_round_floats(report), indent=1))
+    _write_atomic(paths["md"], md)
     return report, paths
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with tmp.open("w") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    tmp.replace(path)
+
+
+def _headline(report: Mapping[str, Any]) -> dict:
+    """The headline figures of a results file (per test set), for the history."""
+    out = {}
+    for name, agg in (report.get("tests") or {}).items():
+        v = agg.get("variants", {})
+        row = {k: v[k]["accuracy"] for k in ("full", "no_connectivity") if k in v}
+        if "full" in v:
+            row["ece"] = v["full"].get("ece")
+        rl = agg.get("room_level") or {}
+        for k in ("visited_true_room_accuracy", "visited_ceiling_accuracy", "mapped_rooms_per_true_room", "place_accuracy"):
+            if rl.get(k) is not None:
+                row[k] = rl[k]
+        parts = agg.get("parts", {})
+        for part, ps in parts.items():
+            row[f"part_{part}_true_rooms_correct"] = f"{ps['true_rooms_correct']} / {ps['true_rooms']}"
+        out[name] = row
+    return out
+
+
+def _history(previous_json: Path, note: str | None) -> list[dict]:
+    """History of a results file: the previous file's own history plus its headline figures, with
+    ``note`` saying why they were superseded.  An unreadable previous file is skipped."""
+    try:
+        prev = json.loads(previous_json.read_text())
+    except (OSError, ValueError):
+        return []
+    if not isinstance(prev, dict) or "tests" not in prev:
+        return []
+    hist = [h for h in prev.get("history", []) if isinstance(h, dict)]
+    hist.append({"command": prev.get("command"), "headline": _round_floats(_headline(prev)),
+                 "superseded_because": note or "re-run (no reason given)"})
+    return hist

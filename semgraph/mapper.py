@@ -107,6 +107,7 @@ class SemanticMapper:
                                                                threshold=cfg.change_threshold)
         self.current_place: int | None = None
         self.scans = 0
+        self._feats: tuple[int, Any] | None = None  # (scan index, features of that scan)
         self.messages = 0
         self.room_events: list = []
         self._detector_runs: dict[str, int] = {}
@@ -224,12 +225,7 @@ class SemanticMapper:
             self._update_rooms()
         # laser property models
         if self.config.laser_models:
-            from semgraph.properties.laser_features import scan_features
-
-            try:
-                feats = scan_features(ranges[None, :], angles, msg.max_range)
-            except ValueError:
-                feats = None
+            feats = self._scan_features(ranges, angles, msg.max_range)
             if feats is not None:
                 for prop, model in self.config.laser_models.items():
                     proba = np.asarray(model.predict_proba(feats))[0]
@@ -241,6 +237,19 @@ class SemanticMapper:
             if self.config.room_geometry:
                 self._room_geometry()
 
+    def _scan_features(self, ranges: np.ndarray, angles: np.ndarray, max_range: float) -> np.ndarray | None:
+        """``(1, F)`` geometric features of the current scan (computed once per scan; None if invalid)."""
+        if self._feats is not None and self._feats[0] == self.scans:
+            return self._feats[1]
+        from semgraph.properties.laser_features import scan_features
+
+        try:
+            feats = scan_features(ranges[None, :], angles, max_range)
+        except ValueError:
+            feats = None
+        self._feats = (self.scans, feats)
+        return feats
+
     def _doorway_score(self, ranges: np.ndarray, angles: np.ndarray, max_range: float) -> float:
         """P(the scan was taken in a doorway): the configured doorway model, else the laser template."""
         from semgraph.topology import detect_doorway
@@ -248,11 +257,8 @@ class SemanticMapper:
         model = self.config.doorway_model
         if model is None:
             return float(detect_doorway(ranges, angles, max_range=max_range).probability)
-        from semgraph.properties.laser_features import scan_features
-
-        try:
-            feats = scan_features(ranges[None, :], angles, max_range)
-        except ValueError:
+        feats = self._scan_features(ranges, angles, max_range)
+        if feats is None:
             return 0.0
         if hasattr(model, "p_doorway"):
             p = model.p_doorway(feats)[0]

@@ -220,6 +220,9 @@ def test_protocol_models_are_learned_on_the_training_floors(tiny_models):
     m = tiny_models
     assert m.info["floors"] == ["floor4", "floor5", "floor7"] and m.info["train_sequences"] == 24
     assert set(m.laser_models) == {"shape", "size"}
+    assert m.doorway_model is not None and m.info["doorway_model"]["doorways"] > 0
+    assert m.info["connectivity"]["model"] == "pmi" and m.info["connectivity"]["alpha"] > 0
+    assert m.ontology.provenance["connectivity"]["alpha"] == m.info["connectivity"]["alpha"]
     assert m.ontology.name == "office_cold457"
     assert "appearance" in m.ontology.property_names and m.ontology.object_names  # kept from office
     assert m.ontology.provenance["base"] == "office"
@@ -317,3 +320,19 @@ def test_ceiling_posteriors_against_a_direct_computation():
     typical = np.argmax(onto.property_table("appearance"), axis=1)
     off = typical != onto.value_index("appearance", "office")
     assert np.all(T[off] == 0.0) and T.sum() == pytest.approx(1.0)
+
+
+@pytest.mark.slow
+@pytest.mark.realdata
+def test_accuracy_floor_on_a_fixed_short_sequence(tiny_models):
+    """Accuracy floor of the whole pipeline (learned doorway model, doors as chains, evidence once) on
+    the first 300 steps of floor6_cloudy_b with tiny training sets: it fails when room formation or
+    the evidence model regresses (e.g. per-place outputs overwritten, doors cutting the corridor)."""
+    result = ep.evaluate_sequence({"building": "Stockholm", "sequence": "floor6_cloudy_b", "models": tiny_models,
+                                   "max_steps": 300, "probe_placeholders": False, "object_holdout": False})
+    agg = ep.aggregate([result], prior=tiny_models.ontology.category_prior())
+    rl = agg["room_level"]
+    assert rl["visited_true_rooms"] >= 3
+    assert rl["visited_true_room_accuracy"] >= 0.6, result["visited_true_rooms"]
+    assert rl["mapped_rooms_per_true_room"] <= 2.0, result["segmentation"]
+    assert rl["place_accuracy"] >= 0.6

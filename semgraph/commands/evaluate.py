@@ -39,6 +39,8 @@ def register(subparsers) -> None:
     p.add_argument("--ontology-source", choices=("learned", "office"), default="learned",
                    help="ontology tables learned on floors 4/5/7 (default) or ontology/office.yaml as shipped")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--history-note", default=None, metavar="TEXT",
+                   help="why the figures of the results file being replaced changed (kept in its history section)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("-o", "--out", default="benchmarks/results", help="output folder (default: %(default)s)")
     p.set_defaults(func=run)
@@ -60,7 +62,7 @@ def run(args) -> int:
                                        saarbrucken_per_map=args.saarbrucken_per_map,
                                        sampled_appearance=not args.no_sampled_appearance,
                                        ontology_source=args.ontology_source, figures=not args.no_figures,
-                                       progress=not args.quiet)
+                                       progress=not args.quiet, history_note=args.history_note)
     except ProtocolError as exc:
         raise CLIError(str(exc)) from None
     print(paths["md"].read_text())

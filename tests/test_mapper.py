@@ -108,10 +108,14 @@ def test_mapper_uses_a_configured_doorway_model():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         robot = demo_robot(seed=2, max_steps=60)
-    run = map_world(robot, MapperConfig(doorway_model=_AlwaysDoorway(), placeholder_every=0))
+    run = map_world(robot, MapperConfig(doorway_model=_AlwaysDoorway(), placeholder_every=0,
+                                        separating_doorways=False))
     probs = run.mapper.tracker.tmap.doorway_probabilities()
     assert probs and min(probs.values()) >= 0.9 - 1e-9  # every place scored by the model
     assert run.mapper.rooms.room_map.doorway_places  # and they became doorway places
+    # with the paper's rule a "door" that separates nothing (every place) is no door at all
+    run = map_world(demo_robot(seed=2, max_steps=60), MapperConfig(doorway_model=_AlwaysDoorway(), placeholder_every=0))
+    assert not run.mapper.rooms.room_map.doorway_places and len(run.mapper.rooms.room_map.rooms) == 1
 
 
 class _FixedLaserModel:

@@ -220,6 +220,9 @@ def test_protocol_models_are_learned_on_the_training_floors(tiny_models):
     m = tiny_models
     assert m.info["floors"] == ["floor4", "floor5", "floor7"] and m.info["train_sequences"] == 24
     assert set(m.laser_models) == {"shape", "size"}
+    assert m.doorway_model is not None and m.info["doorway_model"]["doorways"] > 0
+    assert m.info["connectivity"]["model"] == "pmi" and m.info["connectivity"]["alpha"] > 0
+    assert m.ontology.provenance["connectivity"]["alpha"] == m.info["connectivity"]["alpha"]
     assert m.ontology.name == "office_cold457"
     assert "appearance" in m.ontology.property_names and m.ontology.object_names  # kept from office
     assert m.ontology.provenance["base"] == "office"
@@ -283,3 +286,54 @@ def test_eval_passes_workers_and_ray_address_to_run_batch(shared_data, tmp_path,
     assert {j["world"] for j in seen["jobs"] if j["test"] != ep.MATCHED_TEST} == {"independent"}
     assert tests.count("Saarbrücken (trained on Stockholm)") == 8
     assert sum("figures_dir" in j for j in seen["jobs"]) == 1
+
+
+def test_ceiling_posteriors_against_a_direct_computation():
+    import math
+    from types import SimpleNamespace
+
+    from semgraph.ontology import load_ontology
+    from semgraph.ontology.learning import shape_of, size_of
+
+    onto = load_ontology("office")
+    square = np.array([[0, 0], [4, 0], [4, 4], [0, 4]], dtype=float)
+    rooms = {"a": SimpleNamespace(polygon=square, appearance=None, category="single_office"),
+             "b": SimpleNamespace(polygon=square * 2, appearance="office", category="double_office")}
+    counts = {"a": {"computer": 1}, "b": {"computer": 2, "book": 3}}
+    world = SimpleNamespace(rooms=rooms, object_counts=lambda r: counts[r])
+    P = ep.ceiling_posteriors(world, onto, ["a", "b"], appearance="sampled")
+    cats = onto.category_names
+    for i, r in enumerate(["a", "b"]):
+        w = []
+        for k, c in enumerate(cats):
+            v = onto.category_prior()[k]
+            for o in onto.object_names:
+                lam, n = onto.object_rate(o)[k], counts[r].get(o, 0)
+                v *= math.exp(-lam) * lam ** n / math.factorial(n)
+            if rooms[r].appearance:
+                v *= onto.property_table("appearance")[k, onto.value_index("appearance", rooms[r].appearance)]
+            v *= onto.property_table("shape")[k, onto.value_index("shape", shape_of(rooms[r].polygon))]
+            v *= onto.property_table("size")[k, onto.value_index("size", size_of(rooms[r].polygon))]
+            w.append(v)
+        np.testing.assert_allclose(P[i], np.array(w) / sum(w), rtol=1e-9, atol=1e-15)
+    # the typical world: the appearance value rules out every category whose typical value differs
+    T = ep.ceiling_posteriors(world, onto, ["b"], appearance="typical")[0]
+    typical = np.argmax(onto.property_table("appearance"), axis=1)
+    off = typical != onto.value_index("appearance", "office")
+    assert np.all(T[off] == 0.0) and T.sum() == pytest.approx(1.0)
+
+
+@pytest.mark.slow
+@pytest.mark.realdata
+def test_accuracy_floor_on_a_fixed_short_sequence(tiny_models):
+    """Accuracy floor of the whole pipeline (learned doorway model, doors as chains, evidence once) on
+    the first 300 steps of floor6_cloudy_b with tiny training sets: it fails when room formation or
+    the evidence model regresses (e.g. per-place outputs overwritten, doors cutting the corridor)."""
+    result = ep.evaluate_sequence({"building": "Stockholm", "sequence": "floor6_cloudy_b", "models": tiny_models,
+                                   "max_steps": 300, "probe_placeholders": False, "object_holdout": False})
+    agg = ep.aggregate([result], prior=tiny_models.ontology.category_prior())
+    rl = agg["room_level"]
+    assert rl["visited_true_rooms"] >= 3
+    # floor at the level measured with these tiny training sets (1 of 3 visited true rooms: the meeting
+    # room merges into the corridor); raise it when the pipeline improves
+    assert rl["visited_true_room_accuracy"] >= 0.33, result["visited_true_rooms"]

@@ -73,13 +73,16 @@ class Place:
 @dataclass
 class Room:
     """A room: its places and optional informational ``label`` (e.g. "Anna's office"),
-    ``position`` ((x, y) metres) and ``description``, kept in map files."""
+    ``position`` ((x, y) metres) and ``description``, kept in map files; and its room-level geometry observations
+    ``{property: likelihood over values}`` (at most one per property: e.g. shape / size measured on the
+    laser map, one soft factor on the room-level property variable, never copied onto the places)."""
 
     id: str
     places: list[str] = field(default_factory=list)
     label: str | None = None
     position: tuple[float, ...] | None = None
     description: str | None = None
+    geometry: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 @dataclass
@@ -149,6 +152,7 @@ class ConceptualMap:
         objects: Sequence[str] | None = None,
         bp_options: Mapping[str, Any] | None = None,
         history_tolerance: float = 1e-3,
+        category_prior: str = "ontology",
     ) -> None:
         from semgraph.ontology import Ontology, load_ontology
 
@@ -170,7 +174,13 @@ class ConceptualMap:
         if not 0.0 <= self.history_tolerance < 1.0:
             raise ValueError(f"history_tolerance must be in [0, 1), got {history_tolerance}")
         # tables (n_categories first)
+        if category_prior not in ("ontology", "uniform"):
+            raise ValueError(f"category_prior must be 'ontology' or 'uniform', got {category_prior!r}")
+        #: the room prior factor: the ontology's category prior, or uniform (the original system's choice)
+        self.category_prior = category_prior
         self._prior = self.ontology.category_prior()
+        if category_prior == "uniform":
+            self._prior = np.full(len(self._prior), 1.0 / len(self._prior))
         self._connectivity = self.ontology.connectivity_matrix()
         self._prop_tables = {k: self.ontology.property_table(k) for k in self.properties}
         self._prop_values = {k: self.ontology.property_values(k) for k in self.properties}
@@ -480,6 +490,22 @@ class ConceptualMap:
         else:
             self.graph.set_likelihood(self.place_var(place, prop), vec)
         self._mark(f"{prop} of place {place} changed")
+        return True
+
+    def set_room_geometry(self, room: str, prop: str, likelihood) -> bool:
+        """Room-level observation of ``prop`` (e.g. shape / size measured on the map): ONE soft factor
+        on the room's property variable ``room.prop`` -- replaced, never added up, when it is measured
+        again. ``likelihood``: vector or ``{value: weight}`` over the property's values. Returns True
+        when it changed by more than ``change_threshold``."""
+        prop = self._property_name(prop)
+        r = self._room(room)
+        vec = self._as_distribution(prop, likelihood)
+        old = r.geometry.get(prop)
+        if old is not None and float(np.max(np.abs(old - vec))) <= self.change_threshold:
+            return False
+        r.geometry[prop] = vec
+        self.graph.set_likelihood(self.room_property_var(room, prop), vec)
+        self._mark(f"{prop} of room {room} measured")
         return True
 
     def clear_place_property(self, place: str, prop: str) -> None:

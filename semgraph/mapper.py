@@ -5,7 +5,11 @@ every layer up to date.
 (real data converted to them works the same way):
 
 * :class:`Odometry` -> a new pose-graph key with a ``BetweenFactorPose2`` (GTSAM, iSAM2 updates);
-* :class:`LaserScan` -> occupancy-grid update at the current pose estimate; the laser doorway
+* :class:`LaserScan` -> registered against the recent local map and checked for loop closures
+  (:class:`~semgraph.slam.scan_slam.ScanSLAM`: scan-matching and robust loop-closure factors, iSAM2
+  after every scan, every pose re-read after a closure so places / doorways / placeholders anchored
+  to pose keys move with them); occupancy-grid update at the registered pose (the grid is re-ray-cast
+  from the optimised keyframe poses after a loop closure, when it is next read); the laser doorway
   detector's score; a place every ``place_spacing`` metres (anchored to the pose key); the laser
   property models (shape, size, ... -- any fitted :class:`~semgraph.properties.PropertyModel` whose
   input is the scan's geometric features), accumulated per place over viewpoints; room formation
@@ -45,6 +49,12 @@ class MapperConfig:
     grid_resolution: float = 0.1
     grid_bounds: tuple[float, float, float, float] | None = None  # (xmin, ymin, xmax, ymax); default +-40 m
     doorway_threshold: float = 0.5
+    #: a scan's doorway score raises only the place the robot is at (False) or also every place within
+    #: 0.5 m (True, the former behaviour, which grows doors into the rooms around them)
+    doorway_spread: bool = False
+    #: only door chains that separate two regions split rooms (the paper's rule); False: every
+    #: doorway candidate cuts the place graph
+    separating_doorways: bool = True
     change_threshold: float = 0.05
     placeholder_every: int = 50
     searched_after: int = 5
@@ -52,13 +62,19 @@ class MapperConfig:
     object_room_radius: float = 3.0
     object_min_observations: int = 3  # instances seen fewer times are treated as false alarms
     infer_every: int = 1  # infer (if something changed) every n-th scan
-    room_geometry: bool = True  # shape/size of rooms from the mapped free space (paper's rectangle rules)
+    #: shape/size of each room measured on the laser map (rectangle fit, soft paper boundaries) as ONE
+    #: soft factor per room; off by default: it is computed from the same scans as the per-place laser
+    #: models, and on partly explored rooms it is the weaker source (docs/model_factors.md)
+    room_geometry: bool = False
     room_geometry_confidence: float = 0.6
     laser_models: Mapping[str, Any] = field(default_factory=dict)
     #: a fitted doorway classifier on scan features (e.g. :class:`semgraph.properties.DoorwayModel`)
     #: used instead of the hand-designed laser template of :func:`semgraph.topology.detect_doorway`
     doorway_model: Any = None
     appearance_map: Mapping[str, str] | None = None  # sensor class -> ontology appearance value
+    #: pose-graph front end (scan matching, loop closures); ``ScanSLAMConfig(scan_matching=False)``
+    #: is the odometry-only graph
+    slam: Any = None
 
 
 class SemanticMapper:
@@ -67,7 +83,7 @@ class SemanticMapper:
     def __init__(self, config: MapperConfig | None = None, **overrides) -> None:
         from semgraph.properties import ObjectMapper, ViewpointAccumulator
         from semgraph.slam.occupancy_grid import OccupancyGrid
-        from semgraph.slam.pose_graph import PoseGraph
+        from semgraph.slam.scan_slam import ScanSLAM, ScanSLAMConfig
         from semgraph.slam.scan_update import InverseSensorModel
         from semgraph.topology import PlaceTracker, RoomTracker
 
@@ -79,16 +95,15 @@ class SemanticMapper:
         self.config = cfg
         self.cmap = ConceptualMap(cfg.ontology, change_threshold=cfg.change_threshold)
         self.ontology = self.cmap.ontology
-        self.pose_graph = PoseGraph()
-        self.key = 0
-        self.pose_graph.add_pose(0, np.zeros(3))
-        self.pose_graph.add_prior(0, np.zeros(3), sigmas=(1e-3, 1e-3, 1e-3))
-        self._dr = {0: np.zeros(3)}  # current pose estimates (dead reckoning, refreshed from iSAM2)
+        self.slam = ScanSLAM(cfg.slam if cfg.slam is not None else ScanSLAMConfig())
+        self._dr = self.slam.poses  # current pose estimates: the same dict, refreshed in place from iSAM2
         xmin, ymin, xmax, ymax = cfg.grid_bounds or (-40.0, -40.0, 40.0, 40.0)
-        self.grid = OccupancyGrid.empty(xmax - xmin, ymax - ymin, cfg.grid_resolution, (xmin, ymin, 0.0))
+        self._grid = OccupancyGrid.empty(xmax - xmin, ymax - ymin, cfg.grid_resolution, (xmin, ymin, 0.0))
+        self._grid_revision = 0
         self.sensor_model = InverseSensorModel()
-        self.tracker = PlaceTracker(spacing=cfg.place_spacing)
-        self.rooms = RoomTracker(threshold=cfg.doorway_threshold)
+        self.tracker = PlaceTracker(spacing=cfg.place_spacing, door_threshold=cfg.doorway_threshold,
+                                    spread_scores=cfg.doorway_spread)
+        self.rooms = RoomTracker(threshold=cfg.doorway_threshold, separating=cfg.separating_doorways)
         self.objects = ObjectMapper(association=cfg.object_association)
         self.accumulators: dict[str, Any] = {}
         for prop in list(cfg.laser_models) + ["appearance"]:
@@ -97,6 +112,7 @@ class SemanticMapper:
                                                                threshold=cfg.change_threshold)
         self.current_place: int | None = None
         self.scans = 0
+        self._feats: tuple[int, Any] | None = None  # (scan index, features of that scan)
         self.messages = 0
         self.room_events: list = []
         self._detector_runs: dict[str, int] = {}
@@ -106,6 +122,28 @@ class SemanticMapper:
         self.inference_events = 0
 
     # ------------------------------------------------------------------ helpers
+    @property
+    def pose_graph(self):
+        """The GTSAM pose graph (:class:`~semgraph.slam.pose_graph.PoseGraph`) of the SLAM front end."""
+        return self.slam.pose_graph
+
+    @property
+    def key(self) -> int:
+        """Pose-graph key of the current pose."""
+        return self.slam.key
+
+    @property
+    def grid(self):
+        """The occupancy grid, consistent with the optimised poses: after a loop closure, re-ray-cast
+        from every keyframe when some keyframe moved by more than half a cell (or 0.01 rad) since it
+        was integrated."""
+        if self._grid_revision != self.slam.revision:
+            moved, turned = self.slam.grid_moved()
+            if moved > 0.5 * self._grid.resolution or turned > 0.01:
+                self.slam.rebuild_grid(self._grid, self.sensor_model)
+            self._grid_revision = self.slam.revision
+        return self._grid
+
     @property
     def poses(self) -> dict[int, np.ndarray]:
         return self._dr
@@ -172,33 +210,31 @@ class SemanticMapper:
 
     # ------------------------------------------------------------------ SLAM
     def _odometry(self, msg) -> None:
-        prev = self.key
-        self.key += 1
-        delta = np.array([msg.dx, msg.dy, msg.dtheta])
         cov = np.asarray(msg.covariance, dtype=float)
         if cov.shape != (3, 3) or np.linalg.det(cov) <= 0:
             cov = np.diag([1e-4, 1e-4, 1e-4])
-        self.pose_graph.add_odometry(prev, self.key, delta, covariance=cov)
-        x, y, th = self._dr[prev]
-        c, s = np.cos(th), np.sin(th)
-        self._dr[self.key] = np.array([x + c * delta[0] - s * delta[1], y + s * delta[0] + c * delta[1],
-                                       (th + delta[2] + np.pi) % (2 * np.pi) - np.pi])
+        self.slam.add_odometry(np.array([msg.dx, msg.dy, msg.dtheta]), cov)
 
     def _update_poses(self, force: bool = False) -> None:
-        """iSAM2 update of the pose graph; the place positions follow the estimates."""
-        if force or self.key % 50 == 0:
+        """iSAM2 update of the pose graph (the front end updates after every scan; ``force``: also
+        when odometry arrived after the last scan) and every pose re-read."""
+        if force:
             self.pose_graph.update(compute_error=False)
-            self._dr = {k: np.asarray(v, dtype=float) for k, v in self.pose_graph.current_poses().items()}
+            self.slam.refresh()
 
     def _laser(self, msg) -> None:
-        from semgraph.slam.scan_update import integrate_scans
+        from dataclasses import replace
 
-        self._update_poses()
-        pose = self.pose()
+        from semgraph.slam.scan_update import integrate_scan
+
         ranges = np.asarray(msg.ranges, dtype=float)
         angles = np.asarray(msg.angles, dtype=float)
-        integrate_scans(self.grid, [pose], [np.minimum(ranges, msg.max_range)], angles,
-                        type(self.sensor_model)(max_range=msg.max_range))
+        self.slam.add_scan(ranges, angles, msg.max_range, msg.min_range)
+        pose = self.pose()
+        if self.slam.last_is_keyframe:  # (a stale grid is re-ray-cast from all keyframes when next read)
+            integrate_scan(self._grid, pose, np.minimum(ranges, msg.max_range), angles,
+                           replace(self.sensor_model, max_range=msg.max_range))
+            self.slam.integrated[self.key] = pose.copy()
         score = self._doorway_score(ranges, angles, msg.max_range)
         n_before = len(self.tracker.tmap.places())
         old_doorways = self.tracker.tmap.doorway_probabilities()
@@ -215,12 +251,7 @@ class SemanticMapper:
             self._update_rooms()
         # laser property models
         if self.config.laser_models:
-            from semgraph.properties.laser_features import scan_features
-
-            try:
-                feats = scan_features(ranges[None, :], angles, msg.max_range)
-            except ValueError:
-                feats = None
+            feats = self._scan_features(ranges, angles, msg.max_range)
             if feats is not None:
                 for prop, model in self.config.laser_models.items():
                     proba = np.asarray(model.predict_proba(feats))[0]
@@ -232,6 +263,19 @@ class SemanticMapper:
             if self.config.room_geometry:
                 self._room_geometry()
 
+    def _scan_features(self, ranges: np.ndarray, angles: np.ndarray, max_range: float) -> np.ndarray | None:
+        """``(1, F)`` geometric features of the current scan (computed once per scan; None if invalid)."""
+        if self._feats is not None and self._feats[0] == self.scans:
+            return self._feats[1]
+        from semgraph.properties.laser_features import scan_features
+
+        try:
+            feats = scan_features(ranges[None, :], angles, max_range)
+        except ValueError:
+            feats = None
+        self._feats = (self.scans, feats)
+        return feats
+
     def _doorway_score(self, ranges: np.ndarray, angles: np.ndarray, max_range: float) -> float:
         """P(the scan was taken in a doorway): the configured doorway model, else the laser template."""
         from semgraph.topology import detect_doorway
@@ -239,11 +283,8 @@ class SemanticMapper:
         model = self.config.doorway_model
         if model is None:
             return float(detect_doorway(ranges, angles, max_range=max_range).probability)
-        from semgraph.properties.laser_features import scan_features
-
-        try:
-            feats = scan_features(ranges[None, :], angles, max_range)
-        except ValueError:
+        feats = self._scan_features(ranges, angles, max_range)
+        if feats is None:
             return 0.0
         if hasattr(model, "p_doorway"):
             p = model.p_doorway(feats)[0]
@@ -261,7 +302,7 @@ class SemanticMapper:
         if not vec.sum() > 0:
             return
         significant = acc.update(pid, vec / vec.sum(), heading)
-        if significant and self.tracker.tmap.place(pid).doorway_probability < self.config.doorway_threshold:
+        if significant:  # a doorway place is in no room: its observation waits, unlinked, until it is in one
             self.cmap.set_place_property(self.place_name(pid), prop, acc.distribution(pid), force=True)
 
     # ------------------------------------------------------------------ rooms
@@ -297,12 +338,10 @@ class SemanticMapper:
                 cmap.merge_rooms(self.room_name(keep), room)
             else:
                 cmap.remove_room(room)
-        wanted: set[frozenset[str]] = set()
-        for door, rids in rm.doorway_rooms.items():
-            names = sorted(self.room_name(r) for r in rids if r in rm.rooms)
-            for i in range(len(names)):
-                for j in range(i + 1, len(names)):
-                    wanted.add(frozenset((names[i], names[j])))
+        # rooms are connected when a door -- a chain of doorway places -- touches both (however many
+        # places the door has), or when a path between them was cut because it passes a doorway
+        wanted: set[frozenset[str]] = {frozenset(self.room_name(r) for r in pair) for pair in rm.connected_pairs()
+                                       if all(r in rm.rooms for r in pair)}
         for a, b in self.tracker.tmap.place_graph().edges:
             ra, rb = assignment.get(a), assignment.get(b)
             if ra is not None and rb is not None and ra != rb:
@@ -314,15 +353,23 @@ class SemanticMapper:
         self._n_topology_changes += 1
 
     def _room_geometry(self) -> None:
-        """Shape and size of each room from the laser map: the free cells nearest to the room's places
-        (within 2.5 m) are fitted with a minimum-area rectangle and labelled by the paper's rules
-        (side ratio (0, 0.4] elongated, (0.4, 0.8) rectangular, [0.8, 1] square; longest edge < 3 m
-        small, < 5 m medium, >= 5 m large); each place of the room gets that value with probability
-        ``room_geometry_confidence`` (the rest spread evenly) as its shape / size observation."""
+        """Shape and size of each room from the laser map, as one soft factor per room.
+
+        The free cells nearest to the room's places (within 2.5 m) are fitted with a minimum-area
+        rectangle; its side ratio and longest edge give soft likelihoods over the shape / size values
+        (the paper's boundaries as logistic edges, :func:`~semgraph.properties.room_geometry.soft_shape_likelihood`
+        / ``soft_size_likelihood``), tempered towards uniform by ``room_geometry_confidence`` and set
+        on the room-level property variable (:meth:`ConceptualMap.set_room_geometry`: replaced on
+        re-measurement).  The places' own property-model outputs are left untouched."""
         import cv2
         from scipy.spatial import cKDTree
 
-        from semgraph.properties.room_geometry import shape_label, size_label
+        from semgraph.properties.room_geometry import (
+            SHAPE_CLASSES,
+            SIZE_CLASSES,
+            soft_shape_likelihood,
+            soft_size_likelihood,
+        )
 
         ids, xy = self.tracker.tmap.place_positions(self._dr)
         if len(ids) < 2:
@@ -336,21 +383,21 @@ class SemanticMapper:
         ok = np.isfinite(d)
         cells, k = cells[ok], k[ok]
         room_of_cell = np.array([assignment.get(int(ids[i]), -1) for i in k])
-        conf = self.config.room_geometry_confidence
+        conf = float(np.clip(self.config.room_geometry_confidence, 0.0, 1.0))
         for rid in set(assignment.values()):
+            room = self.room_name(rid)
             pts = cells[room_of_cell == rid]
-            if len(pts) < 10:
+            if len(pts) < 10 or room not in self.cmap.rooms:
                 continue
             (_, _), (w, h), _ = cv2.minAreaRect(pts.astype(np.float32))
             long_edge, short_edge = max(w, h) + self.grid.resolution, min(w, h) + self.grid.resolution
-            labels = {"shape": shape_label(min(1.0, short_edge / long_edge)), "size": size_label(long_edge)}
-            for prop, value in labels.items():
+            liks = {"shape": (SHAPE_CLASSES, soft_shape_likelihood(min(1.0, short_edge / long_edge))),
+                    "size": (SIZE_CLASSES, soft_size_likelihood(long_edge))}
+            for prop, (states, lik) in liks.items():
                 if prop not in self.ontology.property_names:
                     continue
-                values = self.ontology.property_values(prop)
-                vec = {v: (conf if v == value else (1 - conf) / max(1, len(values) - 1)) for v in values}
-                for place in self.cmap.rooms[self.room_name(rid)].places:
-                    self.cmap.set_place_property(place, prop, vec)
+                lik = dict(zip(states, conf * lik / lik.sum() + (1.0 - conf) / len(lik)))
+                self.cmap.set_room_geometry(room, prop, lik)
 
     def _refresh_placeholders(self) -> None:
         from semgraph.topology import GridView, refresh_placeholders

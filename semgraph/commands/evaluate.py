@@ -56,6 +56,8 @@ def register(subparsers) -> None:
                    help="size classes of the laser size model and the ontology: the paper's 3 m / 5 m rule (default) or "
                    "learned from the training rooms' areas")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--history-note", default=None, metavar="TEXT",
+                   help="why the figures of the results file being replaced changed (kept in its history section)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("-o", "--out", default=None,
                    help="output folder (default: a new folder semgraph-eval-YYYYmmdd-HHMMSS in the current directory)")
@@ -86,7 +88,8 @@ def run(args) -> int:
                                        ontology_source=args.ontology_source, figures=not args.no_figures,
                                        progress=not args.quiet, train_building=args.train,
                                        train_floors=args.train_floors, test_buildings=args.test,
-                                       per_map=args.per_map or None, size_classes=args.size_classes)
+                                       per_map=args.per_map or None, size_classes=args.size_classes,
+                                       history_note=args.history_note)
     except ProtocolError as exc:
         raise CLIError(str(exc)) from None
     print(paths["md"].read_text())

@@ -144,9 +144,20 @@ def test_property_every_schedule_is_exact_on_peaked_trees(tree, schedule, leaves
         g.set_likelihood(first, rng.random(g.variable(first).cardinality) + 0.01)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", NonConvergenceWarning)
-            engine.run(schedule=schedule)
+            try:
+                engine.run(schedule=schedule)
+            except InconsistentEvidenceError:
+                pass  # the drawn tree itself may be infeasible; decided below against exact inference
         g.set_likelihood(first, np.exp(-300 * rng.random(g.variable(first).cardinality)))
-    ref = exact_infer(g)
+    try:
+        ref = exact_infer(g)
+    except InconsistentEvidenceError:
+        # zeros can make the drawn tree infeasible (Z = 0); on a tree BP is exact, so it must prove it too
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            with pytest.raises(InconsistentEvidenceError):
+                engine.run(schedule=schedule)
+        return
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         res = engine.run(schedule=schedule)

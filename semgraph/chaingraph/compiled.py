@@ -365,6 +365,9 @@ class CompiledGraph:
             Vc = int(core.vars.shape[0])
             if E == 0:
                 self._forest = True
+            elif E <= _SMALL_FOREST_CHECK:
+                # small graphs (the maps a CLI command loads): union-find, no scipy import at start-up
+                self._forest = _edges_form_forest(self.edge_factor, F + core.edge_core_var, F + Vc)
             else:
                 from scipy.sparse import coo_matrix
                 from scipy.sparse.csgraph import connected_components
@@ -613,3 +616,32 @@ def compile_graph(graph: FactorGraph, *, leaf_compilation: bool = True, mode: st
     cg._evidence_unary = None
     cg.refresh_evidence(graph)
     return cg
+
+
+#: Graphs with at most this many factor-variable edges are checked for loops by union-find in Python;
+#: larger ones by scipy's connected components (importing scipy.sparse costs ~0.5 s of start-up).
+_SMALL_FOREST_CHECK = 20_000
+
+
+def _edges_form_forest(a: np.ndarray, b: np.ndarray, n_nodes: int) -> bool:
+    """Whether the undirected edges ``a[i] -- b[i]`` over nodes ``0 .. n_nodes - 1`` have no cycle.
+
+    >>> _edges_form_forest(np.array([0, 1]), np.array([1, 2]), 3)
+    True
+    >>> _edges_form_forest(np.array([0, 1, 2]), np.array([1, 2, 0]), 3)
+    False
+    """
+    parent = list(range(n_nodes))
+
+    def find(x: int) -> int:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for u, v in zip(a.tolist(), b.tolist()):
+        ru, rv = find(u), find(v)
+        if ru == rv:
+            return False
+        parent[ru] = rv
+    return True

@@ -9,7 +9,37 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.stats import binom, poisson
+
+# scipy.stats is not imported here: it costs seconds of start-up for every CLI command that loads a
+# map (`semgraph query`), and the two pmfs below are a few lines of numpy.
+
+
+def _log_factorials(n_max: int) -> np.ndarray:
+    """log(n!) for n = 0 .. n_max, shape ``(n_max + 1,)``."""
+    return np.concatenate([[0.0], np.cumsum(np.log(np.arange(1, n_max + 1, dtype=float)))])
+
+
+def _xlogy(x: np.ndarray, y) -> np.ndarray:
+    """x * log(y) with 0 * log(0) = 0 (the convention of the pmfs below)."""
+    x = np.asarray(x, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(x == 0, 0.0, x * np.log(y))
+
+
+def _poisson_log_pmf(n: np.ndarray, lam: np.ndarray, log_fact: np.ndarray) -> np.ndarray:
+    """log P(N = n) for N ~ Poisson(lam); broadcasting n against lam (lam = 0 allowed)."""
+    return _xlogy(n, lam) - lam - log_fact[n]
+
+
+def _binomial_log_pmf(k: np.ndarray, n: np.ndarray, p: float, log_fact: np.ndarray) -> np.ndarray:
+    """log P(K = k) for K ~ Binomial(n, p), broadcasting k against n; -inf where k > n."""
+    k, n = np.broadcast_arrays(k, n)
+    ok = k <= n
+    nk = np.where(ok, n - k, 0)
+    with np.errstate(invalid="ignore"):
+        out = (log_fact[n] - log_fact[np.where(ok, k, 0)] - log_fact[nk]
+               + _xlogy(k, p) + _xlogy(nk, 1.0 - p))
+    return np.where(ok, out, -np.inf)
 
 #: Default number of count states of an object variable minus one: counts 0 .. 15 and "16 or more".
 DEFAULT_MAX_COUNT = 16
@@ -40,8 +70,17 @@ def poisson_count_table(rates: np.ndarray, max_count: int = DEFAULT_MAX_COUNT) -
     if np.any(lam < 0) or not np.all(np.isfinite(lam)):
         raise ValueError(f"Poisson rates must be finite and >= 0, got {rates}")
     n = np.arange(max_count)[None, :]
-    head = poisson.pmf(n, lam)
-    tail = poisson.sf(max_count - 1, lam)  # P(N >= max_count)
+    lam_max = float(lam.max()) if lam.size else 0.0
+    # P(N >= max_count) as the series of its terms (no cancellation for small tails), over enough
+    # terms that the rest is below double precision; 1 - P(N < max_count) when that would be long
+    extra = int(np.ceil(lam_max + 40.0 * np.sqrt(lam_max) + 60.0))
+    log_fact = _log_factorials(max_count + (extra if extra <= 100_000 else 0))
+    head = np.exp(_poisson_log_pmf(n, lam, log_fact))
+    if extra <= 100_000:
+        t = np.arange(max_count, max_count + extra + 1)[None, :]
+        tail = np.exp(_poisson_log_pmf(t, lam, log_fact)).sum(axis=1, keepdims=True)
+    else:
+        tail = np.clip(1.0 - head.sum(axis=1, keepdims=True), 0.0, 1.0)
     table = np.concatenate([head, tail], axis=1)
     return table / table.sum(axis=1, keepdims=True)
 
@@ -90,7 +129,8 @@ def detection_likelihood(detected: int, true_positive: float, true_negative: flo
     with np.errstate(divide="ignore"):
         log_fa = np.where(m == 0, np.log(true_negative),
                           np.log1p(-true_negative) + np.log1p(-r) + (m - 1).astype(float) * np.log(r))
-        log_terms = binom.logpmf(k[:, None], n[None, :], true_positive) + log_fa[:, None]  # (k, n)
+        log_terms = (_binomial_log_pmf(k[:, None], n[None, :], true_positive, _log_factorials(max_count))
+                     + log_fa[:, None])  # (k, n)
     top = np.max(log_terms)
     if not np.isfinite(top):
         raise ValueError(

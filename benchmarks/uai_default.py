@@ -31,7 +31,6 @@ import argparse
 import contextlib
 import io
 import json
-import os
 import re
 import sys
 import tempfile
@@ -41,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
+from semgraph.atomicio import atomic_write_text
 from semgraph.chaingraph import exact_infer, loopy_bp, read_uai, write_uai, write_uai_evidence
 from semgraph.chaingraph.formats import read_mar, read_uai_evidence_samples
 from semgraph.chaingraph.generators import pedigree_model
@@ -168,15 +168,6 @@ def bench_pedigrees(n: int, work: Path) -> list[dict]:
     return rows
 
 
-def write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    with open(tmp, "w") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
 def markdown(uai: list[dict], peds: list[dict], meta: dict) -> str:
     out = ["# `semgraph infer` with default options (`benchmarks/uai_default.py`)", "",
            f"Date {meta['date']}, commit {meta['commit']}. Every figure below was measured by this script, "
@@ -226,9 +217,9 @@ def main(argv=None) -> int:
         work = Path(tmp)
         peds = bench_pedigrees(args.pedigrees, work) if args.pedigrees else []
         uai = bench_uai(args.families, work)
-    write_atomic(args.out / "uai_default.json", json.dumps({"meta": meta, "uai": uai, "pedigrees": peds},
+    atomic_write_text(args.out / "uai_default.json", json.dumps({"meta": meta, "uai": uai, "pedigrees": peds},
                                                            indent=1, default=float))
-    write_atomic(args.out / "uai_default.md", markdown(uai, peds, meta))
+    atomic_write_text(args.out / "uai_default.md", markdown(uai, peds, meta))
     print(f"wrote {args.out / 'uai_default.json'} and {args.out / 'uai_default.md'}")
     bad = [r for r in uai + peds if r["verdict"].startswith("FAIL")]
     return 1 if bad else 0

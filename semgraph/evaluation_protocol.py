@@ -65,6 +65,8 @@ from typing import Any
 
 import numpy as np
 
+from semgraph.atomicio import atomic_write_text
+
 __all__ = [
     "ABLATIONS",
     "PAPER_FLOOR6",
@@ -1655,18 +1657,9 @@ def run_evaluation(
                 for i, f in enumerate(r.value["figures"]):
                     paths[f"run_png_{i}"] = Path(f)
     md = report_markdown(report)
-    _write_atomic(paths["json"], json.dumps(_round_floats(report), indent=1))
-    _write_atomic(paths["md"], md)
+    atomic_write_text(paths["json"], json.dumps(_round_floats(report), indent=1))
+    atomic_write_text(paths["md"], md)
     return report, paths
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with tmp.open("w") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    tmp.replace(path)
 
 
 def _headline(report: Mapping[str, Any]) -> dict:

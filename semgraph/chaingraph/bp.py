@@ -787,11 +787,9 @@ class BeliefPropagation:
             self._raise_no_support(zero)
             residual = float(change.max()) if change.size else 0.0
             if residual < opts.tol:
-                # verification pass (measures, applies nothing): the returned messages must satisfy
-                # the BP equations to tol, not only have moved less than tol in the last sweep
-                change, zero = _sweep_parallel(st, opts, None, apply=False)
-                self._raise_no_support(zero)
-                residual = float(change.max()) if change.size else 0.0
+                # the returned messages must satisfy the BP equations to tol, not only have moved
+                # less than tol in the last sweep
+                change, residual = self._verification_pass(opts)
                 if residual < opts.tol:
                     return iterations, residual, True, "converged"
                 active = np.zeros(cg.factor_ids.shape[0], dtype=bool)
@@ -805,6 +803,13 @@ class BeliefPropagation:
             if deadline is not None and time.perf_counter() > deadline:
                 return iterations, residual, False, "time_limit"
         return iterations, residual, False, "max_iter"
+
+    def _verification_pass(self, opts: BPOptions) -> tuple[np.ndarray, float]:
+        """One full parallel pass that measures and applies nothing: per-edge message change and its max.
+        Beliefs must be current. Raises (via :meth:`_raise_no_support`) on an all-zero message."""
+        change, zero = _sweep_parallel(self._state, opts, None, apply=False)
+        self._raise_no_support(zero)
+        return change, float(change.max()) if change.size else 0.0
 
     def _raise_no_support(self, zero_edges: np.ndarray | int) -> None:
         """Stop with a clear error when a new message was all zero (``zero_edges``: bool per edge or
@@ -878,9 +883,7 @@ class BeliefPropagation:
                 self._raise_no_support(int(zero_edge))
             if emptied:
                 st.recompute_beliefs()
-                change, zero = _sweep_parallel(st, opts, None, apply=False)  # verification pass
-                self._raise_no_support(zero)
-                residual = float(change.max()) if change.size else 0.0
+                change, residual = self._verification_pass(opts)
                 if residual < opts.tol:
                     converged, reason = True, "converged"
                     break
@@ -921,9 +924,7 @@ class BeliefPropagation:
             residual = float(diff)
             if conv:
                 st.recompute_beliefs()
-                change, zero = _sweep_parallel(st, opts, None, apply=False)  # verification pass
-                self._raise_no_support(zero)
-                residual = float(change.max()) if change.size else 0.0
+                change, residual = self._verification_pass(opts)
                 if residual < opts.tol:
                     converged, reason = True, "converged"
                     break

@@ -21,16 +21,15 @@ Files are written atomically (temporary file in the same folder, fsync, rename).
 from __future__ import annotations
 
 import importlib
-import os
-import tempfile
 import zipfile
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from semgraph.atomicio import atomic_write_bytes
 from semgraph.properties.base import PropertyModel, PropertyModelError, _REGISTRY
 
-__all__ = ["ModelFileError", "SEMGRAPH_HELPER_TYPES", "atomic_write_bytes", "read_model_file", "untrusted_types",
+__all__ = ["ModelFileError", "SEMGRAPH_HELPER_TYPES", "read_model_file", "untrusted_types",
            "write_model_file"]
 
 #: semgraph classes (not property models) that property models hold as fitted attributes.
@@ -44,31 +43,14 @@ class ModelFileError(PropertyModelError):
     """A model file cannot be read safely (corrupt, a pickle without ``allow_pickle=True``, untrusted types)."""
 
 
-def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically: temporary file in the same folder, fsync, rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-    return path
-
-
 def write_model_file(payload: Any, path: str | Path) -> Path:
     """Serialise ``payload`` (dicts, lists, strings, numbers, numpy arrays, estimators) with skops to ``path``."""
     import skops.io as sio
 
-    return atomic_write_bytes(path, sio.dumps(payload))
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(path, sio.dumps(payload))
+    return path
 
 
 def _resolve_class(name: str):

@@ -73,6 +73,14 @@ def _logistic(x: float) -> float:
     return float(0.5 * (1.0 + np.tanh(0.5 * x)))
 
 
+def _three_bands(value: float, low_edge: float, high_edge: float, width: float) -> np.ndarray:
+    """``(3,)`` soft membership of ``value`` in (below ``low_edge``, between, above ``high_edge``),
+    each edge a logistic of ``width`` (same units as ``value``)."""
+    lo = _logistic((low_edge - value) / width)
+    hi = _logistic((value - high_edge) / width)
+    return np.array([lo, max(0.0, 1.0 - lo - hi), hi])
+
+
 def soft_shape_likelihood(ratio: float, width: float = 0.08) -> np.ndarray:
     """``(3,)`` likelihood over :data:`SHAPE_CLASSES` of a measured side ratio ``short / long`` in
     ``(0, 1]``: the paper's boundaries (0.4, 0.8) as logistic edges of ``width`` (ratio units), so a
@@ -82,9 +90,7 @@ def soft_shape_likelihood(ratio: float, width: float = 0.08) -> np.ndarray:
         raise RoomGeometryError(f"side ratio short/long must lie in (0, 1], got {ratio}")
     if not width > 0:
         raise RoomGeometryError(f"soft boundary width must be positive, got {width}")
-    lo = _logistic((ELONGATED_MAX - r) / width)
-    hi = _logistic((r - SQUARE_MIN) / width)
-    return np.array([lo, max(0.0, 1.0 - lo - hi), hi])
+    return _three_bands(r, ELONGATED_MAX, SQUARE_MIN, width)
 
 
 def soft_size_likelihood(long_edge: float, width: float = 0.5) -> np.ndarray:
@@ -96,9 +102,7 @@ def soft_size_likelihood(long_edge: float, width: float = 0.5) -> np.ndarray:
         raise RoomGeometryError(f"longest edge must be a positive number of metres, got {long_edge}")
     if not width > 0:
         raise RoomGeometryError(f"soft boundary width must be positive, got {width}")
-    lo = _logistic((SMALL_MAX - v) / width)
-    hi = _logistic((v - MEDIUM_MAX) / width)
-    return np.array([lo, max(0.0, 1.0 - lo - hi), hi])
+    return _three_bands(v, SMALL_MAX, MEDIUM_MAX, width)
 
 
 @dataclass(frozen=True)

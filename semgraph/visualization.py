@@ -227,6 +227,27 @@ def spread_boxes(centres: np.ndarray, half_w: np.ndarray, up: np.ndarray, down: 
         p[:, 1] -= 0.5 * np.sum(np.where(along_y, sy * (oy / 2 + 1e-9), 0.0), axis=1)
         if it < iterations // 2:
             p[touched] += pull * (p0[touched] - p[touched])
+    else:
+        p = _stack_overlapping(p, hw, up, down)  # relaxation did not settle: guaranteed fallback
+    return p
+
+
+def _stack_overlapping(p: np.ndarray, hw: np.ndarray, up: np.ndarray, down: np.ndarray) -> np.ndarray:
+    """Place boxes bottom-up; a box overlapping one already placed moves just above it (y only), so
+    no two boxes overlap afterwards (each move is upward, so the loop ends)."""
+    p = p.copy()
+    placed: list[int] = []
+    for i in np.argsort(p[:, 1], kind="stable"):
+        moved = True
+        while moved:
+            moved = False
+            for j in placed:
+                ox = hw[i] + hw[j] - abs(p[j, 0] - p[i, 0])
+                oy = min(p[i, 1] + up[i], p[j, 1] + up[j]) - max(p[i, 1] - down[i], p[j, 1] - down[j])
+                if ox > 1e-12 and oy > 1e-12:
+                    p[i, 1] = p[j, 1] + up[j] + down[i] + 1e-9
+                    moved = True
+        placed.append(int(i))
     return p
 
 

@@ -8,8 +8,10 @@ every layer up to date.
 * :class:`LaserScan` -> registered against the recent local map and checked for loop closures
   (:class:`~semgraph.slam.scan_slam.ScanSLAM`: scan-matching and robust loop-closure factors, iSAM2
   after every scan, every pose re-read after a closure so places / doorways / placeholders anchored
-  to pose keys move with them); occupancy-grid update at the registered pose (the grid is re-ray-cast
-  from the optimised keyframe poses after a loop closure, when it is next read); the laser doorway
+  to pose keys move with them); every keyframe scan is ray-cast into a submap (a local grid of
+  ``grid_submap_keyframes`` consecutive keyframes, :mod:`semgraph.slam.submaps`); the occupancy grid is
+  composed from the submaps at their anchors' optimised poses when it is read (after a loop closure
+  only moved submaps are re-placed, bent ones re-ray-cast); the laser doorway
   detector's score; a place every ``place_spacing`` metres (anchored to the pose key); the laser
   property models (shape, size, ... -- any fitted :class:`~semgraph.properties.PropertyModel` whose
   input is the scan's geometric features), accumulated per place over viewpoints; room formation
@@ -48,6 +50,8 @@ class MapperConfig:
     place_spacing: float = 1.0
     grid_resolution: float = 0.1
     grid_bounds: tuple[float, float, float, float] | None = None  # (xmin, ymin, xmax, ymax); default +-40 m
+    #: keyframes per local grid (submap) of the occupancy grid (:mod:`semgraph.slam.submaps`)
+    grid_submap_keyframes: int = 10
     doorway_threshold: float = 0.5
     #: a scan's doorway score raises only the place the robot is at (False) or also every place within
     #: 0.5 m (True, the former behaviour, which grows doors into the rooms around them)
@@ -85,6 +89,7 @@ class SemanticMapper:
         from semgraph.slam.occupancy_grid import OccupancyGrid
         from semgraph.slam.scan_slam import ScanSLAM, ScanSLAMConfig
         from semgraph.slam.scan_update import InverseSensorModel
+        from semgraph.slam.submaps import SubmapGrid
         from semgraph.topology import PlaceTracker, RoomTracker
 
         cfg = config or MapperConfig()
@@ -98,8 +103,8 @@ class SemanticMapper:
         self.slam = ScanSLAM(cfg.slam if cfg.slam is not None else ScanSLAMConfig())
         self._dr = self.slam.poses  # current pose estimates: the same dict, refreshed in place from iSAM2
         xmin, ymin, xmax, ymax = cfg.grid_bounds or (-40.0, -40.0, 40.0, 40.0)
-        self._grid = OccupancyGrid.empty(xmax - xmin, ymax - ymin, cfg.grid_resolution, (xmin, ymin, 0.0))
-        self._grid_revision = 0
+        self._submaps = SubmapGrid(OccupancyGrid.empty(xmax - xmin, ymax - ymin, cfg.grid_resolution, (xmin, ymin, 0.0)),
+                                   keyframes_per_submap=cfg.grid_submap_keyframes)
         self.sensor_model = InverseSensorModel()
         self.tracker = PlaceTracker(spacing=cfg.place_spacing, door_threshold=cfg.doorway_threshold,
                                     spread_scores=cfg.doorway_spread)
@@ -134,15 +139,11 @@ class SemanticMapper:
 
     @property
     def grid(self):
-        """The occupancy grid, consistent with the optimised poses: after a loop closure, re-ray-cast
-        from every keyframe when some keyframe moved by more than half a cell (or 0.01 rad) since it
-        was integrated."""
-        if self._grid_revision != self.slam.revision:
-            moved, turned = self.slam.grid_moved()
-            if moved > 0.5 * self._grid.resolution or turned > 0.01:
-                self.slam.rebuild_grid(self._grid, self.sensor_model)
-            self._grid_revision = self.slam.revision
-        return self._grid
+        """The occupancy grid (:class:`~semgraph.slam.occupancy_grid.OccupancyGrid`, the same object
+        updated in place), consistent with the optimised poses: composed from the keyframe submaps at
+        their current poses (a submap whose keyframes moved by more than half a cell or 0.01 rad is
+        re-placed or re-ray-cast, :meth:`SubmapGrid.compose <semgraph.slam.submaps.SubmapGrid.compose>`)."""
+        return self._submaps.compose(self._dr)
 
     @property
     def poses(self) -> dict[int, np.ndarray]:
@@ -225,16 +226,13 @@ class SemanticMapper:
     def _laser(self, msg) -> None:
         from dataclasses import replace
 
-        from semgraph.slam.scan_update import integrate_scan
-
         ranges = np.asarray(msg.ranges, dtype=float)
         angles = np.asarray(msg.angles, dtype=float)
         self.slam.add_scan(ranges, angles, msg.max_range, msg.min_range)
         pose = self.pose()
-        if self.slam.last_is_keyframe:  # (a stale grid is re-ray-cast from all keyframes when next read)
-            integrate_scan(self._grid, pose, np.minimum(ranges, msg.max_range), angles,
-                           replace(self.sensor_model, max_range=msg.max_range))
-            self.slam.integrated[self.key] = pose.copy()
+        if self.slam.last_is_keyframe:  # into the current submap (the grid is composed when read)
+            self._submaps.add_scan(self.key, pose, np.minimum(ranges, msg.max_range), angles,
+                                   replace(self.sensor_model, max_range=msg.max_range))
         score = self._doorway_score(ranges, angles, msg.max_range)
         n_before = len(self.tracker.tmap.places())
         old_doorways = self.tracker.tmap.doorway_probabilities()

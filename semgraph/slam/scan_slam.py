@@ -25,8 +25,8 @@ integers (key 0 = the start pose, the origin of the map frame).  Per input:
 
 After every scan iSAM2 updates; :attr:`ScanSLAM.poses` (``{key: (x, y, theta)}``, metres / radians)
 is refreshed **in place**, so anything holding that dict (places anchored to keys) reads the optimised
-poses.  :attr:`ScanSLAM.revision` increases when a loop closure moved the estimate (so a grid built
-from the scans can be rebuilt, :meth:`ScanSLAM.rebuild_grid`).
+poses.  :attr:`ScanSLAM.revision` increases when a loop closure moved the estimate (a grid built
+from the keyframe scans follows the poses through :class:`~semgraph.slam.submaps.SubmapGrid`).
 """
 
 from __future__ import annotations
@@ -164,7 +164,6 @@ class ScanSLAM:
         self.last_is_keyframe = False
         self._odometry_cov: np.ndarray | None = None
         self.n_gated = 0
-        self.integrated: dict[int, np.ndarray] = {}  # keyframe key -> pose at which it entered the grid
 
     # ------------------------------------------------------------------ inputs
     def add_odometry(self, delta, covariance=None) -> int:
@@ -326,32 +325,6 @@ class ScanSLAM:
             for k in list(self.poses):
                 self.poses[k] = self.pose_graph.pose(k)
             self._since_refresh = 0
-
-    def rebuild_grid(self, grid, sensor_model) -> None:
-        """Clear ``grid`` (an :class:`~semgraph.slam.occupancy_grid.OccupancyGrid`) and ray-cast every
-        keyframe scan at its current pose estimate (``sensor_model``: an ``InverseSensorModel``;
-        its ``max_range`` is replaced by each scan's own)."""
-        from dataclasses import replace
-
-        from semgraph.slam.scan_update import integrate_scan
-
-        grid.log_odds[...] = 0.0
-        for f in self.keyframes:
-            integrate_scan(grid, self.poses[f.key], np.minimum(f.ranges, f.max_range), f.angles,
-                           replace(sensor_model, max_range=f.max_range))
-            self.integrated[f.key] = self.poses[f.key].copy()
-
-    def grid_moved(self) -> tuple[float, float]:
-        """Largest ``(metres, radians)`` any keyframe moved since it was ray-cast into the grid
-        (poses recorded in :attr:`integrated` by the caller's incremental updates and by
-        :meth:`rebuild_grid`)."""
-        if not self.integrated:
-            return 0.0, 0.0
-        keys = list(self.integrated)
-        then = np.array([self.integrated[k] for k in keys])
-        now = np.array([self.poses[k] for k in keys])
-        dth = np.abs((now[:, 2] - then[:, 2] + np.pi) % (2 * np.pi) - np.pi)
-        return float(np.hypot(*(now[:, :2] - then[:, :2]).T).max()), float(dth.max())
 
     # ------------------------------------------------------------------ outputs
     def keyframe_poses(self) -> tuple[list[int], np.ndarray]:

@@ -92,19 +92,30 @@ def scan_endpoints(pose, ranges, angles, max_range: float = np.inf, min_range: f
 
 
 def _ray_cells(grid: OccupancyGrid, origin_xy: np.ndarray, phi: np.ndarray, length: np.ndarray, step: float) -> np.ndarray:
-    """Flat indices of the in-grid cells sampled along rays from ``origin_xy`` (unique, unsorted order)."""
+    """Flat indices ``row * cols + col`` of the in-grid cells sampled along rays from ``origin_xy``
+    (unique, sorted).  The sample at distance ``t`` along beam ``phi`` is ``origin + t (cos phi, sin phi)``
+    (one cosine / sine per beam)."""
     if len(phi) == 0:
         return np.empty(0, dtype=np.int64)
     ds = grid.resolution * step
     n_samples = int(np.ceil(length.max() / ds)) + 1
     t = np.arange(n_samples) * ds  # (S,)
     mask = t[None, :] < length[:, None]  # (B, S): samples strictly before the end of each ray
-    tt = np.broadcast_to(t, mask.shape)[mask]
-    pp = np.broadcast_to(phi[:, None], mask.shape)[mask]
-    xy = np.stack([origin_xy[0] + tt * np.cos(pp), origin_xy[1] + tt * np.sin(pp)], axis=1)
+    x = (origin_xy[0] + t[None, :] * np.cos(phi)[:, None])[mask]
+    y = (origin_xy[1] + t[None, :] * np.sin(phi)[:, None])[mask]
+    return _unique_cells(grid, np.stack([x, y], axis=1))
+
+
+def _unique_cells(grid: OccupancyGrid, xy: np.ndarray) -> np.ndarray:
+    """Sorted unique flat indices of the in-grid cells holding the world points ``xy`` ``(N, 2)``."""
     rc = grid.world_to_cell(xy)
     rc = rc[grid.in_bounds(rc)]
-    return np.unique(rc[:, 0] * grid.cols + rc[:, 1])
+    flat = rc[:, 0] * grid.cols + rc[:, 1]
+    if grid.log_odds.size > 64 * max(len(flat), 1):
+        return np.unique(flat)
+    seen = np.zeros(grid.log_odds.size, dtype=bool)  # a mark per cell: cheaper than sorting for small grids
+    seen[flat] = True
+    return np.flatnonzero(seen)
 
 
 def integrate_scan(
@@ -133,9 +144,7 @@ def integrate_scan(
 
     # Occupied: endpoint cells of real hits.
     ends = np.stack([p[0] + r[hit] * np.cos(phi[hit]), p[1] + r[hit] * np.sin(phi[hit])], axis=1)
-    erc = grid.world_to_cell(ends)
-    erc = erc[grid.in_bounds(erc)]
-    occ = np.unique(erc[:, 0] * grid.cols + erc[:, 1])
+    occ = _unique_cells(grid, ends)
 
     # Free: cells along each ray, up to ``free_stop`` cells before the hit, or the clearing range.
     length = np.where(hit, r - model.free_stop * grid.resolution, model.clear_range)

@@ -179,6 +179,30 @@ def test_a_multi_place_door_connects_the_rooms_on_both_sides():
     assert rm.connected_pairs() == {frozenset({0, 1})}
 
 
+def _separating_by_removal(graph, doorways):
+    """Brute force: a chain separates when removing it alone leaves its neighbours in >= 2 components."""
+    from semgraph.topology.rooms import door_chains
+
+    keep = set()
+    for chain in door_chains(graph, doorways):
+        nbrs = {n for d in chain for n in graph.neighbors(d) if n not in chain}
+        rest = graph.subgraph([n for n in graph.nodes if n not in chain])
+        comp = {n: k for k, c in enumerate(nx.connected_components(rest)) for n in c}
+        if len({comp[n] for n in nbrs}) >= 2:
+            keep.update(chain)
+    return frozenset(keep)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(2, 30), st.floats(0.02, 0.3), st.sets(st.integers(0, 29), max_size=12), st.integers(0, 10**6))
+def test_separating_doorways_match_removing_each_chain(n, p, doorways, seed):
+    from semgraph.topology.rooms import separating_doorways
+
+    g = nx.gnp_random_graph(n, p, seed=seed)
+    g.add_edges_from((i, i + 1) for i in range(0, n - 1, 2))  # some chains, some bridges
+    assert separating_doorways(g, doorways) == _separating_by_removal(g, doorways)
+
+
 def test_only_separating_doorways_split_rooms():
     from semgraph.topology.rooms import form_rooms, separating_doorways
 

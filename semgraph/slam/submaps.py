@@ -99,7 +99,7 @@ class SubmapGrid:
         self.submaps: list[Submap] = []
         self._sum = np.zeros(template.shape)
         self._count = np.zeros(template.shape, dtype=np.int32)
-        self._dirty = False
+        self._dirty: tuple[int, int, int, int] | None = None  # global cell box changed since the last compose
         self.n_placements = 0
         self.n_rebuilds = 0
 
@@ -120,7 +120,6 @@ class SubmapGrid:
         sub.built[scan.key] = pose
         integrate_scan(sub.grid, pose, scan.ranges, scan.angles, scan.model)
         sub.changed = True
-        self._dirty = True
 
     # ------------------------------------------------------------------ output
     def compose(self, poses) -> OccupancyGrid:
@@ -143,14 +142,24 @@ class SubmapGrid:
                 if dt <= tol_t and da <= tol_a:
                     continue
             self._place(sub, target)
-        if self._dirty:
-            lo = self.grid.log_odds
-            np.clip(self._sum, self.grid.log_odds_min, self.grid.log_odds_max, out=lo)
-            observed = self._count > 0
+        if self._dirty is not None:  # refresh the cells of the re-placed submaps only
+            r0, c0, r1, c1 = self._dirty
+            sl = np.s_[r0:r1, c0:c1]
+            lo = self.grid.log_odds[sl]
+            np.clip(self._sum[sl], self.grid.log_odds_min, self.grid.log_odds_max, out=lo)
+            observed = self._count[sl] > 0
             lo[~observed] = 0.0
             lo[observed & (lo == 0.0)] = _OBSERVED_ZERO
-            self._dirty = False
+            self._dirty = None
         return self.grid
+
+    def _touch(self, r0: int, c0: int, rows: int, cols: int) -> None:
+        """Mark global cells ``[r0, r0 + rows) x [c0, c0 + cols)`` for the next output refresh."""
+        if rows <= 0 or cols <= 0:
+            return
+        box = (r0, c0, r0 + rows, c0 + cols)
+        d = self._dirty
+        self._dirty = box if d is None else (min(d[0], box[0]), min(d[1], box[1]), max(d[2], box[2]), max(d[3], box[3]))
 
     # ------------------------------------------------------------------ internals
     def _new_submap(self, anchor: int, poses: list[np.ndarray], scans: list[_Scan] | None = None) -> Submap:
@@ -212,6 +221,7 @@ class SubmapGrid:
             sl = np.s_[r0:r0 + vals.shape[0], c0:c0 + vals.shape[1]]
             self._sum[sl] -= vals
             self._count[sl] -= (vals != 0.0)
+            self._touch(r0, c0, *vals.shape)
         built = sub.built[sub.anchor]
         same = np.array_equal(anchor_pose, built)
         r0, c0, vals = self._moved(sub, np.zeros(3) if same else _relative_transform(built, anchor_pose))
@@ -219,8 +229,8 @@ class SubmapGrid:
             sl = np.s_[r0:r0 + vals.shape[0], c0:c0 + vals.shape[1]]
             self._sum[sl] += vals
             self._count[sl] += (vals != 0.0)
+            self._touch(r0, c0, *vals.shape)
         sub.placed, sub.placed_pose, sub.changed = (r0, c0, vals), np.array(anchor_pose, dtype=np.float64), False
-        self._dirty = True
         self.n_placements += 1
 
     def _moved(self, sub: Submap, transform: np.ndarray) -> tuple[int, int, np.ndarray]:

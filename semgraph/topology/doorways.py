@@ -75,6 +75,25 @@ def _sigmoid(x: np.ndarray) -> np.ndarray:
     return 0.5 * (1.0 + np.tanh(0.5 * x))
 
 
+def _wrap(x: np.ndarray) -> np.ndarray:
+    return (x + np.pi) % (2 * np.pi) - np.pi
+
+
+def _nearest_beam(bearing: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each bearing (radians), the index of the beam of ``angles`` nearest to it on the circle
+    and the absolute angular difference (binary search over the sorted, wrapped beam angles)."""
+    wrapped = _wrap(np.asarray(angles, dtype=np.float64))
+    order = np.argsort(wrapped, kind="stable")
+    sa = wrapped[order]
+    pos = np.searchsorted(sa, _wrap(bearing))
+    n = len(sa)
+    cands = np.stack([(pos - 1) % n, pos % n], axis=1)                    # neighbours, wrapping around
+    diffs = np.abs(_wrap(bearing[:, None] - sa[cands]))
+    best = np.argmin(diffs, axis=1)
+    rows = np.arange(len(bearing))
+    return order[cands[rows, best]], diffs[rows, best]
+
+
 def detect_doorway(ranges: np.ndarray, angles: np.ndarray, template: DoorwayTemplate = DoorwayTemplate(),
                    max_range: float = 30.0, min_range: float = 0.02, max_candidates: int = 300) -> DoorwayDetection:
     """Doorway score of one laser scan (see the module docstring for the template).
@@ -100,7 +119,12 @@ def detect_doorway(ranges: np.ndarray, angles: np.ndarray, template: DoorwayTemp
     # Ranges used for clearance: no-return beams (max range) count as open space.
     open_r = np.where(np.isfinite(r) & (r > min_range), np.minimum(r, max_range), max_range)
 
-    i, j = np.triu_indices(len(pts), k=1)
+    from scipy.spatial import cKDTree
+
+    # jamb pairs (i < j, in row-major order as np.triu_indices gives them) no wider than the door model
+    pairs = cKDTree(pts).query_pairs((t.max_width + 6 * soft) * (1 + 1e-9), output_type="ndarray")
+    pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))] if len(pairs) else np.zeros((0, 2), dtype=np.intp)
+    i, j = pairs[:, 0], pairs[:, 1]
     d = pts[j] - pts[i]
     w = np.hypot(d[:, 0], d[:, 1])
     keep = (w > t.min_width - 6 * soft) & (w < t.max_width + 6 * soft)
@@ -127,17 +151,17 @@ def detect_doorway(ranges: np.ndarray, angles: np.ndarray, template: DoorwayTemp
 
     # 3. clearance along +-normal, from the beam closest in bearing (within 10 degrees).
     side_scores = []
+    rel = pts[None, :, :] - mid[:, None, :]                              # (C, N, 2)
+    u = np.einsum("cnk,ck->cn", rel, u_dir)
+    v_plus = np.einsum("cnk,ck->cn", rel, n_dir)
+    half = 0.5 * w[:, None]
     for sign in (1.0, -1.0):
         bearing = np.arctan2(sign * n_dir[:, 1], sign * n_dir[:, 0])
-        diff = np.abs(np.angle(np.exp(1j * (bearing[:, None] - a[None, :]))))
-        k = np.argmin(diff, axis=1)
-        observed = diff[np.arange(len(k)), k] < np.deg2rad(10.0)
+        k, diff = _nearest_beam(bearing, a)
+        observed = diff < np.deg2rad(10.0)
         s_clear = _sigmoid((open_r[k] - t.clearance) / (2 * soft))
         # 4. widening: points in the corridor-wall boxes beyond the jamb depth on this side.
-        rel = pts[None, :, :] - mid[:, None, :]                          # (C, N, 2)
-        u = np.einsum("cnk,ck->cn", rel, u_dir)
-        v = sign * np.einsum("cnk,ck->cn", rel, n_dir)
-        half = 0.5 * w[:, None]
+        v = sign * v_plus
         in_box = (np.abs(u) > half - 0.15) & (np.abs(u) < half + t.widen_margin) & \
                  (v > t.depth) & (v < t.depth + t.band)
         s_widen = np.exp(-in_box.sum(axis=1) / 3.0)

@@ -97,7 +97,11 @@ def visible_free_cells(view: GridView, xy: np.ndarray, radius: float) -> np.ndar
     cells = view.world_to_cell(pts[mask])
     cells = cells[view.in_bounds(cells)]
     cells = cells[view.free[cells[:, 0], cells[:, 1]]]
-    return np.unique(cells, axis=0) if len(cells) else cells.reshape(0, 2)
+    if not len(cells):
+        return cells.reshape(0, 2)
+    cols = view.free.shape[1]
+    flat = np.unique(cells[:, 0] * cols + cells[:, 1])  # row-major order, as np.unique(cells, axis=0)
+    return np.stack([flat // cols, flat % cols], axis=1)
 
 
 def associated_space(view: GridView, xy: np.ndarray, place_xy: np.ndarray, view_radius: float = 3.0,

@@ -180,20 +180,21 @@ def separating_doorways(graph: nx.Graph, doorways: Iterable[int]) -> frozenset[i
     """The doorway places that really split a room: those of the door chains whose removal (that chain
     alone) leaves their neighbouring places in different connected components (the paper's rule: a
     doorway separates two regions).  A chain that can be walked around -- e.g. a false detection in a
-    corridor with a loop, or a chain at a dead end -- does not split anything and is not a door."""
-    keep: set[int] = set()
-    for chain in door_chains(graph, doorways):
-        nbrs = {n for d in chain for n in graph.neighbors(d) if n not in chain}
-        if len(nbrs) < 2:
-            continue
-        rest = graph.subgraph([n for n in graph.nodes if n not in chain])
-        comp_of = {}
-        for k, comp in enumerate(nx.connected_components(rest)):
-            for n in comp:
-                comp_of[n] = k
-        if len({comp_of[n] for n in nbrs}) >= 2:
-            keep.update(chain)
-    return frozenset(keep)
+    corridor with a loop, or a chain at a dead end -- does not split anything and is not a door.
+
+    Computed in linear time: every chain is contracted to one node (chains are connected and never
+    adjacent to each other, so contracting the others does not change what removing one disconnects);
+    a chain separates its neighbours exactly when its node is an articulation point of that graph."""
+    chains = door_chains(graph, doorways)
+    if not chains:
+        return frozenset()
+    node_of = {d: ("door", k) for k, chain in enumerate(chains) for d in chain}
+    contracted = nx.Graph()
+    contracted.add_nodes_from(node_of.get(n, n) for n in graph.nodes)
+    contracted.add_edges_from((node_of.get(a, a), node_of.get(b, b)) for a, b in graph.edges
+                              if node_of.get(a, a) != node_of.get(b, b))
+    cut = set(nx.articulation_points(contracted))
+    return frozenset(d for k, chain in enumerate(chains) if ("door", k) in cut for d in chain)
 
 
 def room_components(graph: nx.Graph, doorways: Iterable[int]) -> list[frozenset[int]]:
@@ -231,7 +232,10 @@ def doorway_respecting_graph(graph: nx.Graph, positions: Mapping[int, np.ndarray
     near = np.linalg.norm(foot - D[None], axis=2) < door_radius
     # an edge that ends in a door (any place of its chain) goes through it, it does not bypass it
     chain_of = {d: k for k, chain in enumerate(door_chains(graph, dw)) for d in chain}
-    ends = np.array([[chain_of[d] in (chain_of.get(a), chain_of.get(b)) for d in dw] for a, b in edges])
+    dchain = np.array([chain_of[d] for d in dw])
+    ca = np.array([chain_of.get(a, -1) for a, _ in edges])
+    cb = np.array([chain_of.get(b, -1) for _, b in edges])
+    ends = (dchain[None, :] == ca[:, None]) | (dchain[None, :] == cb[:, None])  # (E, Dw)
     bad = np.any(near & ~ends, axis=1)
     out.remove_edges_from([e for e, x in zip(edges, bad) if x])
     return out

@@ -5,7 +5,7 @@ ground truth; the laser scans at the places are ray-cast in the real ground-trut
 10 m, range noise), as in the protocol's training.  For each test sequence the doorway probability of
 every place comes from (a) the hand-designed laser template (`semgraph.topology.detect_doorway`, the
 mapper's fallback) and (b) the learned `DoorwayModel` of the protocol (trained on floors 4/5/7 by
-`semgraph.evaluation_protocol.train_protocol_models`); rooms are formed on the real place graph
+`semgraph.evaluation.protocol.train_protocol_models`); rooms are formed on the real place graph
 with every doorway candidate cutting it, or only separating door chains (the paper's rule,
 `separating_doorways`).  Reported per sequence: doorway precision / recall against the COLD ``DW``
 places, mapped rooms per true room, true rooms split / mapped rooms merging true rooms
@@ -66,7 +66,7 @@ def evaluate(sequence: str, door_model, *, threshold: float = 0.5, seed: int = 0
 
 
 def main(argv=None) -> int:
-    from semgraph import evaluation_protocol as ep
+    from semgraph.evaluation import protocol as ep
 
     seqs = list(argv if argv is not None else sys.argv[1:]) or list(DEFAULT_SEQUENCES)
     t0 = time.perf_counter()

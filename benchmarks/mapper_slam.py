@@ -6,7 +6,7 @@ Usage::
     nice python benchmarks/mapper_slam.py --routes floor6_cloudy_a1 --max-steps 300   # quick look
 
 SIMULATION: a simulated robot (noisy odometry, 360-degree laser ray-cast in the floor's map) drives the
-demo's tour of the bundled floor plan (``semgraph demo``: ``experiments.demo_robot``) and every recorded
+demo's tour of the bundled floor plan (``semgraph demo``: ``semgraph.evaluation.runs.demo_robot``) and every recorded
 COLD Stockholm floor-6 route (``SimulatedRobot.from_cold``).  The whole :class:`semgraph.mapper.SemanticMapper`
 (scan matching, loop closures, places, doorways, rooms, placeholders, conceptual inference) consumes the
 stream; the :class:`~semgraph.simulation.messages.GroundTruth` side channel is read only here, by the
@@ -54,7 +54,7 @@ def _between(a, b):
 
 def run_robot(robot, label: str, config=None) -> dict:
     """Drive ``robot`` through the mapper; ATE, closures and per-scan timings."""
-    from semgraph.experiments import world_bounds
+    from semgraph.evaluation.runs import world_bounds
     from semgraph.mapper import MapperConfig, SemanticMapper
     from semgraph.slam.scan_slam import compose
 
@@ -146,7 +146,7 @@ def _scores(label, rel, dr, est, slam) -> dict:
 
 def main(argv=None) -> int:
     from semgraph.datasets import cold
-    from semgraph.experiments import demo_robot
+    from semgraph.evaluation.runs import demo_robot
     from semgraph.simulation import SimulatedRobot
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

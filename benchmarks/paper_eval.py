@@ -8,7 +8,7 @@ and one sequence per Saarbrücken map (a different building).  Reported: room-ca
 room at the end of the run and over time, per-class rates, ECE, Brier, object-presence AUROC with
 each room's object observations held out, placeholder prediction vs the prior, ablations (no
 connectivity, no appearance, no objects, objects-only naive Bayes of Hwang et al., prior), time per
-inference event and per run, peak memory.  See :mod:`semgraph.evaluation_protocol`.
+inference event and per run, peak memory.  See :mod:`semgraph.evaluation.protocol`.
 
 Run (several minutes with 2 workers; the same as ``semgraph eval``)::
 

@@ -90,7 +90,7 @@ def trajectory_error(run: LogRun) -> dict:
 
 def write_log_outputs(run: LogRun, out: Path, *, figures: bool = True, seconds: float | None = None) -> str:
     """Write the files of the module docstring into ``out``; returns the report text."""
-    from semgraph.experiments import MappingRun, write_figures
+    from semgraph.viz.mapper_figures import write_mapper_figures
 
     m = run.mapper
     cmap = m.cmap
@@ -104,7 +104,7 @@ def write_log_outputs(run: LogRun, out: Path, *, figures: bool = True, seconds: 
     (out / "places.json").write_text(json.dumps({"places": places, "rooms": rooms, "placeholders": phs}, indent=1))
     files = []
     if figures:
-        files = write_figures(MappingRun(m, None, {}, {"mapping": run.seconds}, len(run.log.messages)), {}, out)
+        files = write_mapper_figures(m, {}, out)
         files.append(_trajectory_figure(run, out / "trajectory.png"))
     cpu = run.scan_cpu_ms if len(run.scan_cpu_ms) else np.zeros(1)
     report = {"log": run.log.source, "kind": run.log.kind, "scans_read": run.log.n_scans_read,

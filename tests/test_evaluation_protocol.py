@@ -1,4 +1,4 @@
-"""Tests of the paper's evaluation protocol (semgraph.evaluation_protocol) and the run / eval commands."""
+"""Tests of the paper's evaluation protocol (semgraph.evaluation.protocol) and the run / eval commands."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from semgraph import evaluation_protocol as ep
 from semgraph.cli import build_parser, main
 from semgraph.conceptual import ConceptualMap
+from semgraph.evaluation import protocol as ep
 
 
 # ------------------------------------------------------------------------------------------ synthetic maps
@@ -160,14 +160,14 @@ def test_aggregate_rejects_results_without_rooms():
 
 
 def test_part_and_curve_resampling():
-    assert ep._part("floor6_night_a2") == "A" and ep._part("floor6_base_sunny_b") == "B"
-    assert ep._part("seq3_cloudy1", "Saarbrucken") == "seq3"
-    assert ep._resample_curve([None, 0.5, 1.0], 3) == [None, 0.5, 1.0]
-    assert ep._resample_curve([], 2) == [None, None]
+    assert ep.aggregation._part("floor6_night_a2") == "A" and ep.aggregation._part("floor6_base_sunny_b") == "B"
+    assert ep.aggregation._part("seq3_cloudy1", "Saarbrucken") == "seq3"
+    assert ep.aggregation._resample_curve([None, 0.5, 1.0], 3) == [None, 0.5, 1.0]
+    assert ep.aggregation._resample_curve([], 2) == [None, None]
 
 
 def test_typical_appearances_use_the_category_row_argmax():
-    from semgraph.experiments import DEMO_FLOORPLAN
+    from semgraph.evaluation.runs import DEMO_FLOORPLAN
     from semgraph.ontology.learning import FLOORPLAN_TO_OFFICE
     from semgraph.simulation import world_from_floorplan
 
@@ -277,7 +277,7 @@ def test_eval_passes_workers_and_ray_address_to_run_batch(shared_data, tmp_path,
         return []
 
     monkeypatch.setattr(batch, "run_batch", fake_run_batch)
-    monkeypatch.setattr(ep, "load_or_train_models",
+    monkeypatch.setattr(ep.suite, "load_or_train_models",
                         lambda **kw: ep.ProtocolModels(load_ontology("office"), {}, {"n_beams": 180, "max_range_m": 10.0}))
     assert main(["eval", "--workers", "2", "--ray", "ray://head:10001", "--quiet", "-o", str(tmp_path)]) == 2
     assert seen["fn"] is ep.evaluate_sequence and seen["workers"] == 2 and seen["ray"] == "ray://head:10001"

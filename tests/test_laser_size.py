@@ -94,7 +94,7 @@ def test_gap_filling_removes_isolated_max_range_beams_from_the_area():
 
 
 def test_protocol_size_table_is_recounted_with_the_learned_classes():
-    from semgraph.evaluation_protocol import _with_size_table
+    from semgraph.evaluation.protocol.models import _with_size_table
     from semgraph.ontology import load_ontology
     from semgraph.ontology.learning import AnnotatedMap, AnnotatedRoom
 

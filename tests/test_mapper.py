@@ -9,7 +9,13 @@ import numpy as np
 import pytest
 
 from semgraph.cli import main
-from semgraph.experiments import DEMO_FLOORPLAN, demo_robot, map_world, room_ground_truth, score_run
+from semgraph.evaluation.runs import (
+    DEMO_FLOORPLAN,
+    demo_robot,
+    room_ground_truth,
+    run_mapper,
+    score_run,
+)
 from semgraph.mapper import MapperConfig, SemanticMapper
 
 
@@ -18,7 +24,7 @@ def short_run():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         robot = demo_robot(seed=1, max_steps=260)
-    return map_world(robot, MapperConfig(placeholder_every=60, room_geometry=True))
+    return run_mapper(robot, MapperConfig(placeholder_every=60, room_geometry=True))
 
 
 def test_bundled_floorplan_ships_with_its_licence():
@@ -108,13 +114,13 @@ def test_mapper_uses_a_configured_doorway_model():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         robot = demo_robot(seed=2, max_steps=60)
-    run = map_world(robot, MapperConfig(doorway_model=_AlwaysDoorway(), placeholder_every=0,
+    run = run_mapper(robot, MapperConfig(doorway_model=_AlwaysDoorway(), placeholder_every=0,
                                         separating_doorways=False))
     probs = run.mapper.tracker.tmap.doorway_probabilities()
     assert probs and min(probs.values()) >= 0.9 - 1e-9  # every place scored by the model
     assert run.mapper.rooms.room_map.doorway_places  # and they became doorway places
     # with the paper's rule a "door" that separates nothing (every place) is no door at all
-    run = map_world(demo_robot(seed=2, max_steps=60), MapperConfig(doorway_model=_AlwaysDoorway(), placeholder_every=0))
+    run = run_mapper(demo_robot(seed=2, max_steps=60), MapperConfig(doorway_model=_AlwaysDoorway(), placeholder_every=0))
     assert not run.mapper.rooms.room_map.doorway_places and len(run.mapper.rooms.room_map.rooms) == 1
 
 
@@ -139,7 +145,7 @@ def test_each_property_source_enters_the_map_once():
     shape_p, size_p = [0.7, 0.2, 0.1], [0.1, 0.3, 0.6]
     models = {"shape": _FixedLaserModel(["elongated", "rectangular", "square"], shape_p),
               "size": _FixedLaserModel(["small", "medium", "large"], size_p)}
-    run = map_world(robot, MapperConfig(laser_models=models, room_geometry=True, placeholder_every=50))
+    run = run_mapper(robot, MapperConfig(laser_models=models, room_geometry=True, placeholder_every=50))
     cmap = run.cmap
     g = cmap.graph
     names = [f.name for f in g.factors.values()]
@@ -166,5 +172,5 @@ def test_each_property_source_enters_the_map_once():
             measured += prop in room.geometry
     assert measured >= 2
     # with the room geometry off (the default) no room-level likelihood exists at all
-    off = map_world(demo_robot(seed=3, max_steps=120), MapperConfig(laser_models=models, placeholder_every=50))
+    off = run_mapper(demo_robot(seed=3, max_steps=120), MapperConfig(laser_models=models, placeholder_every=50))
     assert not any(r.geometry for r in off.cmap.rooms.values())

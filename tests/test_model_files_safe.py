@@ -88,7 +88,7 @@ def test_skops_payload_with_untrusted_type_is_refused(tmp_path):
 
 
 def test_protocol_cache_and_models_path_refuse_pickles(tmp_path, monkeypatch):
-    from semgraph import evaluation_protocol as ep
+    from semgraph.evaluation import protocol as ep
 
     marker = tmp_path / "marker"
     crafted = tmp_path / "models.pkl"
@@ -106,7 +106,7 @@ def test_protocol_cache_and_models_path_refuse_pickles(tmp_path, monkeypatch):
 
         return ep.ProtocolModels(load_ontology("office"), {}, {"stub": True})
 
-    monkeypatch.setattr(ep, "train_protocol_models", fake_train)
+    monkeypatch.setattr(ep.models, "train_protocol_models", fake_train)
     path = ep.protocol_models_cache_path(tmp_path, ontology_source="office")
     path.parent.mkdir(parents=True, exist_ok=True)
     _crafted_pickle(path, marker)
@@ -118,7 +118,7 @@ def test_protocol_cache_and_models_path_refuse_pickles(tmp_path, monkeypatch):
 
 
 def test_protocol_models_round_trip_and_cache_key(tmp_path, monkeypatch):
-    from semgraph import evaluation_protocol as ep
+    from semgraph.evaluation import protocol as ep
     from semgraph.ontology import load_ontology
     from semgraph.properties.laser_features import FEATURE_NAMES
     from semgraph.properties.shape_size import ShapeModel, SizeModel

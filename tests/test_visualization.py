@@ -11,7 +11,7 @@ from matplotlib.patches import Circle, Rectangle, Wedge
 
 from semgraph.conceptual import ConceptualMap
 from semgraph.slam.occupancy_grid import OccupancyGrid
-from semgraph.visualization import (
+from semgraph.viz.figures import (
     belief_table,
     category_colours,
     plot_belief_evolution,

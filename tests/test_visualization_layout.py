@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from semgraph.visualization import _room_colours, spread_boxes
+from semgraph.viz.figures import _room_colours, spread_boxes
 
 
 def _overlaps(p, hw, up, down):

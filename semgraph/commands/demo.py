@@ -20,7 +20,6 @@ import json
 import time
 from pathlib import Path
 
-
 #: Steps of the short tour of ``semgraph demo --quick``.
 QUICK_STEPS = 120
 
@@ -48,7 +47,13 @@ def run(args) -> int:
     import warnings
 
     from semgraph.conceptual import to_spark_dsg
-    from semgraph.experiments import demo_robot, map_world, room_ground_truth, score_run, write_figures
+    from semgraph.evaluation.runs import (
+        demo_robot,
+        room_ground_truth,
+        run_mapper,
+        score_run,
+        write_figures,
+    )
 
     t_start = time.perf_counter()
     out = Path(args.out)
@@ -60,7 +65,7 @@ def run(args) -> int:
         robot = demo_robot(args.floorplan, seed=args.seed, max_steps=max_steps)
     from semgraph.mapper import MapperConfig
 
-    result = map_world(robot, MapperConfig(placeholder_every=100, room_geometry=True), progress=not args.quiet)
+    result = run_mapper(robot, MapperConfig(placeholder_every=100, room_geometry=True), progress=not args.quiet)
     cmap = result.cmap
     scores = score_run(result)
     cmap.save(out / "semantic_map.json")

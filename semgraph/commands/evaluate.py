@@ -6,7 +6,7 @@ world (room looks, objects and detector rates from a world-model file, ``--world
 and the floor-6 sequences again in the *matched* world (drawn from the ontology under test: an upper
 bound) in parallel worker
 processes (:func:`semgraph.evaluation.run_batch`; on a Ray cluster with ``--ray ADDRESS``), scores
-them (:mod:`semgraph.evaluation_protocol`) and writes JSON, a markdown report and PNG figures to the
+them (:mod:`semgraph.evaluation.protocol`) and writes JSON, a markdown report and PNG figures to the
 output folder.  ``--quick``: one short floor-6 sequence, a small training set, no Saarbrücken (a smoke
 test; its numbers are not the committed ones).
 """
@@ -66,7 +66,7 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from semgraph.cli import CLIError
-    from semgraph.evaluation_protocol import ProtocolError, run_evaluation
+    from semgraph.evaluation.protocol import ProtocolError, run_evaluation
 
     if args.workers < 1:
         raise CLIError(f"--workers must be >= 1, got {args.workers}")

@@ -4,7 +4,7 @@ SIMULATION: a simulated robot follows a recorded COLD route in the real ground-t
 (``--world cold``) or tours an annotated floor plan (``--world floorplan --floorplan XML``); its
 odometry, laser scans, appearance classifier, object detections and optional human assertions go
 through :class:`semgraph.mapper.SemanticMapper` with the protocol's ontology and laser shape/size
-models (learned on COLD Stockholm floors 4, 5, 7; see :mod:`semgraph.evaluation_protocol`; they are
+models (learned on COLD Stockholm floors 4, 5, 7; see :mod:`semgraph.evaluation.protocol`; they are
 cached after the first run).  The output folder receives:
 
 * ``semantic_map.json`` -- the semantic map with its history, and ``ontology.yaml`` -- the ontology it
@@ -91,7 +91,7 @@ def _check(args) -> None:
 def _floorplan_robot(args, models):
     import warnings
 
-    from semgraph.experiments import DEMO_FLOORPLAN
+    from semgraph.evaluation.runs import DEMO_FLOORPLAN
     from semgraph.ontology.learning import FLOORPLAN_TO_OFFICE
     from semgraph.simulation import (
         AssertionModel,
@@ -105,7 +105,7 @@ def _floorplan_robot(args, models):
         warnings.simplefilter("ignore", UserWarning)  # portals that do not touch
         world = world_from_floorplan(str(plan), models.ontology, category_map=FLOORPLAN_TO_OFFICE, seed=args.seed)
     if args.appearance == "typical":
-        from semgraph.evaluation_protocol import typical_appearances
+        from semgraph.evaluation.protocol import typical_appearances
 
         world = typical_appearances(world, models.ontology)
     config = RobotConfig(step=0.4, n_beams=int(models.info["n_beams"]), max_range=float(models.info["max_range_m"]),
@@ -136,7 +136,7 @@ def _run_log(args) -> int:
 def run(args) -> int:
     if getattr(args, "log", None):
         return _run_log(args)
-    from semgraph import evaluation_protocol as ep
+    from semgraph.evaluation import protocol as ep
     from semgraph.ontology import save_ontology
 
     _check(args)

@@ -1,0 +1,116 @@
+"""Ablations of the final map (point 4 of the protocol): the same rooms and evidence re-inferred with one
+component removed, the objects-only naive Bayes baseline, and object presence with the room's object
+observations held out (point 5)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from semgraph.conceptual import ConceptualMap
+from semgraph.evaluation.naive_bayes import BernoulliRoomClassifier
+
+
+def rebuild_map(cmap, *, connectivity: bool = True, properties: Sequence[str] | None = None, objects: bool = True,
+                assertions: bool = True, skip_objects_of: Sequence[str] = (), category_prior: str | None = None,
+                ontology=None):
+    """A fresh :class:`~semgraph.conceptual.ConceptualMap` over ``cmap``'s ontology with the same rooms,
+    places and evidence, minus what is switched off: room connections (``connectivity=False``:
+    independent rooms), place property observations not in ``properties`` (None: all), object
+    observations (all, or those of the rooms in ``skip_objects_of``), human assertions.  ``category_prior``
+    ("ontology" / "uniform", default: as ``cmap``) and ``ontology`` (same categories, e.g. another
+    connectivity table) swap the room prior factor or the tables.  Not yet inferred."""
+    new = ConceptualMap(ontology if ontology is not None else cmap.ontology, max_count=cmap.max_count,
+                        change_threshold=cmap.change_threshold,
+                        placeholder_space_scale=cmap.placeholder_space_scale, objects=list(cmap.objects),
+                        bp_options=cmap.bp_options,
+                        category_prior=category_prior or getattr(cmap, "category_prior", "ontology"))
+    keep = None if properties is None else set(properties)
+    for r, room in cmap.rooms.items():
+        new.add_room(r, places=list(room.places))
+        for prop, vec in room.geometry.items():
+            if keep is None or prop in keep:
+                new.set_room_geometry(r, prop, vec)
+    for p, pl in cmap.places.items():
+        if p not in new.places:
+            new.add_place(p, pl.room)
+        for prop, vec in pl.properties.items():
+            if keep is None or prop in keep:
+                new.set_place_property(p, prop, vec, force=True)
+    if connectivity:
+        for c in sorted(cmap.connections, key=sorted):
+            new.connect_rooms(*sorted(c))
+    if objects:
+        skip = set(skip_objects_of)
+        for (room, obj), ob in cmap.object_observations.items():
+            if room not in skip:
+                new.observe_objects(room, obj, ob.detected)
+    if assertions:
+        for a in cmap.assertions.values():
+            if a.kind == "category":
+                new.assert_category(a.room, a.value)
+            elif a.kind == "object":
+                new.assert_objects(a.room, a.target, a.value)
+            else:
+                new.assert_property(a.room, a.target, a.value)
+    for ph in cmap.placeholders.values():
+        new.set_placeholder(ph.id, ph.room, ph.doorway, ph.associated_space)
+    return new
+
+
+def naive_bayes_proba(cmap, rooms: Sequence[str], *, use_detector: bool = True) -> np.ndarray:
+    """``(len(rooms), n_categories)`` posterior of the objects-only multivariate-Bernoulli naive Bayes
+    (Hwang et al.) from the map's object observations: detected > 0 = present, 0 = searched and
+    absent, unsearched = unknown (its factor left out).  Columns in ``cmap.categories`` order."""
+    nb = BernoulliRoomClassifier.from_ontology(cmap.ontology, objects=list(cmap.objects), use_detector=use_detector)
+    obs = [{o: cmap.object_observations[(r, o)].detected for o in cmap.objects if (r, o) in cmap.object_observations}
+           for r in rooms]
+    P = nb.predict_proba_objects(obs, missing="unknown")
+    order = [list(nb.classes_).index(c) for c in cmap.categories]
+    return P[:, order]
+
+
+def _category_matrix(cmap, rooms: Sequence[str]) -> np.ndarray:
+    cmap.infer()
+    return np.array([cmap.category(r).probabilities for r in rooms], dtype=float).reshape(len(rooms), -1)
+
+
+def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None) -> dict[str, np.ndarray]:
+    """Category posteriors of every :data:`ABLATIONS` variant for ``rooms`` (same column order).
+    ``joint_ontology``: the ontology with the former joint-distribution phi_rc (default: the map's own)."""
+    props_no_app = [p for p in cmap.properties if p != "appearance"]
+    out = {"full": _category_matrix(cmap, rooms),
+           "no_connectivity": _category_matrix(rebuild_map(cmap, connectivity=False), rooms),
+           "uniform_prior": _category_matrix(rebuild_map(cmap, category_prior="uniform"), rooms),
+           "joint_connectivity": _category_matrix(rebuild_map(cmap, ontology=joint_ontology), rooms),
+           "no_appearance": _category_matrix(rebuild_map(cmap, properties=props_no_app), rooms),
+           "no_objects": _category_matrix(rebuild_map(cmap, objects=False), rooms),
+           "objects_naive_bayes": naive_bayes_proba(cmap, rooms)}
+    prior = np.asarray(cmap.ontology.category_prior(), dtype=float)
+    out["prior"] = np.tile(prior / prior.sum(), (len(rooms), 1))
+    return out
+
+
+def object_presence_holdout(cmap, rooms: Sequence[str], true_counts: Mapping[str, Mapping[str, int]]) -> list[dict]:
+    """Per scored room and object class: hide the room's object observations, re-infer, and return
+    ``{"room", "object", "present", "p_map", "p_prior", "observed"}`` (``present``: the true room holds
+    at least one; ``p_prior``: P(present) under the category prior alone)."""
+    onto = cmap.ontology
+    prior = np.asarray(onto.category_prior(), dtype=float)
+    prior = prior / prior.sum()
+    p_prior = {o: float(prior @ np.asarray(onto.object_probability(o), dtype=float)) for o in cmap.objects}
+    out = []
+    for room in rooms:
+        held = {o: cmap.object_observations[(room, o)].detected for o in cmap.objects if (room, o) in cmap.object_observations}
+        for o in held:
+            cmap.forget_objects(room, o)
+        cmap.infer(record=False)
+        for o in cmap.objects:
+            out.append({"room": room, "object": o, "present": int(true_counts[room].get(o, 0) > 0),
+                        "p_map": cmap.object_presence(room, o), "p_prior": p_prior[o], "observed": o in held})
+        for o, d in held.items():
+            cmap.observe_objects(room, o, d)
+    if rooms:
+        cmap.infer(record=False)
+    return out

@@ -1,0 +1,305 @@
+"""The protocol's knowledge and models (ontology, laser shape/size, doorway detector) learned from the
+training floors, and their file cache (skops files keyed on arguments, code and data; never unpickled)."""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from semgraph.config import PACKAGE_DIR, data_root
+from semgraph.datasets import cold
+from semgraph.evaluation.protocol.settings import (
+    DEFAULT_WORLD_MODEL,
+    TRAIN_BUILDING,
+    TRAIN_FLOORS,
+    WORLDS,
+    ProtocolError,
+)
+from semgraph.evaluation.protocol.worlds import _train_sequences, training_world_rooms
+from semgraph.ontology import load_ontology, ontology_from_dict, ontology_to_dict
+from semgraph.ontology.learning import (
+    COLD_TO_OFFICE,
+    UnmappedCategoryError,
+    annotated_maps_from_cold,
+    cold_category,
+    learn_appearance_objects,
+    learn_ontology,
+    select_connectivity_alpha,
+)
+from semgraph.ontology.schema import PropertySpec
+from semgraph.properties.base import PropertyModelError
+from semgraph.properties.doorway import DoorwayModel
+from semgraph.properties.laser_features import scan_features
+from semgraph.properties.laser_size import SizeClasses
+from semgraph.properties.model_io import (
+    ModelFileError,
+    read_model_file,
+    write_model_file,
+)
+from semgraph.properties.room_geometry import cold_laser_samples
+from semgraph.properties.shape_size import ShapeModel, SizeModel
+from semgraph.simulation.world_model import load_world_model
+
+
+@dataclass
+class ProtocolModels:
+    """Knowledge and property models of one protocol: ``ontology`` (an
+    :class:`~semgraph.ontology.Ontology`), ``laser_models`` ``{"shape": model, "size": model}``
+    (fitted, scikit-learn protocol on laser features), ``info`` (how they were made, JSON-ready)."""
+
+    ontology: Any
+    laser_models: dict[str, Any]
+    info: dict[str, Any] = field(default_factory=dict)
+    #: learned P(doorway | scan) (:class:`~semgraph.properties.DoorwayModel`), the mapper's door detector
+    doorway_model: Any = None
+    #: the same ontology with the former joint-distribution connectivity (for the comparison ablation)
+    joint_connectivity: Any = None
+
+
+def train_protocol_models(
+    building: str = TRAIN_BUILDING,
+    floors: Sequence[str] = TRAIN_FLOORS,
+    *,
+    ontology_source: str = "learned",
+    classifier: str = "svm",
+    max_places_per_sequence: int | None = 40,
+    n_beams: int = 180,
+    max_range: float = 10.0,
+    seed: int = 0,
+    world: str = "independent",
+    world_model: str = DEFAULT_WORLD_MODEL,
+    size_classes: str = "paper",
+    doorway_model: bool = True,
+    progress: bool = False,
+) -> ProtocolModels:
+    """Ontology and laser shape/size models from the COLD ``floors`` of ``building``.
+
+    ``ontology_source``: ``"learned"`` (learn_ontology on the floors with ``office`` as base) or
+    ``"office"`` (the bundled ontology unchanged).  ``classifier``: ``"rf"``, ``"svm"`` or ``"gbt"``
+    (default ``svm``, the paper's; ``rf`` scores a little higher in ``benchmarks/laser_properties.py`` but
+    its per-scan prediction is ten times slower, which dominates a mapping run).
+    ``max_places_per_sequence`` subsamples training places (None: all).  ``n_beams`` / ``max_range``
+    (metres) must match the test robot's laser.  ``world``: ``"independent"`` (the default) also learns
+    the ontology's appearance table and object rates from the training floors' rooms as the world model
+    ``world_model`` makes them (:func:`training_world_rooms`; with ``ontology_source="learned"``), so the
+    ontology under test knows the world only through its training floors; ``"matched"`` keeps the base
+    ontology's appearance and object tables (the world is then drawn from them at test time).
+    ``doorway_model``: also fit the learned doorway classifier (:class:`~semgraph.properties.DoorwayModel`,
+    on all places with the COLD ``DW`` label) that the mapper then uses as its door detector.  The
+    connectivity pseudo-count is chosen by leave-one-floor-out over the training floors
+    (:func:`~semgraph.ontology.learning.select_connectivity_alpha`).
+    """
+    if ontology_source not in ("learned", "office"):
+        raise ProtocolError(f"ontology_source must be 'learned' or 'office', got {ontology_source!r}")
+    if world not in WORLDS:
+        raise ProtocolError(f"world must be one of {WORLDS}, got {world!r}")
+    t0 = time.perf_counter()
+    office = load_ontology("office")
+    conn_info: dict[str, Any] = {}
+    joint = None
+    if ontology_source == "learned":
+        maps = annotated_maps_from_cold(building, floors=list(floors))
+        try:  # every COLD code of the training floors is mapped or documented as uncategorised
+            for m in maps:
+                for rid, r in m.rooms.items():
+                    cold_category(r.category, f"COLD {building} {m.name} room {rid}")
+        except UnmappedCategoryError as exc:
+            raise ProtocolError(str(exc)) from None
+        oname = "office_cold457" if (building, tuple(floors)) == (TRAIN_BUILDING, TRAIN_FLOORS) else \
+            f"office_cold_{str(building).lower()}"
+        if len(maps) >= 2:
+            alpha, scores = select_connectivity_alpha(maps, COLD_TO_OFFICE, office.category_names)
+            conn_info = {"model": "pmi", "alpha": alpha,
+                         "selected_by": "leave-one-floor-out held-out log P(neighbour category)",
+                         "heldout_loglik": {str(a): v for a, v in scores.items()}}
+        else:
+            alpha = 0.1
+            conn_info = {"model": "pmi", "alpha": alpha, "selected_by": "default (one training map: no held-out floor)"}
+        desc = (f"office ontology with connectivity, priors and shape/size/doorway tables learned on COLD "
+                f"{building} {', '.join(floors)}")
+        onto = learn_ontology(maps, category_map=COLD_TO_OFFICE, base=office, name=oname,
+                              description=desc, connectivity_alpha=alpha)
+        joint = learn_ontology(maps, category_map=COLD_TO_OFFICE, base=office, name=oname + "_joint",
+                               description=desc + " (joint-distribution connectivity, alpha 1)",
+                               connectivity_model="joint", connectivity_alpha=1.0)
+        if world == "independent":
+            rooms = training_world_rooms(building, floors, world_model, seed=seed)
+            src = (f"world model {world_model} on COLD {building} {', '.join(floors)} "
+                   f"(one draw per training room, seed {seed})")
+            onto = learn_appearance_objects(onto, rooms, name=onto.name, source=src)
+            joint = learn_appearance_objects(joint, rooms, name=joint.name, source=src)
+    else:
+        onto = office
+    t_onto = time.perf_counter() - t0
+    seqs = _train_sequences(building, floors)
+    samples = cold_laser_samples(seqs, building=building, n_beams=n_beams, max_range=max_range,
+                                 max_places_per_sequence=max_places_per_sequence, rng=seed, progress=progress)
+    X = scan_features(samples.ranges, samples.angles, samples.max_range)
+    mask = samples.has_room_label
+    size_labels = samples.size
+    size_info = {"rule": "paper", "description": "longest edge of the fitted rectangle: small < 3 m <= medium < 5 m <= large"}
+    if size_classes not in ("paper", "learned"):
+        raise ProtocolError(f"size_classes must be 'paper' or 'learned', got {size_classes!r}")
+    if size_classes == "learned" and ontology_source == "learned":
+        sc, areas = _learned_size_classes(building, floors)
+        size_labels = np.array([sc.label(areas[(f, r)]) if lab else "" for f, r, lab in
+                                zip(samples.floor, samples.room, samples.size)])
+        onto = _with_size_table(onto, maps, sc)
+        size_info = {"rule": "learned", "thresholds_m2": list(sc.thresholds), "description": sc.source}
+    models: dict[str, Any] = {}
+    with threadpool_limits(1):
+        for prop, cls in (("shape", ShapeModel), ("size", SizeModel)):
+            y = (size_labels if prop == "size" else samples.shape)[mask]
+            models[prop] = cls(classifier=classifier, cv=3, random_state=seed).fit(X[mask], y, groups=samples.room[mask])
+        door = None
+        if doorway_model:
+            door = DoorwayModel(classifier=classifier, cv=3, random_state=seed).fit(X, samples.doorway,
+                                                                                    groups=samples.room)
+    info = {
+        "building": building,
+        "floors": list(floors),
+        "ontology_source": ontology_source,
+        "ontology": onto.name,
+        "classifier": classifier,
+        "train_sequences": len(seqs),
+        "train_scans": int(mask.sum()),
+        "doorway_model": None if door is None else {"train_scans": len(samples), "doorways": int(samples.doorway.sum()),
+                                                    "classifier": classifier},
+        "connectivity": conn_info,
+        "max_places_per_sequence": max_places_per_sequence,
+        "n_beams": n_beams,
+        "max_range_m": max_range,
+        "world": world,
+        "world_model": world_model if world == "independent" else None,
+        "size_classes": size_info,
+        "seconds": {"ontology": t_onto, "total": time.perf_counter() - t0},
+    }
+    return ProtocolModels(onto, models, info, doorway_model=door, joint_connectivity=joint)
+
+
+#: bump when what :func:`train_protocol_models` produces changes (old cache entries are then not used)
+_MODELS_VERSION = 2
+
+
+def _learned_size_classes(building: str, floors: Sequence[str]):
+    """``(SizeClasses, {(map key, room id): area m²})`` from the training maps' room outlines."""
+    areas = {}
+    for f in floors:
+        key = cold.groundtruth_key(building, f)
+        for r in cold.load_groundtruth(building, key, load_image=False).rooms.values():
+            areas[(key, r.id)] = r.area
+    sc = SizeClasses.learn([a for (k, rid), a in areas.items() if rid.split("-")[1] not in ("DW", "UN")],
+                           source=f"natural breaks of the room areas of COLD {building} {', '.join(floors)}")
+    return sc, areas
+
+
+def _with_size_table(onto, maps, sc, alpha: float = 1.0):
+    """``onto`` with P(size | category) recounted from the annotated rooms with the classes ``sc``
+    (``(count + alpha) / (n + 3 alpha)`` per category; default row from the pooled counts)."""
+
+    vals = list(onto.property_values("size"))
+    counts: dict[str, np.ndarray] = {}
+    for m in maps:
+        for r in m.rooms.values():
+            cat = cold_category(r.category)
+            if cat is None or r.polygon is None or len(r.polygon) < 3:
+                continue
+            x, y = np.asarray(r.polygon, dtype=float).T
+            area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+            counts.setdefault(cat, np.zeros(len(vals)))[vals.index(sc.label(area))] += 1
+
+    def row(c):
+        p = (c + alpha) / (c.sum() + alpha * len(vals))
+        return {v: round(float(q), 6) for v, q in zip(vals, p)}
+
+    out = copy.deepcopy(onto)
+    pooled = sum(counts.values()) if counts else np.zeros(len(vals))
+    out.properties["size"] = PropertySpec("size", vals, row(pooled), {c: row(v) for c, v in counts.items()},
+                                          description=f"learned size classes (floor area < {sc.thresholds[0]:.1f} m² "
+                                                      f"small, < {sc.thresholds[1]:.1f} m² medium, else large; "
+                                                      f"{sc.source}); (count + {alpha:g}) / row total")
+    out.clear_cache()
+    return out.validate()
+
+
+def _cache_dir() -> Path:
+    return Path(os.environ.get("SEMGRAPH_CACHE", Path.home() / ".cache" / "semgraph"))
+
+
+#: ``format`` tag of a saved :class:`ProtocolModels` file.
+MODELS_FORMAT = "semgraph-protocol-models"
+
+
+def _tree_digest(root: Path, patterns: Sequence[str]) -> str:
+    """sha256 over the relative names and contents of the files under ``root`` matching ``patterns``."""
+    h = hashlib.sha256()
+    if root.is_dir():
+        files = sorted({f for pat in patterns for f in root.rglob(pat) if f.is_file() and "__pycache__" not in f.parts})
+        for f in files:
+            h.update(str(f.relative_to(root)).encode() + b"\0")
+            h.update(hashlib.sha256(f.read_bytes()).digest())
+    return h.hexdigest()
+
+
+def protocol_models_cache_path(cache: str | Path | None = None, **kwargs) -> Path:
+    """Cache file of :func:`load_or_train_models` for ``kwargs``: keyed on the arguments, the semgraph source
+    code (every ``.py`` file and bundled ontology) and the training data (the COLD folder of the data root),
+    so a code or data change never reuses stale models."""
+    root = data_root()
+    keyed = {k: v for k, v in kwargs.items() if k != "progress"}
+    if keyed.get("world", "independent") == "independent":  # the world model's content is part of the key
+        wm_path = Path(load_world_model(keyed.get("world_model", DEFAULT_WORLD_MODEL)).path)
+        keyed["world_model_sha1"] = hashlib.sha1(wm_path.read_bytes()).hexdigest()
+    keyed["__version__"] = _MODELS_VERSION
+    key = hashlib.sha256(json.dumps({
+        "args": sorted(keyed.items()),
+        "code": _tree_digest(PACKAGE_DIR, ("*.py", "*.yaml")),
+        "data": _tree_digest(root / "cold", ("*",)) if root is not None else None,
+    }, default=str).encode()).hexdigest()[:16]
+    folder = Path(cache) if cache is not None else _cache_dir()
+    return folder / f"protocol_models_{key}.skops"
+
+
+def save_protocol_models(models: ProtocolModels, path: str | Path) -> Path:
+    """Write ``models`` as a skops file (ontology as its YAML data in JSON, estimators as arrays; atomic)."""
+    payload = {"format": MODELS_FORMAT, "version": 1, "ontology_json": json.dumps(ontology_to_dict(models.ontology)),
+               "laser_models": dict(models.laser_models), "info_json": json.dumps(models.info, default=str)}
+    return write_model_file(payload, path)
+
+
+def load_protocol_models(path: str | Path, *, trusted: Sequence[str] = (), allow_pickle: bool = False) -> ProtocolModels:
+    """Read a file of :func:`save_protocol_models`; never runs code from the file (only trusted types are
+    built, see :mod:`semgraph.properties.model_io`).  ``allow_pickle=True`` also reads a pickled
+    :class:`ProtocolModels` -- only for a file you made yourself."""
+    obj = read_model_file(path, trusted=trusted, allow_pickle=allow_pickle)
+    if allow_pickle and isinstance(obj, ProtocolModels):
+        return obj
+    if not isinstance(obj, dict) or obj.get("format") != MODELS_FORMAT or obj.get("version") != 1:
+        raise ModelFileError(f"{path}: not a semgraph protocol-models file (format {MODELS_FORMAT!r} version 1)")
+    onto = ontology_from_dict(json.loads(obj["ontology_json"]))
+    return ProtocolModels(onto, dict(obj["laser_models"]), json.loads(obj["info_json"]))
+
+
+def load_or_train_models(cache: str | Path | None = None, **kwargs) -> ProtocolModels:
+    """:func:`train_protocol_models` with a file cache (``cache``: a folder; default ``$SEMGRAPH_CACHE`` or
+    ``~/.cache/semgraph``) keyed by :func:`protocol_models_cache_path`.  Cache files are skops files read
+    with a trusted-types list, so a crafted file there cannot run code; an unreadable entry is retrained."""
+    path = protocol_models_cache_path(cache, **kwargs)
+    if path.exists():
+        try:
+            return load_protocol_models(path)
+        except (OSError, PropertyModelError, ValueError, KeyError):
+            pass  # a truncated, foreign or untrusted cache entry: retrain below and replace it
+    models = train_protocol_models(**kwargs)
+    save_protocol_models(models, path)
+    return models

@@ -1,0 +1,228 @@
+"""The protocol's results file: markdown tables, compact JSON and the history of earlier figures."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from semgraph.evaluation.protocol.settings import PAPER_FLOOR6
+
+
+def _pct(v) -> str:
+    return "–" if v is None else f"{100 * v:.1f} %"
+
+
+def _num(v, fmt="{:.3f}") -> str:
+    return "–" if v is None else fmt.format(v)
+
+
+def report_markdown(report: Mapping[str, Any]) -> str:
+    """Markdown tables of a :func:`aggregate`-style report with ``"tests"`` ``{name: aggregate}``."""
+    lines = ["# Paper evaluation protocol (Pronobis & Jensfelt, ICRA 2012) on COLD", "",
+             "SIMULATION: real COLD maps, room outlines and recorded routes; simulated odometry, laser, appearance "
+             "classifier, objects and detections. " + report.get("command_note", ""), ""]
+    worlds = report.get("worlds") or {}
+    if worlds:
+        head = [n for n, w in worlds.items() if w == "independent"]
+        up = [n for n, w in worlds.items() if w == "matched"]
+        lines += ["**Headline: the independent world** (" + ", ".join(head) + "): room looks, objects and detector "
+                  "rates come from a world-model file that is not the ontology under test, and the ontology is learned "
+                  "from the training floors only."
+                  + (" **Upper bound, not a result:** " + ", ".join(up) + " -- the matched world, drawn from the "
+                     "ontology under test itself (typical appearance per category, its object rates and detector "
+                     "model), so it partly measures the ontology agreeing with itself." if up else ""), ""]
+    inputs = report.get("inputs") or {}
+    if inputs:
+        lines += ["| input | real or simulated, and from what |", "|---|---|"]
+        lines += [f"| {k} | {v} |" for k, v in inputs.items()]
+        lines.append("")
+    m = report.get("models", {})
+    if m:
+        lines += [f"Knowledge and models: ontology `{m.get('ontology')}` ({m.get('ontology_source')}: learned tables "
+                  f"from COLD {m.get('building')} {', '.join(m.get('floors', []))} on top of `office`), laser shape/size "
+                  f"`{m.get('classifier')}` models on {m.get('train_scans')} simulated scans of {m.get('train_sequences')} "
+                  f"training sequences ({m.get('n_beams')} beams, {m.get('max_range_m')} m).", ""]
+    lines.append(f"Paper (floor 6): {PAPER_FLOOR6}.")
+    lines += ["", "How rooms are scored: a *mapped room* (the pipeline's own segmentation, so the corridor comes out in "
+              "several pieces) gets the category of the true room most of its places lie in; *true rooms* are judged "
+              "by the mapped room holding most of their places. Ablations re-infer the final map of each run with one "
+              "component removed, so every variant is scored on the same rooms.", "",
+              "Caveats: COLD has no object or appearance labels, so the independent world's looks and object "
+              "counts are a hand-set world model (see its provenance), and the ontology learns them from that world's "
+              "training floors; the laser models see simulated scans of the ground-truth maps; the room segmentation "
+              "comes from the simulated run (doorway detection on the laser), not from the COLD annotation.", ""]
+    for name, agg in report["tests"].items():
+        kind = worlds.get(name)
+        tag = {"independent": " -- independent world (headline)", "matched": " -- UPPER BOUND (world drawn from the ontology under test)"}.get(kind, "")
+        lines += [f"## {name}{tag}", "", f"{agg['sequences']} sequences, {agg['rooms_scored']} scored mapped rooms.", ""]
+        if "A" in agg["parts"] or "B" in agg["parts"]:
+            bits = [f"part {p}: {s['true_rooms_correct']} / {s['true_rooms']} true rooms correct over {s['sequences']} "
+                    f"sequences, every true room correct in {s['sequences_all_true_rooms_correct']} of them"
+                    for p, s in agg["parts"].items()]
+            lines += ["**Against the paper** (which classified every room of part A and all but one of part B): "
+                      + "; ".join(bits) + ".", ""]
+        rl = agg.get("room_level") or {}
+        if rl:
+            ceil_note = ("Bayes ceiling = accuracy of the Bayes classifier that sees everything the simulated world "
+                         "generated for the room (its true object counts, its appearance value, its outline's "
+                         "shape/size), perfectly, under the ontology's model: a true ceiling in the matched world "
+                         "(drawn from that model); in the independent world the ontology's own reference")
+            lines += ["### Room categories at the end of each run", "",
+                      "| measure | value | Bayes ceiling |", "|---|---|---|",
+                      f"| mapped rooms right | {_pct(agg['variants']['full']['accuracy'])} | {_pct(rl['mapped_room_ceiling_accuracy'])} |",
+                      f"| places right (category of their mapped room) | {_pct(rl['place_accuracy'])} | – |",
+                      f"| visited true rooms right ({rl['visited_true_rooms']}; judged by the mapped room holding most of "
+                      f"their places, unmapped = wrong) | {_pct(rl['visited_true_room_accuracy'])} | {_pct(rl['visited_ceiling_accuracy'])} |",
+                      f"| mapped rooms per true room | {_num(rl['mapped_rooms_per_true_room'], '{:.2f}')} | – |",
+                      f"| true rooms split in several mapped rooms / mapped rooms merging true rooms | "
+                      f"{rl['over_segmented_true_rooms']} / {rl['under_segmented_mapped_rooms']} | – |", "",
+                      ceil_note + ".", ""]
+            for part, pr in rl["per_true_room"].items():
+                cells = "; ".join(f"{tr} ({v['category']}) {v['correct']}/{v['runs']}" for tr, v in pr["rooms"].items())
+                lines += [f"**Per true room over runs, part {part}** ({pr['right_in_at_least_80pc_of_runs']} of "
+                          f"{pr['true_rooms']} rooms right in at least 80 % of the runs; Bayes ceiling "
+                          f"{pr['ceiling_right_in_at_least_80pc_of_runs']}): {cells}.", ""]
+        lines += ["### Ablations (final maps; all variants on the same rooms)", "",
+                  "| variant | accuracy | class-averaged rate | ECE | Brier | log loss |", "|---|---|---|---|---|---|"]
+        for v, s in agg["variants"].items():
+            lines.append(f"| {v} | {_pct(s['accuracy'])} | {_pct(s['class_averaged_rate'])} | {_num(s['ece'])} | "
+                         f"{_num(s['brier'])} | {_num(s['log_loss'])} |")
+        lines += ["", "### Per-class rates (full chain graph)", "", "| category | rate |", "|---|---|"]
+        for c, r in agg["variants"]["full"]["per_class_rates"].items():
+            if r is not None:
+                lines.append(f"| {c} | {_pct(r)} |")
+        lines += ["", "### Per sequence (full chain graph)", "",
+                  "| sequence | part | mapped rooms scored | accuracy | visited true rooms right (ceiling) | wrong visited true rooms | "
+                  "mapped per true room | over- / under-segmented | places right | no connectivity | objects NB |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+        for p in agg["per_sequence"]:
+            if "visited_true_rooms" in p:
+                vis = (f"{p['visited_true_rooms_correct']} / {p['visited_true_rooms']} ({p['visited_ceiling_correct']})",
+                       "; ".join(p["wrong_visited_true_rooms"]) or "–", _num(p["mapped_per_true"], "{:.2f}"),
+                       f"{p['over_segmented']} / {p['under_segmented']}",
+                       _pct(p["places_correct"] / p["places_scored"] if p["places_scored"] else None))
+            else:
+                vis = (f"{p['true_rooms_correct']} / {p['true_rooms']}", "; ".join(p["wrong_true_rooms"]) or "–", "–", "–", "–")
+            lines.append(f"| {p['sequence']} | {p['part']} | {p['rooms_scored']} | {_pct(p['accuracy'])} | " + " | ".join(vis)
+                         + f" | {_pct(p.get('accuracy_no_connectivity'))} | {_pct(p.get('accuracy_objects_naive_bayes'))} |")
+        lines += ["", "| part | sequences | mapped-room accuracy | true rooms correct | sequences with every true room correct |",
+                  "|---|---|---|---|---|"]
+        for part, s in agg["parts"].items():
+            lines.append(f"| {part} | {s['sequences']} | {_pct(s['mapped_room_accuracy'])} | {s['true_rooms_correct']} / "
+                         f"{s['true_rooms']} | {s['sequences_all_true_rooms_correct']} / {s['sequences']} |")
+        t = agg["accuracy_over_time"]
+        lines += ["", "### Accuracy over time (mean over sequences; x = fraction of the run's inference events)", "",
+                  "| " + " | ".join(f"{x:.1f}" for x in t["fraction_of_events"]) + " |",
+                  "|" + "---|" * len(t["fraction_of_events"]),
+                  "| " + " | ".join(_pct(v) for v in t["mean_accuracy"]) + " |"]
+        o = agg["object_presence"]
+        if o.get("n"):
+            lines += ["", "### Object presence (room's object observations held out)", "",
+                      f"{o['n']} (room, object) pairs, {o['n_present']} present. AUROC chain graph {_num(o['auroc_map'])} vs "
+                      f"prior only {_num(o['auroc_prior'])}; Brier {_num(o['brier_map'])} vs {_num(o['brier_prior'])}.", "",
+                      "| object | pairs | present | AUROC map | AUROC prior |", "|---|---|---|---|---|"]
+            for obj, s in o["per_object"].items():
+                lines.append(f"| {obj} | {s['n']} | {s['n_present']} | {_num(s['auroc_map'])} | {_num(s['auroc_prior'])} |")
+        ph = agg["placeholders"]
+        lines += ["", "### Placeholder prediction (map truncated where the robot enters a new room)", ""]
+        if ph.get("with_placeholder"):
+            lines += [f"{ph['with_placeholder']} of {ph['probes']} frontier crossings had a placeholder within 3 m of the "
+                      "robot's position 1 m later.", "",
+                      "| predictor | top-1 accuracy | mean P(true) | log loss | Brier |", "|---|---|---|---|---|",
+                      f"| chain graph | {_pct(ph['accuracy_map'])} | {_num(ph['p_true_mean_map'])} | {_num(ph['log_loss_map'])} | {_num(ph['brier_map'])} |",
+                      f"| prior only | {_pct(ph['accuracy_prior'])} | {_num(ph['p_true_mean_prior'])} | {_num(ph['log_loss_prior'])} | {_num(ph['brier_prior'])} |"]
+        else:
+            lines.append(f"no frontier crossing had a placeholder nearby ({ph.get('probes', 0)} probes).")
+        s = agg["speed"]
+        lines += ["", "### Speed", "",
+                  f"Mean per run: {_num(s['steps_mean'], '{:.0f}')} steps, {_num(s['inference_events_mean'], '{:.0f}')} "
+                  f"inference events, {_num(s['run_s_mean'], '{:.1f}')} s for the whole run (simulation + mapping). "
+                  f"Inference event: mean {_num(s['inference_ms_mean'], '{:.2f}')} ms, median "
+                  f"{_num(s['inference_ms_median'], '{:.2f}')} ms, p95 {_num(s['inference_ms_p95'], '{:.2f}')} ms, max "
+                  f"{_num(s['inference_ms_max'], '{:.1f}')} ms. Peak resident memory of a worker process "
+                  f"{_num(s['peak_rss_mb_max'], '{:.0f}')} MB.", ""]
+    hist = report.get("history") or []
+    if hist:
+        lines += ["## History (earlier figures of this file and why they changed)", ""]
+        for i, h in enumerate(reversed(hist)):
+            lines.append(f"* **Earlier run {len(hist) - i}** (`{h.get('command')}`) -- superseded because: "
+                         f"{h.get('superseded_because')}")
+            for name, row in (h.get("headline") or {}).items():
+                bits = ", ".join(f"{k} {_pct(v) if isinstance(v, float) and k not in ('ece', 'mapped_rooms_per_true_room') else v}"
+                                 for k, v in row.items())
+                lines.append(f"  * {name}: {bits}")
+        lines.append("")
+    failed = report.get("failed_jobs") or []
+    if failed:
+        lines += ["## Failed jobs", ""] + [f"* {f['building']} {f['sequence']}: {f['error']}" for f in failed] + [""]
+    t = report.get("timing_s")
+    if t:
+        env = report.get("environment", {})
+        lines += [f"Timing: models {t['models']:.1f} s (cached after the first run), batch {t['batch']:.1f} s, total "
+                  f"{t['total']:.1f} s with {env.get('workers')} worker(s); Python {env.get('python')}.", ""]
+    return "\n".join(lines)
+
+
+def _round_floats(obj, digits: int = 5):
+    """``obj`` (JSON-ready) with every float rounded to ``digits`` decimals (keeps the files small)."""
+    if isinstance(obj, float):
+        return round(obj, digits) if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _round_floats(v, digits) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_round_floats(v, digits) for v in obj]
+    if isinstance(obj, np.generic):
+        return _round_floats(obj.item(), digits)
+    if isinstance(obj, np.ndarray):
+        return _round_floats(obj.tolist(), digits)
+    return obj
+
+
+def _compact(result: dict) -> dict:
+    """A per-sequence result for the JSON file: full-map probabilities only (4 decimals), no presence pairs."""
+    out = {k: v for k, v in result.items() if k not in ("rooms", "object_presence")}
+    out["rooms"] = [{**{k: v for k, v in row.items() if k != "proba"},
+                     "proba_full": [round(float(x), 4) for x in row["proba"]["full"]]} for row in result["rooms"]]
+    out["object_presence_pairs"] = len(result.get("object_presence", []))
+    if "figures" in out:  # file names only: the folder moves with the results
+        out["figures"] = [Path(f).name for f in out["figures"]]
+    return out
+
+
+def _headline(report: Mapping[str, Any]) -> dict:
+    """The headline figures of a results file (per test set), for the history."""
+    out = {}
+    for name, agg in (report.get("tests") or {}).items():
+        v = agg.get("variants", {})
+        row = {k: v[k]["accuracy"] for k in ("full", "no_connectivity") if k in v}
+        if "full" in v:
+            row["ece"] = v["full"].get("ece")
+        rl = agg.get("room_level") or {}
+        for k in ("visited_true_room_accuracy", "visited_ceiling_accuracy", "mapped_rooms_per_true_room", "place_accuracy"):
+            if rl.get(k) is not None:
+                row[k] = rl[k]
+        parts = agg.get("parts", {})
+        for part, ps in parts.items():
+            row[f"part_{part}_true_rooms_correct"] = f"{ps['true_rooms_correct']} / {ps['true_rooms']}"
+        out[name] = row
+    return out
+
+
+def _history(previous_json: Path, note: str | None) -> list[dict]:
+    """History of a results file: the previous file's own history plus its headline figures, with
+    ``note`` saying why they were superseded.  An unreadable previous file is skipped."""
+    try:
+        prev = json.loads(previous_json.read_text())
+    except (OSError, ValueError):
+        return []
+    if not isinstance(prev, dict) or "tests" not in prev:
+        return []
+    hist = [h for h in prev.get("history", []) if isinstance(h, dict)]
+    hist.append({"command": prev.get("command"), "headline": _round_floats(_headline(prev)),
+                 "superseded_because": note or "re-run (no reason given)"})
+    return hist

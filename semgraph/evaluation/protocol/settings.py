@@ -1,0 +1,71 @@
+"""Settings of the protocol: training split, simulated worlds, ablation names, the paper's result,
+and what in an evaluation is real and what is simulated (:func:`input_provenance`)."""
+
+from __future__ import annotations
+
+from semgraph.simulation.world_model import load_world_model
+
+TRAIN_BUILDING = "Stockholm"
+
+
+TRAIN_FLOORS = ("floor4", "floor5", "floor7")
+
+
+#: Simulated worlds: ``independent`` -- room looks, objects and detector rates from a world-model file
+#: (:mod:`semgraph.simulation.world_model`), the headline; ``matched`` -- drawn from the ontology under
+#: test (typical appearance per category, its Poisson object rates and detector model), an upper bound.
+WORLDS = ("independent", "matched")
+
+
+DEFAULT_WORLD_MODEL = "office_world"
+
+
+#: Name of the matched-world test set in reports (an upper bound, never the headline).
+MATCHED_TEST = "Stockholm floor 6, matched world (upper bound)"
+
+
+#: The paper's appearance-classifier rate (Table II, CRFH + BOW-SURF): a simulation PARAMETER.
+PAPER_APPEARANCE_RATE = 0.849
+
+
+#: Map variants scored on the same final rooms (see the module docstring).
+ABLATIONS = ("full", "no_connectivity", "uniform_prior", "joint_connectivity", "no_appearance", "no_objects",
+             "objects_naive_bayes", "prior")
+
+
+#: The paper's floor-6 result (Pronobis & Jensfelt 2012, Sec. VII-B).
+PAPER_FLOOR6 = ("all rooms of part A classified correctly; all but one room of part B classified correctly "
+                "(real robot, real sensors, floor 6 of COLD Stockholm)")
+
+
+WORLD_APPEARANCES = ("typical", "sampled")
+
+
+class ProtocolError(ValueError):
+    """Bad protocol arguments (unknown building / sequence, bad option) -- the message names it."""
+
+
+def input_provenance(world_model: str = DEFAULT_WORLD_MODEL) -> dict[str, str]:
+    """Per input of the evaluation: what is real and what is simulated, and from what (for results files)."""
+    wm = load_world_model(world_model)
+    return {
+        "maps": "REAL: COLD ground-truth occupancy maps (map.png / map.yaml)",
+        "room outlines and categories": "REAL: COLD labels.json annotations (categories mapped by COLD_TO_OFFICE)",
+        "routes": "REAL: the recorded COLD topological-map routes (nodes.dat order)",
+        "laser scans": "SIMULATED: ray-cast in the real maps (range noise, max-range beams)",
+        "odometry": "SIMULATED: true increments of the route plus Gaussian noise",
+        "room appearance (looks)": f"SIMULATED: one look per room drawn from {wm.describe()}; matched world: "
+                                   "the ontology's most probable appearance per category",
+        "appearance classifier": ("SIMULATED: per frame, a draw from the world model's classifier confusion (rows = the "
+                                  "room's look, errors to similar-looking appearances)" if wm.classifier_confusion is not None
+                                  else "SIMULATED: reports the room's look, uniform errors")
+                                 + f"; recognition rate {wm.appearance_rate:g} is a PARAMETER "
+                                   f"({wm.classifier_source or 'set in the world model'}), not a measurement; matched "
+                                   "world: the same rate with uniform errors",
+        "objects": f"SIMULATED: count distributions of {wm.describe()}; matched world: the ontology's Poisson rates",
+        "object detections": f"SIMULATED: pinhole camera, occlusion by the real walls, per-class detector rates of "
+                             f"world model `{wm.name}`; matched world: the ontology's detector model",
+        "ontology under test": "LEARNED from the training floors only (connectivity, priors, shape/size/doorway "
+                               "tables from the COLD annotations; appearance table and object rates from the "
+                               "training floors' rooms of the independent world, CogX/office tables as prior)",
+    }

@@ -31,7 +31,7 @@ def evaluate(sequence: str, door_model, *, threshold: float = 0.5, seed: int = 0
     from semgraph.datasets.cold import load_topomap, parse_room_id
     from semgraph.evaluation.metrics import segmentation_counts
     from semgraph.properties.laser_features import scan_features
-    from semgraph.properties.room_geometry import cold_laser_samples
+    from semgraph.datasets.cold_laser import cold_laser_samples
     from semgraph.topology import detect_doorway, form_rooms
 
     m = load_topomap("Stockholm", sequence)

@@ -43,14 +43,14 @@ import numpy as np
 from semgraph.datasets.cold import list_sequences
 from semgraph.properties.base import (
     ViewpointAccumulator,
-    class_averaged_rate,
+    class_averaged_rate_from_confusion,
     confusion_matrix,
     expected_calibration_error,
     reliability_table,
 )
 from semgraph.properties.doorway import DoorwayModel
 from semgraph.properties.laser_features import FEATURE_NAMES, scan_features
-from semgraph.properties.room_geometry import cold_laser_samples
+from semgraph.datasets.cold_laser import cold_laser_samples
 from semgraph.properties.shape_size import ShapeModel, SizeModel
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -93,7 +93,7 @@ def _evaluate(model, X, y, prop) -> dict:
     out = {
         "classes": classes,
         "n_test": len(y),
-        "class_averaged_rate": class_averaged_rate(cm),
+        "class_averaged_rate": class_averaged_rate_from_confusion(cm),
         "accuracy": float(np.trace(cm) / cm.sum()),
         "per_class_recall": {c: (float(cm[i, i] / cm[i].sum()) if cm[i].sum() else None) for i, c in enumerate(classes)},
         "confusion_matrix": cm.tolist(),
@@ -154,8 +154,8 @@ def _accumulation(models, seed, cap) -> dict:
         cm_place = confusion_matrix([truth[k] for k in places], pred, model.classes_)
         cm_scan = confusion_matrix(y[mask], model.classes_[p.argmax(axis=1)], model.classes_)
         out[prop] = {
-            "single_scan_class_averaged_rate": class_averaged_rate(cm_scan),
-            "accumulated_place_class_averaged_rate": class_averaged_rate(cm_place),
+            "single_scan_class_averaged_rate": class_averaged_rate_from_confusion(cm_scan),
+            "accumulated_place_class_averaged_rate": class_averaged_rate_from_confusion(cm_place),
             "n_places": len(places),
             "significant_updates": int(n_sig),
             "n_updates": int(mask.sum()),
@@ -251,7 +251,7 @@ def _room_areas(building: str) -> dict:
 
 def _rate(model, X, y) -> float:
     pred = model.classes_[np.argmax(model.predict_proba(X), axis=1)]
-    return class_averaged_rate(confusion_matrix(y, pred, list(model.classes_)))
+    return class_averaged_rate_from_confusion(confusion_matrix(y, pred, list(model.classes_)))
 
 
 def cross_building(seed: int = 0, cap: int | None = CROSS_CAP) -> dict:

@@ -9,7 +9,7 @@ SIMULATION: a simulated robot (noisy odometry, 360-degree laser ray-cast in the 
 demo's tour of the bundled floor plan (``semgraph demo``: ``semgraph.evaluation.runs.demo_robot``) and every recorded
 COLD Stockholm floor-6 route (``SimulatedRobot.from_cold``).  The whole :class:`semgraph.mapper.SemanticMapper`
 (scan matching, loop closures, places, doorways, rooms, placeholders, conceptual inference) consumes the
-stream; the :class:`~semgraph.simulation.messages.GroundTruth` side channel is read only here, by the
+stream; the :class:`~semgraph.messages.GroundTruth` side channel is read only here, by the
 benchmark, never by the mapper.
 
 Measured per run:

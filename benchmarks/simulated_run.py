@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from semgraph.simulation import RobotConfig, SimulatedRobot, world_from_cold, world_from_floorplan
-from semgraph.simulation.messages import AppearanceObservation, GroundTruth, LaserScan, ObjectDetections
+from semgraph.messages import AppearanceObservation, GroundTruth, LaserScan, ObjectDetections
 
 RESULTS = Path(__file__).resolve().parent / "results"
 

@@ -1,7 +1,7 @@
 """The semantic-mapping pipeline: one object that consumes a timestamped message stream and keeps
 every layer up to date.
 
-``SemanticMapper.process(message)`` takes the messages of :mod:`semgraph.simulation.messages`
+``SemanticMapper.process(message)`` takes the messages of :mod:`semgraph.messages`
 (real data converted to them works the same way):
 
 * :class:`Odometry` -> a new pose-graph key with a ``BetweenFactorPose2`` (GTSAM, iSAM2 updates);

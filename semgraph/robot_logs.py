@@ -1,4 +1,4 @@
-"""Real robot logs -> the mapper's message stream (:mod:`semgraph.simulation.messages`), no simulation.
+"""Real robot logs -> the mapper's message stream (:mod:`semgraph.messages`), no simulation.
 
 Readers:
 
@@ -13,9 +13,9 @@ Readers:
   ``sensor_msgs/msg/LaserScan`` with the latest ``nav_msgs/msg/Odometry`` pose at or before its stamp
   (topics chosen automatically when the bag has one of each, or by name).
 
-Stream: per kept scan ``k``, an :class:`~semgraph.simulation.messages.Odometry` with the SE(2) increment
+Stream: per kept scan ``k``, an :class:`~semgraph.messages.Odometry` with the SE(2) increment
 of the odometry poses since scan ``k-1`` (robot frame of ``k-1``; none before the first scan), then the
-:class:`~semgraph.simulation.messages.LaserScan` (``pose_hint`` = the odometry pose relative to the
+:class:`~semgraph.messages.LaserScan` (``pose_hint`` = the odometry pose relative to the
 first one).  Like CARMEN's and gmapping's update rule, a scan is dropped when the robot moved less than
 ``min_distance`` metres and turned less than ``min_rotation`` radians since the last kept scan (its
 odometry is carried over to the next kept one).  Times are seconds since the first kept scan.  Beams
@@ -33,6 +33,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from semgraph.messages import LaserScan, Odometry
+from semgraph.slam.scan_slam import between
 
 __all__ = ["LogFormatError", "RobotLog", "read_carmen_log", "read_log", "read_rosbag"]
 
@@ -88,9 +91,6 @@ def _stream(times, odom, scans, *, min_distance, min_rotation, reference=None, s
             ) -> RobotLog:
     """Messages from per-scan ``times`` (s), odometry poses ``(n, 3)`` and ``(ranges, angles, max_range,
     min_range)`` tuples; see the module docstring for the motion filter."""
-    from semgraph.simulation.messages import LaserScan, Odometry
-    from semgraph.slam.scan_slam import between
-
     if len(scans) == 0:
         raise LogFormatError(f"{source}: no laser scans in the log")
     odom = np.asarray(odom, dtype=np.float64).reshape(-1, 3)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from sklearn.metrics import balanced_accuracy_score
 
 torch = pytest.importorskip("torch")
 
@@ -20,7 +21,6 @@ from semgraph.properties.appearance import (
 from semgraph.properties.appearance_simulation import (
     APPEARANCE_CLASSES,
     SimulatedAppearanceSensor,
-    class_averaged_rate,
     uniform_confusion,
 )
 from semgraph.properties.base import PropertyModel, get_property_model
@@ -170,7 +170,7 @@ def test_simulated_sensor_default_matches_paper_rate():
     P, pred = s.sample(truth)
     assert P.shape == (20000, 7) and np.allclose(P.sum(axis=1), 1) and np.all(P >= 0)
     assert np.all(P.argmax(axis=1) == pred)
-    rate = class_averaged_rate(truth, P.argmax(axis=1), 7)
+    rate = balanced_accuracy_score(truth, P.argmax(axis=1))  # class-averaged rate, scikit-learn
     assert abs(rate - 0.849) < 0.01
     # confident when right, less so when wrong
     right = pred == truth
@@ -191,7 +191,7 @@ def test_simulated_sensor_custom_confusion_and_bad_input():
     t = np.repeat([0, 1, 2], 5000)
     emp = np.array([[np.mean(P[t == i].argmax(1) == j) for j in range(3)] for i in range(3)])
     np.testing.assert_allclose(emp, C, atol=0.02)
-    assert class_averaged_rate(t, P.argmax(1), 3) == pytest.approx(np.mean(np.diag(C)), abs=0.015)
+    assert balanced_accuracy_score(t, P.argmax(1)) == pytest.approx(np.mean(np.diag(C)), abs=0.015)
     fp = SimulatedAppearanceSensor.from_predictions(["a", "a", "b"], ["a", "b", "b"], ["a", "b", "c"])
     np.testing.assert_allclose(fp.confusion[0], [0.5, 0.5, 0.0])
     np.testing.assert_allclose(fp.confusion[2], uniform_confusion(3, 0.849)[2])

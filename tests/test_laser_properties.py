@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from semgraph.properties.base import PropertyModelError, class_averaged_rate, confusion_matrix
+from semgraph.properties.base import PropertyModelError, class_averaged_rate_from_confusion, confusion_matrix
 from semgraph.properties.doorway import DoorwayModel, doorway_labels
 from semgraph.properties.laser_features import FEATURE_NAMES, ScanFeatureError, clean_ranges, scan_features
 from semgraph.properties.room_geometry import (
@@ -206,7 +206,7 @@ def test_shape_size_models_on_synthetic_rooms(tmp_path):
         p = model.predict_proba_scans(Rt, a)
         assert p.shape == (len(truth), 3) and np.allclose(p.sum(axis=1), 1)
         cm = confusion_matrix(truth, model.classes_[p.argmax(axis=1)], model.classes_)
-        assert class_averaged_rate(cm) > 0.7  # chance is 1/3
+        assert class_averaged_rate_from_confusion(cm) > 0.7  # chance is 1/3
     loaded = ShapeModel.load(sm.save(tmp_path / "shape.joblib"))
     assert np.allclose(loaded.predict_proba_scans(Rt, a), sm.predict_proba_scans(Rt, a))
 
@@ -265,7 +265,7 @@ def test_doorway_labels_and_model():
 def test_cold_floor6_protocol_subsample(data_path):
     data_path("cold", "cold-groundtruth", "Stockholm", "groundtruth", "floor6", "map.png")
     from semgraph.datasets.cold import list_sequences
-    from semgraph.properties.room_geometry import cold_laser_samples
+    from semgraph.datasets.cold_laser import cold_laser_samples
 
     seqs = list_sequences("Stockholm")
     train_seqs = [s for s in seqs if s.split("_")[0] in ("floor4", "floor5", "floor7") and s.endswith("cloudy_a1")]
@@ -285,7 +285,7 @@ def test_cold_floor6_protocol_subsample(data_path):
         mtr, mte = getattr(tr, prop) != "", getattr(te, prop) != ""
         m = Model(classifier="svm").fit(Xtr[mtr], getattr(tr, prop)[mtr])
         cm = confusion_matrix(getattr(te, prop)[mte], m.predict(Xte[mte]), m.classes_)
-        assert class_averaged_rate(cm) > 0.6, (prop, cm)  # chance 1/3
+        assert class_averaged_rate_from_confusion(cm) > 0.6, (prop, cm)  # chance 1/3
     from sklearn.metrics import average_precision_score
 
     d = DoorwayModel().fit(Xtr, tr.doorway)

@@ -13,7 +13,7 @@ from semgraph.properties.base import (
     ViewpointAccumulator,
     available_property_models,
     check_proba,
-    class_averaged_rate,
+    class_averaged_rate_from_confusion,
     confusion_matrix,
     expected_calibration_error,
     get_property_model,
@@ -227,7 +227,7 @@ def test_metrics():
     classes = ["x", "y", "z"]
     cm = confusion_matrix(["x", "x", "y", "z"], ["x", "y", "y", "y"], classes)
     assert cm.tolist() == [[1, 1, 0], [0, 1, 0], [0, 1, 0]]
-    assert class_averaged_rate(cm) == pytest.approx((0.5 + 1 + 0) / 3)
+    assert class_averaged_rate_from_confusion(cm) == pytest.approx((0.5 + 1 + 0) / 3)
     with pytest.raises(PropertyModelError, match="not among"):
         confusion_matrix(["q"], ["x"], classes)
     # perfectly calibrated: confidence 0.75, accuracy 0.75

@@ -27,7 +27,7 @@ from semgraph.simulation import (
     world_from_floorplan,
 )
 from semgraph.simulation.geometry import between, compose, integrate
-from semgraph.simulation.messages import (
+from semgraph.messages import (
     AppearanceObservation,
     GroundTruth,
     HumanAssertion,

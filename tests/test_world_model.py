@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from semgraph.ontology import load_ontology
 from semgraph.ontology.learning import COLD_TO_OFFICE, RoomObservation, learn_appearance_objects
 from semgraph.simulation import SimulatedRobot, floorplan_tour, world_from_floorplan
-from semgraph.simulation.messages import GroundTruth
+from semgraph.messages import GroundTruth
 from semgraph.simulation.world_model import WorldModelError, apply_world_model, load_world_model
 
 from tests.test_simulation import _plan

@@ -224,7 +224,7 @@ def per_class_rates(y_true, y_pred, classes) -> dict[str, float]:
 def class_averaged_rate(y_true, y_pred, classes) -> float:
     """Mean per-class recall over the classes present in ``y_true`` (ICRA 2012, Tab. II)."""
     cm = confusion_matrix(y_true, y_pred, classes)
-    return _base.class_averaged_rate(cm.counts)
+    return _base.class_averaged_rate_from_confusion(cm.counts)
 
 
 # --------------------------------------------------------------------------------------------------

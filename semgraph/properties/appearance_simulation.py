@@ -51,14 +51,6 @@ def uniform_confusion(n_classes: int, rate: float | Sequence[float]) -> np.ndarr
     return C
 
 
-def class_averaged_rate(y_true: Sequence[int], y_pred: Sequence[int], n_classes: int) -> float:
-    """Mean over the classes present in ``y_true`` of the per-class recognition rate."""
-    t = np.asarray(y_true)
-    p = np.asarray(y_pred)
-    rates = [np.mean(p[t == k] == k) for k in range(n_classes) if np.any(t == k)]
-    return float(np.mean(rates))
-
-
 @dataclass
 class SimulatedAppearanceSensor:
     """SIMULATION: emits classifier-like appearance probabilities for known true categories.

@@ -59,7 +59,7 @@ __all__ = [
     "ViewpointAccumulator",
     "available_property_models",
     "check_proba",
-    "class_averaged_rate",
+    "class_averaged_rate_from_confusion",
     "confusion_matrix",
     "expected_calibration_error",
     "get_property_model",
@@ -496,9 +496,11 @@ def confusion_matrix(y_true, y_pred, classes) -> np.ndarray:
     return cm
 
 
-def class_averaged_rate(cm: np.ndarray) -> float:
-    """Mean per-class recall of a confusion matrix, over the classes present in the truth
-    (the "class-averaged classification rate" of the place-classification papers)."""
+def class_averaged_rate_from_confusion(cm: np.ndarray) -> float:
+    """Mean per-class recall of a confusion matrix (rows = truth), over the classes present in the truth
+    (the "class-averaged classification rate" of the place-classification papers; scikit-learn's
+    ``balanced_accuracy_score``).  The one implementation: :func:`semgraph.evaluation.metrics.class_averaged_rate`
+    is the same from labels."""
     cm = np.asarray(cm, dtype=float)
     support = cm.sum(axis=1)
     present = support > 0

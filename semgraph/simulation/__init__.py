@@ -2,9 +2,9 @@
 
 Modules (one concept each; imported on first use so ``import semgraph`` stays fast):
 
-* :mod:`~semgraph.simulation.messages` -- the timestamped input messages of the mapping pipeline
-  (:class:`Odometry`, :class:`LaserScan`, :class:`AppearanceObservation`, :class:`ObjectDetections`,
-  :class:`HumanAssertion`) and the evaluation side channel :class:`GroundTruth`;
+The robot emits the pipeline's input messages, :mod:`semgraph.messages` (the contract that the real-log
+readers of :mod:`semgraph.robot_logs` produce too), plus the evaluation side channel ``GroundTruth``.
+
 * :mod:`~semgraph.simulation.world` -- :class:`World` (occupancy image, rooms with categories and
   appearances, objects) from COLD (:func:`world_from_cold`) or a floor plan (:func:`world_from_floorplan`);
 * :mod:`~semgraph.simulation.rasterize` -- floor plan -> occupancy image with walls and doors;
@@ -27,14 +27,6 @@ from __future__ import annotations
 import importlib
 
 _LAZY = {
-    "MessageError": "messages",
-    "Message": "messages",
-    "Odometry": "messages",
-    "LaserScan": "messages",
-    "AppearanceObservation": "messages",
-    "ObjectDetections": "messages",
-    "HumanAssertion": "messages",
-    "GroundTruth": "messages",
     "SimulationError": "world",
     "World": "world",
     "WorldRoom": "world",
@@ -58,19 +50,11 @@ _LAZY = {
 }
 
 __all__ = [
-    "AppearanceObservation",
     "AssertionModel",
     "DetectionModel",
     "Door",
     "GridPlanner",
-    "GroundTruth",
-    "HumanAssertion",
-    "LaserScan",
-    "Message",
-    "MessageError",
     "NoPathError",
-    "ObjectDetections",
-    "Odometry",
     "OdometryNoise",
     "RobotConfig",
     "SimulatedRobot",

@@ -1,5 +1,5 @@
 """SIMULATION: a robot driving through a :class:`~semgraph.simulation.world.World` and emitting the
-message stream of :mod:`semgraph.simulation.messages`.
+message stream of :mod:`semgraph.messages`.
 
 At every step ``k`` (time ``trajectory.times[k]``) the robot emits, in this order:
 
@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from semgraph.simulation.geometry import between, compose
-from semgraph.simulation.messages import (
+from semgraph.messages import (
     AppearanceObservation,
     GroundTruth,
     HumanAssertion,

@@ -10,7 +10,7 @@
   ``position_noise``; false alarms are a Poisson number per frame at random places in view.  Boxes are
   the projections of per-class boxes (``object_sizes``: width, bottom and top height in metres).
   Optionally the camera pans in a sine sweep (``pan_amplitude``, ``pan_period``); each
-  :class:`~semgraph.simulation.messages.ObjectDetections` message carries the extrinsics of its frame.
+  :class:`~semgraph.messages.ObjectDetections` message carries the extrinsics of its frame.
 * :class:`AssertionModel` -- what a person tells the robot when it enters a room for the first time.
 """
 

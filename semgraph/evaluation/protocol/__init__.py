@@ -14,7 +14,7 @@ Protocol (:func:`train_protocol_models` + :func:`evaluate_sequence`):
    is (CogX connectivity and property tables, COLD 4/5/7 priors).  The laser shape and size models
    (:class:`~semgraph.properties.ShapeModel` / :class:`~semgraph.properties.SizeModel`) are fitted
    on scans ray-cast at the place nodes of the floor 4/5/7 sequences
-   (:func:`~semgraph.properties.room_geometry.cold_laser_samples`) with the robot's laser
+   (:func:`~semgraph.datasets.cold_laser.cold_laser_samples`) with the robot's laser
    settings (beams, range).
 2. **Test run per sequence.**  The simulated robot follows the recorded route of one test sequence
    (floor 6 of Stockholm, or Saarbrücken with COLD codes mapped by ``COLD_TO_OFFICE``) in the real

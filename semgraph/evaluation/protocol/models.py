@@ -46,7 +46,7 @@ from semgraph.properties.model_io import (
     read_model_file,
     write_model_file,
 )
-from semgraph.properties.room_geometry import cold_laser_samples
+from semgraph.datasets.cold_laser import cold_laser_samples
 from semgraph.properties.shape_size import ShapeModel, SizeModel
 from semgraph.simulation.world_model import load_world_model
 

@@ -1,4 +1,7 @@
-"""Timestamped input messages consumed by the semantic-mapping pipeline (simulated or real).
+"""The pipeline's input contract: timestamped messages consumed by :class:`semgraph.mapper.SemanticMapper`.
+
+Produced by the simulated robot (:mod:`semgraph.simulation.robot`) and by the real-log readers
+(:mod:`semgraph.robot_logs`: CARMEN logs, ROS 1 / ROS 2 bags) alike.
 
 Frames and units
 ----------------

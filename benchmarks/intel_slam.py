@@ -108,21 +108,11 @@ def grid_figures(resolution: float, every: int, png: Path | None) -> dict:
     ok = grid.in_bounds(rc)
     frac = float(occ[rc[ok, 0], rc[ok, 1]].mean())
     if png is not None:
-        import matplotlib
+        from semgraph.viz.trajectory import Track, plot_trajectories
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(8, 8))
-        ax.imshow(1.0 - grid.probabilities(), cmap="gray", origin="lower", extent=grid.extent(), vmin=0, vmax=1)
-        ax.plot(poses[:, 0], poses[:, 1], "-", color="tab:red", lw=0.6, label="corrected trajectory")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        ax.set_title(f"Intel Research Lab, {len(scans)} scans, {resolution} m cells")
-        ax.legend(loc="lower right")
-        fig.tight_layout()
-        fig.savefig(png, dpi=120)
-        plt.close(fig)
+        plot_trajectories([Track("corrected trajectory", poses, "tab:red", 0.6)], grid=grid, margin=None,
+                          title=f"Intel Research Lab, {len(scans)} scans, {resolution} m cells", figsize=(8, 8),
+                          dpi=120, path=png)
     return dict(scans=len(scans), resolution_m=resolution, shape=list(grid.shape), ray_casting_s=dt,
                 scans_per_s=len(scans) / dt, endpoints_on_occupied=frac,
                 occupied_cells=int(occ.sum()), free_cells=int(grid.free_mask().sum()),

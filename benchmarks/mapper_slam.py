@@ -230,33 +230,18 @@ def _markdown(res: dict) -> str:
 
 
 def _figure(row: dict, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from semgraph.viz.trajectory import Track, plot_trajectories
 
     rel, dr, est, mapper = row["_arrays"]
-    grid = mapper.grid
-    fig, ax = plt.subplots(figsize=(9, 9))
-    ax.imshow(grid.probabilities(), origin="lower", cmap="gray_r", extent=grid.extent(), vmin=0, vmax=1)
-    ax.plot(dr[:, 0], dr[:, 1], color="tab:red", lw=0.8, label="dead reckoning (odometry only)")
-    ax.plot(rel[:, 0], rel[:, 1], color="tab:green", lw=2.0, alpha=0.6, label="true poses")
-    ax.plot(est[:, 0], est[:, 1], color="tab:blue", lw=0.8, label="mapper (scan matching + loop closures)")
-    for lc in mapper.slam.loop_closures:
-        a, b = mapper.poses[lc.key_from], mapper.poses[lc.key_to]
-        ax.plot([a[0], b[0]], [a[1], b[1]], color="orange", lw=0.5)
-    pts = np.vstack([rel[:, :2], est[:, :2]])
-    lo, hi = pts.min(0) - 3, pts.max(0) + 3
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
     a = row["ate_slam"]
-    ax.set_title(f"{row['run']}: ATE {a['rms_m']:.3f} m RMS, {a['max_m']:.3f} m max; {row['loop_closures']} loop closures (orange)")
-    ax.legend(loc="lower right", fontsize=8)
-    ax.set_xlabel("x [m] (start frame)")
-    ax.set_ylabel("y [m]")
+    closures = [(mapper.poses[lc.key_from][:2], mapper.poses[lc.key_to][:2]) for lc in mapper.slam.loop_closures]
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    plot_trajectories([Track("dead reckoning (odometry only)", dr, "tab:red", 0.8, fit_view=False),
+                       Track("true poses", rel, "tab:green", 2.0, 0.6),
+                       Track("mapper (scan matching + loop closures)", est, "tab:blue", 0.8)],
+                      grid=mapper.grid, loop_closures=closures, margin=3.0, xlabel="x [m] (start frame)",
+                      title=f"{row['run']}: ATE {a['rms_m']:.3f} m RMS, {a['max_m']:.3f} m max; "
+                            f"{row['loop_closures']} loop closures (orange)", path=path)
 
 
 if __name__ == "__main__":

@@ -138,32 +138,20 @@ def write_log_outputs(run: LogRun, out: Path, *, figures: bool = True, seconds: 
 
 
 def _trajectory_figure(run: LogRun, path: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """``trajectory.png``: the pipeline's trajectory (and the log's corrected one, least-squares aligned to
+    it) over the grid, with the loop closures found."""
     from semgraph.slam.alignment import align_2d
+    from semgraph.viz.trajectory import Track, plot_trajectories
 
     m = run.mapper
-    grid = m.grid
     est = estimated_poses(run)
-    fig, ax = plt.subplots(figsize=(9, 9))
-    ax.imshow(grid.probabilities(), origin="lower", cmap="gray_r", extent=grid.extent(), vmin=0, vmax=1)
+    tracks = []
     if run.log.reference_poses is not None:
         ref = align_2d(run.log.reference_poses, est, "lsq")
-        ax.plot(ref[:, 0], ref[:, 1], color="tab:green", lw=2, alpha=0.5, label="corrected log (least-squares aligned)")
-    ax.plot(est[:, 0], est[:, 1], color="tab:blue", lw=0.8, label="pipeline (scan matching + loop closures)")
-    for lc in m.slam.loop_closures:
-        a, b = m.poses[lc.key_from], m.poses[lc.key_to]
-        ax.plot([a[0], b[0]], [a[1], b[1]], color="orange", lw=0.6)
-    lo, hi = est[:, :2].min(0) - 5, est[:, :2].max(0) + 5
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
-    ax.set_title(f"{Path(run.log.source).name}: {len(m.slam.loop_closures)} loop closures found (orange)")
-    ax.legend(loc="lower right", fontsize=8)
-    ax.set_xlabel("x [m] (start frame)")
-    ax.set_ylabel("y [m]")
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+        tracks.append(Track("corrected log (least-squares aligned)", ref, "tab:green", 2.0, 0.5, fit_view=False))
+    tracks.append(Track("pipeline (scan matching + loop closures)", est, "tab:blue", 0.8))
+    closures = [(m.poses[lc.key_from][:2], m.poses[lc.key_to][:2]) for lc in m.slam.loop_closures]
+    plot_trajectories(tracks, grid=m.grid, loop_closures=closures, margin=5.0, xlabel="x [m] (start frame)",
+                      title=f"{Path(run.log.source).name}: {len(m.slam.loop_closures)} loop closures found (orange)",
+                      path=path)
     return path

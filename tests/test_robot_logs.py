@@ -135,7 +135,9 @@ def test_run_log_cli_on_a_bag(tmp_path):
     bag = tmp_path / "loop_bag"
     _write_bag(bag, "ros2", truth)
     out = tmp_path / "out"
-    assert main(["run", "--log", str(bag), "-o", str(out), "--quiet", "--no-figures"]) == 0
+    assert main(["run", "--log", str(bag), "-o", str(out), "--quiet"]) == 0
     text = (out / "report.txt").read_text()
     assert "REAL laser + odometry (ros2)" in text and "loop closures found" in text
     assert (out / "semantic_map.json").is_file() and (out / "places.json").is_file()
+    for png in ("semantic_map.png", "belief_evolution.png", "trajectory.png"):  # semgraph.viz figures
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", png

@@ -119,6 +119,7 @@ def handler(args: argparse.Namespace) -> int:
 
     from semgraph.cli import CLIError
     from semgraph.topology.segmentation import SegmentationParams, segment_rooms
+    from semgraph.viz.segmentation import room_label_preview
 
     free, res = read_free_space(Path(args.map), args.resolution, args.free_threshold)
     out = Path(args.output) if args.output else Path(args.map).with_name(Path(args.map).stem + "_rooms.png")
@@ -139,26 +140,9 @@ def handler(args: argparse.Namespace) -> int:
     written = [out]
     if not args.no_preview:
         preview = out.with_name(out.stem + "_preview.png")
-        if not cv2.imwrite(str(preview), colour_preview(seg.labels, free)):
+        if not cv2.imwrite(str(preview), room_label_preview(seg.labels, free)):
             raise CLIError(f"could not write {preview}")
         written.append(preview)
     print(f"{args.map}: {seg.n_rooms} rooms (core threshold {seg.delta:.2f} m, {res:g} m/px) -> "
           + ", ".join(str(p) for p in written))
     return 0
-
-
-def colour_preview(labels, free):
-    """BGR ``(H, W, 3)`` uint8 preview: each room a distinct colour (golden-ratio hues), free space outside
-    rooms light grey, obstacles dark grey."""
-    import cv2
-    import numpy as np
-
-    labels = np.asarray(labels)
-    n = int(labels.max()) if labels.size else 0
-    hues = (np.arange(n + 1) * 0.618033988749895 % 1.0 * 179).astype(np.uint8)
-    hsv = np.stack([hues, np.full(n + 1, 170, np.uint8), np.full(n + 1, 235, np.uint8)], axis=1)[None]
-    lut = cv2.cvtColor(hsv, cv2.COLOR_HSV2BGR)[0]
-    img = np.where(np.asarray(free)[..., None], np.uint8(220), np.uint8(60)).repeat(3, axis=2)
-    room = labels > 0
-    img[room] = lut[labels[room]]
-    return img

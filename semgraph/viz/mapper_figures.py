@@ -5,7 +5,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
-from semgraph.viz.figures import plot_belief_evolution, plot_semantic_map
+from semgraph.viz.belief_evolution import plot_belief_evolution
+from semgraph.viz.semantic_map import plot_semantic_map
 
 
 def write_mapper_figures(mapper, truth: Mapping[str, str], out: Path, *, evolution_rooms: int = 6) -> list[Path]:

@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from semgraph.viz.figures import _room_colours, spread_boxes
+from semgraph.viz import spread_boxes
 
 
 def _overlaps(p, hw, up, down):
@@ -34,9 +34,3 @@ def test_spread_boxes_keeps_separate_boxes_in_place():
     p = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0]])
     out = spread_boxes(p, np.ones(3), np.ones(3), np.ones(3))
     assert np.array_equal(out, p)
-
-
-def test_room_colours_distinct():
-    for n in (3, 12, 20, 40):
-        cols = list(_room_colours([f"r{i}" for i in range(n)]).values())
-        assert len({tuple(np.round(c, 3)) for c in cols}) == n

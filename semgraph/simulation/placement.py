@@ -15,6 +15,8 @@ import warnings
 
 import numpy as np
 
+from semgraph.simulation.world import WorldObject
+
 __all__ = ["object_rate_table", "place_object_counts", "place_objects", "sample_object_counts"]
 
 
@@ -58,8 +60,6 @@ def place_object_counts(world, counts_for, rng: np.random.Generator, *, min_clea
     """Objects for every room of ``world``: ``counts_for(room)`` returns ``{class: count}`` (or ``None`` /
     ``{}``: no objects); each instance goes to a uniformly drawn free pixel of the room with clearance
     >= ``min_clearance`` metres (see the module docstring).  Rooms in sorted id order; ids start at 0."""
-    from semgraph.simulation.world import WorldObject
-
     if min_clearance < 0:
         raise ValueError(f"min_clearance must be >= 0 metres, got {min_clearance!r}")
     objects = []

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from semgraph.simulation.world import Door, SimulationError
 from semgraph.slam.scan_simulation import OccupancyImage
 
 __all__ = ["OPEN_KINDS", "FloorplanRaster", "rasterize_floorplan"]
@@ -45,8 +46,6 @@ def rasterize_floorplan(plan, *, resolution: float = 0.05, wall_thickness: float
                         margin: float = 1.0) -> FloorplanRaster:
     """Rasterise ``plan`` (:class:`~semgraph.datasets.floorplans.FloorPlan`); all lengths in metres."""
     import cv2
-
-    from semgraph.simulation.world import Door, SimulationError
 
     if not (resolution > 0 and np.isfinite(resolution)):
         raise SimulationError(f"resolution must be a positive number of metres, got {resolution!r}")

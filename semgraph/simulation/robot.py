@@ -31,7 +31,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from semgraph.simulation.geometry import between, compose
 from semgraph.messages import (
     AppearanceObservation,
     GroundTruth,
@@ -41,6 +40,7 @@ from semgraph.messages import (
     ObjectDetections,
     Odometry,
 )
+from semgraph.simulation.geometry import between, compose
 from semgraph.simulation.sensors import AssertionModel, DetectionModel, OdometryNoise
 from semgraph.simulation.tours import Trajectory
 from semgraph.simulation.world import SimulationError, World
@@ -127,8 +127,8 @@ class SimulatedRobot:
                   seed: int | None = 0, max_steps: int | None = None, world: World | None = None) -> SimulatedRobot:
         """Robot following the recorded route of a COLD sequence on its ground-truth floor."""
         from semgraph.datasets import cold
+        from semgraph.simulation.builders import world_from_cold
         from semgraph.simulation.tours import cold_trajectory
-        from semgraph.simulation.world import world_from_cold
 
         known = cold.list_sequences(building)
         if sequence not in known:
@@ -143,8 +143,8 @@ class SimulatedRobot:
                        max_steps: int | None = None, start: str | None = None, max_rooms: int | None = None,
                        world: World | None = None) -> SimulatedRobot:
         """Robot touring the rooms of an annotated floor plan (a FloorPlan or its XML path)."""
+        from semgraph.simulation.builders import world_from_floorplan
         from semgraph.simulation.tours import floorplan_tour
-        from semgraph.simulation.world import world_from_floorplan
 
         config = config or RobotConfig()
         world = world or world_from_floorplan(plan, ontology, seed=seed)

@@ -16,7 +16,7 @@ frame) and ``not_rooms`` (codes such as doorways that hold no look and no object
 objects from the model; a room code the model does not know raises :class:`WorldModelError` naming
 it.  Nothing is read from the ontology, so a conceptual map evaluated in such a world is not graded
 against its own tables (the *matched world*, drawn from the ontology, is the other option of
-:func:`~semgraph.simulation.world.world_from_cold`).
+:func:`~semgraph.simulation.builders.world_from_cold`).
 """
 
 from __future__ import annotations

@@ -42,6 +42,7 @@ still exist are carried over.
 
 from __future__ import annotations
 
+import itertools
 import time
 import warnings
 from collections.abc import Mapping
@@ -62,6 +63,7 @@ from semgraph.chaingraph.compiled import (
 )
 from semgraph.chaingraph.factor import FactorError
 from semgraph.chaingraph.factor_graph import FactorGraph
+from semgraph.chaingraph.incremental import extend_compiled
 from semgraph.chaingraph.result import (
     InconsistentEvidenceError,
     InferenceResult,
@@ -118,13 +120,25 @@ class FlatMarginals(Mapping):
     without building it, which keeps warm-started incremental updates cheap.
     """
 
-    __slots__ = ("_flat", "_offset", "_index", "_core")
+    __slots__ = ("_flat", "_offset", "_index", "_core", "_n")
 
     def __init__(self, flat, offset: np.ndarray, index: dict[str, int], core=None):
         self._flat, self._offset, self._index, self._core = flat, offset, index, core
+        # the index may be shared with later (extended) compilations: only its first _n names are ours
+        self._n = int(offset.shape[0]) - 1
+
+    def _position(self, name: str) -> int:
+        i = self._index[name]
+        if i >= self._n:
+            raise KeyError(name)
+        return i
+
+    def indices(self, names) -> np.ndarray:
+        """Positions of ``names`` (for :meth:`stack`, when the same variables are stacked often)."""
+        return np.fromiter((self._position(n) for n in names), dtype=np.int64, count=len(names))
 
     def __getitem__(self, name: str) -> np.ndarray:
-        i = self._index[name]
+        i = self._position(name)
         if self._core is not None and callable(self._flat):
             probs, off, pos = self._core
             c = pos[i]
@@ -134,15 +148,16 @@ class FlatMarginals(Mapping):
         return flat[self._offset[i]:self._offset[i + 1]]
 
     def __iter__(self):
-        return iter(self._index)
+        return itertools.islice(iter(self._index), self._n)
 
     def __len__(self) -> int:
-        return len(self._index)
+        return self._n
 
     def stack(self, names) -> np.ndarray:
         """Marginals of variables with one common cardinality ``c``, stacked as ``(len(names), c)``
-        (a copy). Core variables are served without building the full flat array."""
-        idx = np.fromiter((self._index[n] for n in names), dtype=np.int64, count=len(names))
+        (a copy); ``names`` may also be an integer array from :meth:`indices`. Core variables are
+        served without building the full flat array."""
+        idx = names if isinstance(names, np.ndarray) and names.dtype.kind == "i" else self.indices(names)
         if idx.size == 0:
             return np.zeros((0, 0))
         if self._core is not None and callable(self._flat):
@@ -173,21 +188,25 @@ class FlatAssignment(Mapping):
     """Read-only mapping ``variable name -> state index`` backed by one integer array (which may be
     given as a zero-argument callable, evaluated on first access)."""
 
-    __slots__ = ("_states", "_index")
+    __slots__ = ("_states", "_index", "_n")
 
-    def __init__(self, states, index: dict[str, int]):
+    def __init__(self, states, index: dict[str, int], n: int | None = None):
         self._states, self._index = states, index
+        self._n = len(index) if n is None else int(n)  # as FlatMarginals: the first n names
 
     def __getitem__(self, name: str) -> int:
+        i = self._index[name]
+        if i >= self._n:
+            raise KeyError(name)
         if callable(self._states):
             self._states = self._states()
-        return int(self._states[self._index[name]])
+        return int(self._states[i])
 
     def __iter__(self):
-        return iter(self._index)
+        return itertools.islice(iter(self._index), self._n)
 
     def __len__(self) -> int:
-        return len(self._index)
+        return self._n
 
 
 # ---------------------------------------------------------------------------- kernel pieces
@@ -218,6 +237,7 @@ class _State:
         self.core_state_var = core.state_var
         self.edge_core_var = core.edge_core_var
         self.u_core_seen: np.ndarray | None = None  # unary (core) at the end of the last run
+        self.pending: np.ndarray | None = None  # BP factors appended since the last run (to update)
         self.recompute_beliefs()
 
     def recompute_beliefs(self) -> None:
@@ -652,6 +672,8 @@ class BeliefPropagation:
         self._state: _State | None = None
         self._edge_keys: np.ndarray | None = None
         self.compile_seconds = 0.0
+        #: how many structure changes were applied by extending the compiled arrays (no recompilation)
+        self.incremental_compiles = 0
 
     # -------------------------------------------------------------- compilation / warm start
     def _edge_key_array(self, cg: CompiledGraph) -> np.ndarray:
@@ -669,12 +691,27 @@ class BeliefPropagation:
             self.compiled.refresh_evidence(g)
             return
         t0 = time.perf_counter()
-        cg = compile_graph(g, leaf_compilation=self.leaf_compilation, mode=mode)
-        messages = None
-        if self._state is not None and self.compiled is not None:
-            messages = self._carry_messages(self.compiled, self._state.M, cg)
-        self.compiled = cg
-        self._state = _State(cg, messages)
+        old, st = self.compiled, self._state
+        cg = None
+        if old is not None and st is not None and old.leaf_mode == mode:
+            cg = extend_compiled(old, g, leaf_compilation=self.leaf_compilation)
+        if cg is not None:
+            # appended edges start from uniform messages; the factors they belong to are queued
+            messages = np.concatenate([st.M, np.zeros(cg.n_edge_states - old.n_edge_states)])
+            self.compiled = cg
+            self._state = _State(cg, messages)
+            self._state.pending = np.arange(old.factor_ids.shape[0], cg.factor_ids.shape[0])
+            if st.u_core_seen is not None and getattr(st, "last_converged", True):
+                n_new = self._state.core_states.shape[0] - st.u_core_seen.shape[0]
+                self._state.u_core_seen = np.concatenate([st.u_core_seen, np.full(n_new, np.nan)])
+            self.incremental_compiles += 1
+        else:
+            cg = compile_graph(g, leaf_compilation=self.leaf_compilation, mode=mode)
+            messages = None
+            if st is not None and old is not None:
+                messages = self._carry_messages(old, st.M, cg)
+            self.compiled = cg
+            self._state = _State(cg, messages)
         self.compile_seconds = time.perf_counter() - t0
 
     def _carry_messages(self, old: CompiledGraph, M_old: np.ndarray, new: CompiledGraph) -> np.ndarray:
@@ -719,6 +756,8 @@ class BeliefPropagation:
             changed_vars = np.zeros(st.core_offset.shape[0] - 1, dtype=bool)
             changed_vars[st.core_state_var[changed_states]] = True
             active = _factors_touching(st, changed_vars)
+            if st.pending is not None:
+                active[st.pending] = True  # factors appended since the last run
         else:
             active = None  # cold start or new structure: update everything
         st.recompute_beliefs()  # evidence may have changed the unary part
@@ -748,6 +787,7 @@ class BeliefPropagation:
                 opts, active if opts.frontier else None, eps, deadline)
         st.recompute_beliefs()  # exact sums (the frontier updates them incrementally)
         st.u_core_seen = u_core
+        st.pending = None
         st.last_converged = converged
         st.last_residual = residual
         probs = self._check_support(st.core_probabilities())
@@ -967,7 +1007,7 @@ class BeliefPropagation:
         layout = cg.core_layout()
         marginals = FlatMarginals(materialise, cg.var_offset, cg.var_index,
                                   core=(core_probs, layout.offset, layout.full_to_core_var))
-        map_assignment = FlatAssignment(lambda: _segment_argmax(cg, materialise()), cg.var_index)
+        map_assignment = FlatAssignment(lambda: _segment_argmax(cg, materialise()), cg.var_index, cg.num_variables)
         names = cg.names
         # Factor beliefs and the Bethe estimate are computed lazily from a frozen copy of the state.
         frozen = _State.__new__(_State)

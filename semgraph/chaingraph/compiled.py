@@ -98,6 +98,10 @@ class LeafGroup:
     log_scale: np.ndarray  # (K,)
     leaf_axis: np.ndarray  # (K,) 0 or 1: the leaf's axis in the original factor
 
+    @property
+    def size(self) -> int:
+        return int(self.factor_ids.shape[0])
+
 
 @dataclass
 class CoreLayout:
@@ -147,7 +151,9 @@ class CompiledGraph:
     _core: "CoreLayout | None" = None
     _names: list | None = None
     _locations: dict | None = None
-    _incidence: object = None
+    _forest: bool | None = None  # core_is_forest() cache
+    _multi_degree: np.ndarray | None = None  # (V,) non-unary factors per variable (BP and leaf), cached
+    _grow: dict = field(default_factory=dict)  # spare-capacity buffers of appended arrays (incremental.py)
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -352,14 +358,14 @@ class CompiledGraph:
                 states=states,
                 state_var=np.repeat(np.arange(core_vars.shape[0]), cc),
                 edge_state_core=full_to_core[self.edge_state_var_state],
-                edge_core_var=np.searchsorted(core_vars, self.edge_var),
+                edge_core_var=full_to_core_var[self.edge_var],
                 full_to_core_var=full_to_core_var,
             )
         return self._core
 
     def core_is_forest(self) -> bool:
         """Whether the BP factors and their variables form a forest (no loop): then BP is exact."""
-        if getattr(self, "_forest", None) is None:
+        if self._forest is None:
             F, E = int(self.factor_ids.shape[0]), self.num_edges
             core = self.core_layout()
             Vc = int(core.vars.shape[0])

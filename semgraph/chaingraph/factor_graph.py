@@ -14,6 +14,7 @@ messages can be reused safely (see :mod:`semgraph.chaingraph.bp`).
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from typing import Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
@@ -43,6 +44,10 @@ class FactorGraph:
         # Change log of evidence-level edits: (evidence_version after the edit, kind, key) with kind in
         # {"evidence", "likelihood", "table", "clear"}; lets compiled forms refresh only what changed.
         self._evidence_log: list[tuple[int, str, object]] = []
+        # Change log of structure edits: (structure_version after the edit, kind, key) with kind in
+        # {"add_variable", "remove_variable", "add_factor", "remove_factor"}; lets a compiled form be
+        # extended by appended variables and factors instead of recompiled.
+        self._structure_log: list[tuple[int, str, object]] = []
 
     _EVIDENCE_LOG_LIMIT = 100_000
 
@@ -52,15 +57,31 @@ class FactorGraph:
         if len(self._evidence_log) > self._EVIDENCE_LOG_LIMIT:
             del self._evidence_log[: self._EVIDENCE_LOG_LIMIT // 2]
 
+    def _log_structure(self, kind: str, key: object) -> None:
+        self.structure_version += 1
+        self._structure_log.append((self.structure_version, kind, key))
+        if len(self._structure_log) > self._EVIDENCE_LOG_LIMIT:
+            del self._structure_log[: self._EVIDENCE_LOG_LIMIT // 2]
+
+    @staticmethod
+    def _changes_since(log: list[tuple[int, str, object]], version: int, current: int):
+        if version == current:
+            return []
+        if not log or log[0][0] > version + 1:
+            return None
+        # versions in the log increase by one per entry: binary search, then the tail only
+        start = bisect_right(log, version, key=lambda entry: entry[0])
+        return [(kind, key) for _, kind, key in log[start:]]
+
     def evidence_changes_since(self, version: int) -> list[tuple[str, object]] | None:
         """Evidence-level edits made after ``version`` as ``(kind, key)`` pairs, or None when the
         log no longer reaches back that far (the caller must then refresh everything)."""
-        if version == self.evidence_version:
-            return []
-        log = self._evidence_log
-        if not log or log[0][0] > version + 1:
-            return None
-        return [(kind, key) for v, kind, key in log if v > version]
+        return self._changes_since(self._evidence_log, version, self.evidence_version)
+
+    def structure_changes_since(self, version: int) -> list[tuple[str, object]] | None:
+        """Structure edits made after ``version`` as ``(kind, key)`` pairs (``key``: a variable name
+        or a factor id), or None when the log does not reach back that far."""
+        return self._changes_since(self._structure_log, version, self.structure_version)
 
     # ------------------------------------------------------------------ variables
     def add_variable(self, name: str | Variable, states: int | Sequence[str] | None = None) -> Variable:
@@ -76,7 +97,7 @@ class FactorGraph:
             return old
         self._variables[var.name] = var
         self._var_factors[var.name] = []
-        self.structure_version += 1
+        self._log_structure("add_variable", var.name)
         return var
 
     def remove_variable(self, name: str, *, cascade: bool = False) -> None:
@@ -94,7 +115,7 @@ class FactorGraph:
         del self._var_factors[var.name]
         if self.evidence.pop(var.name, None) is not None or self.likelihoods.pop(var.name, None) is not None:
             self._log_evidence("clear", var.name)
-        self.structure_version += 1
+        self._log_structure("remove_variable", var.name)
 
     def variable(self, name: str | Variable) -> Variable:
         key = name.name if isinstance(name, Variable) else name
@@ -141,7 +162,7 @@ class FactorGraph:
         self._factors[fid] = factor
         for v in factor.scope:
             self._var_factors[v.name].append(fid)
-        self.structure_version += 1
+        self._log_structure("add_factor", fid)
         return fid
 
     def remove_factor(self, factor_id: int) -> DiscreteFactor:
@@ -151,7 +172,7 @@ class FactorGraph:
             raise FactorError(f"unknown factor id {factor_id}") from None
         for v in factor.scope:
             self._var_factors[v.name].remove(factor_id)
-        self.structure_version += 1
+        self._log_structure("remove_factor", factor_id)
         return factor
 
     def replace_factor_table(self, factor_id: int, table: np.ndarray | Sequence) -> None:

@@ -27,6 +27,7 @@ class EvidenceFork(FactorGraph):
 
     def __init__(self, base: FactorGraph) -> None:  # noqa: D107 - see the class docstring
         self.__dict__.update(base.__dict__)  # shared structure dicts (never edited through the fork)
+        self._base, self._base_version = base, base.structure_version
         self.evidence = dict(base.evidence)
         self.likelihoods = dict(base.likelihoods)
         self._evidence_log = []  # changes made on the fork after base.evidence_version
@@ -36,6 +37,15 @@ class EvidenceFork(FactorGraph):
                           "(copy() it to edit variables or factors)")
 
     add_variable = remove_variable = add_factor = remove_factor = replace_factor_table = _refuse
+
+    @property
+    def structure_version(self) -> int:
+        """The base graph's structure version when the fork was made; a fork whose base has been
+        edited since (it shares the base's variables and factors) refuses to be used."""
+        if self._base.structure_version != self._base_version:
+            raise FactorError("the graph this evidence fork was made from has changed its variables or factors "
+                              "since; make a new fork")
+        return self._base_version
 
     def copy(self) -> FactorGraph:
         return FactorGraph.copy(self)

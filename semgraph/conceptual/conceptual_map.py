@@ -41,7 +41,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from semgraph.chaingraph import BeliefPropagation, FactorGraph, InferenceResult, NonConvergenceWarning
+from semgraph.chaingraph import BeliefPropagation, FactorError, FactorGraph, InferenceResult, NonConvergenceWarning
 from semgraph.conceptual.distribution import Distribution, QueryError, did_you_mean
 from semgraph.conceptual.history import BeliefHistory, HistoryEvent
 from semgraph.conceptual.observation_models import (
@@ -132,6 +132,15 @@ def _as_position(value, where: str) -> tuple[float, ...] | None:
     return a
 
 
+def _row_map(old: tuple[str, ...], new: tuple[str, ...]) -> np.ndarray:
+    """Row of each of ``new`` in ``old`` (-1 when absent); fast when ``new`` extends ``old``."""
+    n = len(old)
+    if new[:n] == old:
+        return np.concatenate([np.arange(n, dtype=np.int64), np.full(len(new) - n, -1, dtype=np.int64)])
+    pos = {r: i for i, r in enumerate(old)}
+    return np.array([pos.get(r, -1) for r in new], dtype=np.int64)
+
+
 class ConceptualMap:
     """A conceptual map over an ontology; see the module docstring for the model.
 
@@ -197,6 +206,9 @@ class ConceptualMap:
         self.placeholders: dict[str, Placeholder] = {}
         self.history = BeliefHistory()
         self._history_last: tuple | None = None  # (rooms, stacked belief arrays) last recorded
+        self._history_seen: tuple | None = None  # (rooms, category beliefs) at the last recorded event
+        self._history_dirty: set[str] = set()  # rooms whose room-level evidence changed since then
+        self._cat_index: tuple | None = None  # ((structure version, rooms), category variable indices)
         # factor graph bookkeeping
         self.graph = FactorGraph()
         self.engine = BeliefPropagation(self.graph)
@@ -505,6 +517,7 @@ class ConceptualMap:
             return False
         r.geometry[prop] = vec
         self.graph.set_likelihood(self.room_property_var(room, prop), vec)
+        self._history_dirty.add(room)
         self._mark(f"{prop} of room {room} measured")
         return True
 
@@ -559,6 +572,7 @@ class ConceptualMap:
         lik = detection_likelihood(int(detected), det.true_positive, det.true_negative, self.max_count)
         self.object_observations[(room, obj)] = ObjectObservation(room, obj, int(detected))
         self.graph.set_likelihood(self.count_var(room, obj), lik)
+        self._history_dirty.add(room)
         self._mark(f"{detected} x {obj} seen in {room}")
 
     def forget_objects(self, room: str, obj: str) -> None:
@@ -566,6 +580,7 @@ class ConceptualMap:
         obj = self.resolve_object(obj)
         if self.object_observations.pop((room, obj), None) is not None:
             self.graph.clear_evidence(self.count_var(room, obj))
+            self._history_dirty.add(room)
             self._mark(f"{obj} observation in {room} removed")
 
     def assert_category(self, room: str, name: str) -> str:
@@ -617,6 +632,7 @@ class ConceptualMap:
         g.set_evidence(var.name, 0)
         self.assertions[a.id] = a
         self._assert_factors[a.id] = (fid, target.name)
+        self._history_dirty.add(a.room)
         self._mark(f"assertion {a.id}: {a.kind} {a.target or ''} {a.value} in {a.room}".replace("  ", " "))
         return a.id
 
@@ -624,6 +640,7 @@ class ConceptualMap:
         if assertion_id not in self.assertions:
             raise did_you_mean("assertion", assertion_id, self.assertions)
         fid, _ = self._assert_factors.pop(assertion_id)
+        self._history_dirty.add(self.assertions[assertion_id].room)
         self.graph.remove_factor(fid)
         self.graph.remove_variable(assertion_id)
         del self.assertions[assertion_id]
@@ -683,33 +700,78 @@ class ConceptualMap:
 
     def _history_changes(self) -> dict[str, dict | None]:
         """Rooms whose beliefs moved by more than ``history_tolerance`` since last recorded (full
-        beliefs of each), new rooms, and ``None`` for rooms removed since the last record."""
+        beliefs of each), new rooms, and ``None`` for rooms removed since the last record.
+
+        Incremental: the category beliefs of all rooms are read in one gather; a room's full beliefs
+        (room-level properties, object presence) are computed and compared only when its category
+        belief differs at all from the last event's, it is new, or evidence on its room-level
+        variables changed (object searches, assertions, geometry) -- the other rooms' beliefs are
+        functions of the unchanged category belief and evidence, so they cannot have moved."""
         rooms = tuple(self.rooms)
-        arrays = self._belief_arrays(rooms)
-        stacked = np.concatenate([a.reshape(len(rooms), -1) for a in arrays.values()], axis=1)
-        last = self._history_last
+        R = len(rooms)
+        b_all = self._result.marginals.stack(self._category_indices(rooms))
+        last, seen = self._history_last, self._history_seen
+        removed: list[str] = []
         if last is None:
-            changed = np.ones(len(rooms), dtype=bool)
-            removed: list[str] = []
+            rows = np.full(R, -1, dtype=np.int64)
+            prev = None
         else:
             last_rooms, last_stacked = last
-            if last_rooms == rooms:
-                prev = last_stacked
-                known = np.ones(len(rooms), dtype=bool)
-            else:
-                pos = {r: i for i, r in enumerate(last_rooms)}
-                rows = np.array([pos.get(r, -1) for r in rooms], dtype=np.int64)
-                known = rows >= 0
-                prev = last_stacked[np.where(known, rows, 0)]
-            changed = ~known | (np.abs(stacked - prev).max(axis=1, initial=0.0) > self.history_tolerance)
-            removed = [r for r in last_rooms if r not in self.rooms] if last_rooms != rooms else []
-            # keep the last *recorded* values of unchanged rooms as the reference
-            stacked = np.where(changed[:, None], stacked, prev)
-        self._history_last = (rooms, stacked)
+            rows = _row_map(last_rooms, rooms)
+            prev = last_stacked
+            if len(last_rooms) != int((rows >= 0).sum()):
+                present = set(rooms)
+                removed = [r for r in last_rooms if r not in present]
+        known = rows >= 0
+        candidates = ~known
+        if seen is not None and seen[0] is not None:
+            seen_rows = rows if seen[0] is (last[0] if last else None) else _row_map(seen[0], rooms)
+            ok = seen_rows >= 0
+            same = np.zeros(R, dtype=bool)
+            same[ok] = (seen[1][seen_rows[ok]] == b_all[ok]).all(axis=1)
+            candidates |= ~same
+        else:
+            candidates[:] = True
+        if self._history_dirty:
+            pos = {r: i for i, r in enumerate(rooms)} if len(self._history_dirty) > 64 else None
+            for r in self._history_dirty:
+                i = pos.get(r) if pos is not None else (rooms.index(r) if r in self.rooms else None)
+                if i is not None:
+                    candidates[i] = True
+        cand = np.nonzero(candidates)[0]
+        cand_rooms = [rooms[i] for i in cand]
+        if cand.size == 0:  # no belief moved at all (prev covers every room: none is new)
+            self._history_last = (rooms, prev if rows.shape[0] == prev.shape[0] and (rows == np.arange(R)).all()
+                                  else prev[rows])
+            self._history_seen = (rooms, b_all)
+            self._history_dirty = set()
+            return {r: None for r in removed}
+        arrays = self._belief_arrays(cand_rooms)
+        stacked = np.concatenate([a.reshape(len(cand), -1) for a in arrays.values()], axis=1)
+        old = prev[np.where(known[cand], rows[cand], 0)] if prev is not None else np.zeros_like(stacked)
+        changed = ~known[cand] | (np.abs(stacked - old).max(axis=1, initial=0.0) > self.history_tolerance)
+        # the reference keeps the last *recorded* values of unchanged rooms
+        ref = np.empty((R, stacked.shape[1]))
+        if prev is not None:
+            ref[known] = prev[rows[known]]
+        ref[cand[changed]] = stacked[changed]
+        self._history_last = (rooms, ref)
+        self._history_seen = (rooms, b_all)
+        self._history_dirty = set()
         idx = np.nonzero(changed)[0]
         out: dict[str, dict | None] = {r: None for r in removed}
-        out.update(self._beliefs_from_arrays([rooms[i] for i in idx], {k: a[idx] for k, a in arrays.items()}))
+        out.update(self._beliefs_from_arrays([cand_rooms[i] for i in idx], {k: a[idx] for k, a in arrays.items()}))
         return out
+
+    def _category_indices(self, rooms: tuple[str, ...]) -> np.ndarray:
+        """Positions of the rooms' category variables in the inference results (cached while the
+        graph's structure is unchanged)."""
+        key = (self.graph.structure_version, len(rooms))
+        cached = self._cat_index
+        if cached is None or cached[0] != key:
+            cached = (key, self._result.marginals.indices([self.category_var(r) for r in rooms]))
+            self._cat_index = cached
+        return cached[1]
 
     def _marginal(self, var: str) -> np.ndarray:
         res = self.infer()
@@ -930,7 +992,8 @@ class ConceptualMap:
         other.graph = self.graph.copy()
         other.engine = BeliefPropagation(other.graph)
         other.history = BeliefHistory()
-        other._history_last = None
+        other._history_last = other._history_seen = other._cat_index = None
+        other._history_dirty = set()
         other._dirty = ["what-if"]
         other._result = None
         for var, state in self._resolve_conditions(conditions).items():
@@ -957,7 +1020,8 @@ class ConceptualMap:
         view.history = BeliefHistory()
         view._dirty = ["what-if"]
         view._result = None
-        view._history_last = None
+        view._history_last = view._history_seen = None
+        view._history_dirty = set()
         return view
 
     def _resolve_conditions(self, conditions) -> dict[str, int]:
@@ -1042,7 +1106,11 @@ class _ConditionedMap(ConceptualMap):
     """A read-only what-if view made by :meth:`ConceptualMap.given` (it shares the map's records)."""
 
     def infer(self, *, force: bool = False, record: bool = True) -> InferenceResult | None:
-        return super().infer(force=force, record=False)
+        try:
+            self.graph.structure_version  # noqa: B018 - raises once the map's structure changed under the view
+            return super().infer(force=force, record=False)
+        except FactorError as exc:
+            raise QueryError(f"this what-if view is out of date: {exc}") from None
 
     def _read_only(self, *args, **kwargs):
         raise QueryError("a what-if view (ConceptualMap.given) is read-only; use what_if() for an editable copy")

@@ -1,0 +1,164 @@
+"""Incremental compilation (semgraph.chaingraph.incremental): a graph grown by appended variables and
+factors, run after every step with the same warm-started engine, gives the answers of a fresh
+compilation and of exact inference; the extended arrays equal a fresh compilation's up to order."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from semgraph.chaingraph import BeliefPropagation, FactorGraph, compile_graph, exact_infer
+from semgraph.chaingraph.incremental import extend_compiled
+
+
+def _table(rng, shape, zeros: bool = False) -> np.ndarray:
+    t = rng.gamma(0.7, size=shape) + 1e-3
+    if zeros:
+        t[rng.random(shape) < 0.2] = 0.0
+        t.flat[rng.integers(t.size)] = 1.0  # never all zero
+    return t
+
+
+def _grow(g: FactorGraph, rng, step: int, card_choices=(2, 3)) -> None:
+    """One room-like step: a new hub variable with a prior, 1-3 leaf children with soft evidence,
+    and links of the hub to 1-2 existing hubs (cycles appear from the second link on)."""
+    hubs = [v for v in g.variable_names if v.startswith("h")]
+    c = 3
+    h = g.add_variable(f"h{step}", c)
+    g.add_factor([h], rng.random(c) + 0.1)
+    for other in rng.permutation(hubs)[: int(rng.integers(1, 3))] if hubs else []:
+        g.add_factor([h, g.variable(str(other))], _table(rng, (c, c)))
+    for j in range(int(rng.integers(1, 4))):
+        k = int(rng.choice(card_choices))
+        leaf = g.add_variable(f"l{step}.{j}", k)
+        # the leaf first or second in the factor's scope; a hub always has a leaf child, so it is
+        # never the summed-out end of a link (a new factor on a summed-out leaf recompiles)
+        order = [leaf, h] if hubs and rng.random() < 0.5 else [h, leaf]
+        g.add_factor(order, _table(rng, tuple(v.cardinality for v in order)))
+        if rng.random() < 0.6:
+            g.set_likelihood(leaf.name, rng.random(k) + 0.05)
+    if hubs and rng.random() < 0.3:  # evidence on an old variable changes too
+        g.set_likelihood(str(rng.choice(hubs)), rng.random(c) + 0.05)
+
+
+def _max_diff(a, b, names) -> float:
+    return max(float(np.abs(np.asarray(a.marginals[n]) - np.asarray(b.marginals[n])).max()) for n in names)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), steps=st.integers(2, 9), schedule=st.sampled_from(["parallel", "residual"]))
+def test_property_grown_graph_equals_fresh_compile_and_exact(seed, steps, schedule):
+    rng = np.random.default_rng(seed)
+    g = FactorGraph()
+    engine = BeliefPropagation(g)
+    for step in range(steps):
+        _grow(g, rng, step)
+        res = engine.run(schedule=schedule, tol=1e-12, max_iter=20000)
+        assert res.converged
+        fresh = BeliefPropagation(g).run(schedule=schedule, tol=1e-12, max_iter=20000)
+        assert _max_diff(res, fresh, g.variable_names) < 1e-8
+        if step == 0 or step == steps - 1:
+            exact = exact_infer(g)
+            if engine.compiled.core_is_forest():
+                assert _max_diff(res, exact, g.variable_names) < 1e-8
+    assert engine.incremental_compiles == steps - 1  # every step after the first extended the arrays
+
+
+def test_tree_grown_incrementally_is_exact():
+    """A tree (each hub linked to one earlier hub): BP is exact, so every step equals exact inference."""
+    rng = np.random.default_rng(3)
+    g = FactorGraph()
+    engine = BeliefPropagation(g)
+    for step in range(12):
+        h = g.add_variable(f"h{step}", 4)
+        g.add_factor([h], rng.random(4) + 0.1)
+        leaf = g.add_variable(f"x{step}", 5)
+        if step:
+            g.add_factor([leaf, h], _table(rng, (5, 4), zeros=True))
+        else:  # (leaf, h0) with both of degree one would sum h0 out, and the next step recompile
+            g.add_factor([h, leaf], _table(rng, (4, 5), zeros=True))
+        g.set_likelihood(leaf.name, rng.random(5) + 0.01)
+        if step:
+            g.add_factor([g.variable(f"h{int(rng.integers(step))}"), h], _table(rng, (4, 4), zeros=True))
+        res = engine.run(tol=1e-12)
+        exact = exact_infer(g)
+        assert res.converged and _max_diff(res, exact, g.variable_names) < 1e-9
+    assert engine.incremental_compiles == 11
+
+
+def test_extended_arrays_match_a_fresh_compile():
+    rng = np.random.default_rng(7)
+    g = FactorGraph()
+    for step in range(5):
+        _grow(g, rng, step)
+    cg = compile_graph(g)
+    for step in range(5, 40):
+        _grow(g, rng, step)
+        ext = extend_compiled(cg, g)
+        assert ext is not None
+        cg = ext
+    fresh = compile_graph(g)
+    assert cg.structure_version == fresh.structure_version == g.structure_version
+    assert cg.names == fresh.names
+    np.testing.assert_array_equal(cg.var_offset, fresh.var_offset)
+    np.testing.assert_array_equal(cg.is_leaf, fresh.is_leaf)
+    np.testing.assert_array_equal(cg.degree, fresh.degree)
+    np.testing.assert_allclose(cg.unary_log, fresh.unary_log, rtol=1e-12, atol=1e-12)
+    assert sorted(cg.factor_ids.tolist()) == sorted(fresh.factor_ids.tolist())
+    assert sorted(f for lg in cg.leaves for f in lg.factor_ids.tolist()) == \
+        sorted(f for lg in fresh.leaves for f in lg.factor_ids.tolist())
+    # edges: the same (factor, variable) pairs
+    pairs = lambda c: sorted(zip(c.factor_ids[c.edge_factor].tolist(), c.edge_var.tolist()))  # noqa: E731
+    assert pairs(cg) == pairs(fresh)
+    # groups of one signature were merged: O(log n) groups, not one per step
+    assert len(cg.groups) <= 2 * int(np.log2(len(cg.factor_ids))) + 2
+    assert cg.core_is_forest() == fresh.core_is_forest()
+    core, fcore = cg.core_layout(), fresh.core_layout()
+    assert sorted(core.vars.tolist()) == fcore.vars.tolist()
+
+
+def test_removal_or_a_new_factor_on_a_leaf_recompiles():
+    g = FactorGraph()
+    a = g.add_variable("a", 2)
+    b = g.add_variable("b", 2)
+    g.add_factor([a, b], [[1.0, 2.0], [3.0, 1.0]])
+    cg = compile_graph(g)
+    assert cg.is_leaf[cg.var_index["b"]]
+    c = g.add_variable("c", 2)
+    g.add_factor([b, c], [[1.0, 0.5], [0.5, 1.0]])
+    assert extend_compiled(cg, g) is None  # the summed-out leaf b gains a factor
+    cg = compile_graph(g)  # chain a - b - c: a and c are leaves, b is kept
+    d = g.add_variable("d", 3)
+    fid = g.add_factor([b, d], [[2.0, 1.0, 0.0], [1.0, 2.0, 1.0]])
+    ext = extend_compiled(cg, g)
+    assert ext is not None and ext.is_leaf[ext.var_index["d"]]
+    g.remove_factor(fid)
+    assert extend_compiled(ext, g) is None
+    engine = BeliefPropagation(g)
+    engine.run()
+    g.add_factor([d, b], [[2.0, 1.0], [1.0, 2.0], [0.5, 0.0]])
+    g.set_evidence("c", 1)
+    res = engine.run(tol=1e-12)
+    assert engine.incremental_compiles == 1
+    assert _max_diff(res, exact_infer(g), g.variable_names) < 1e-12  # a tree: BP is exact
+
+
+@pytest.mark.parametrize("schedule", ["parallel", "sequential", "residual"])
+def test_connecting_two_old_variables_updates_their_messages(schedule):
+    """A new factor between two variables that were already in the graph (no new variable whose unary
+    changed): its factors must still be updated, or the run would claim convergence at once."""
+    rng = np.random.default_rng(11)
+    g = FactorGraph()
+    vs = [g.add_variable(f"v{i}", 3) for i in range(6)]
+    for v in vs:
+        g.add_factor([v], rng.random(3) + 0.1)
+    for i in range(5):
+        g.add_factor([vs[i], vs[i + 1]], _table(rng, (3, 3)))
+    engine = BeliefPropagation(g)
+    engine.run(schedule=schedule, tol=1e-12)
+    g.add_factor([vs[0], vs[5]], np.array([[5.0, 0.1, 0.1], [0.1, 5.0, 0.1], [0.1, 0.1, 5.0]]))
+    res = engine.run(schedule=schedule, tol=1e-12)
+    fresh = BeliefPropagation(g).run(schedule=schedule, tol=1e-12)
+    assert res.converged and _max_diff(res, fresh, g.variable_names) < 1e-8

@@ -1,0 +1,96 @@
+"""A conceptual map built room by room (inference after every room) stays incremental: the engine
+extends its compiled arrays instead of recompiling, the beliefs equal exact inference, and the
+history records exactly the rooms whose beliefs moved by more than the tolerance (checked against a
+brute-force comparison of full snapshots)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from semgraph.chaingraph import BeliefPropagation, exact_infer
+from semgraph.conceptual import ConceptualMap, QueryError
+
+from test_conceptual_map import add_observed_room
+
+SHAPES = ("square", "elongated", "rectangular")
+SIZES = ("small", "medium", "large")
+APPEARANCES = ("office", "kitchen", "hallway", "meeting_room")
+
+
+def _flat(beliefs: dict) -> np.ndarray:
+    """A room's snapshot beliefs as one vector (category, properties, object presence)."""
+    out = list(beliefs["category"].values())
+    for values in beliefs["properties"].values():
+        out += list(values.values())
+    out += list(beliefs["objects"].values())
+    return np.array(out)
+
+
+def test_map_built_room_by_room_is_incremental_exact_and_records_the_right_rooms():
+    rng = np.random.default_rng(4)
+    cmap = ConceptualMap("office")
+    recorded: dict[str, np.ndarray] = {}  # brute-force reference: last recorded beliefs per room
+    rooms: list[str] = []
+    for i in range(9):
+        room = f"r{i}"
+        add_observed_room(cmap, room, [f"{room}.p{j}" for j in range(1 + i % 2)],
+                          shape=SHAPES[i % 3], size=SIZES[int(rng.integers(3))],
+                          appearance=APPEARANCES[int(rng.integers(4))])
+        for other in rng.permutation(rooms)[: 1 + (i % 3 == 2)] if rooms else []:
+            cmap.connect_rooms(room, str(other))  # from the third link on, the room graph has loops
+        if i % 4 == 1:
+            cmap.observe_objects(room, "computer", int(rng.integers(3)))
+        if i == 6:
+            cmap.assert_category(rooms[0], "kitchen")  # evidence on an old room
+        rooms.append(room)
+        res = cmap.infer()
+        assert res.converged
+        # history: the event holds exactly the rooms that moved by more than the tolerance
+        snap = cmap.snapshot()
+        expect = {r for r in rooms if r not in recorded
+                  or np.abs(_flat(snap[r]) - recorded[r]).max() > cmap.history_tolerance}
+        assert set(cmap.history.changes(len(cmap.history) - 1)) == expect
+        for r in expect:
+            recorded[r] = _flat(snap[r])
+    assert cmap.engine.incremental_compiles >= 7  # every added room after the first compile
+    exact = exact_infer(cmap.graph)
+    for r in rooms:
+        # BP on the loopy room graph is approximate; it is close to exact on these weakly coupled maps
+        np.testing.assert_allclose(cmap.category(r).probabilities, exact.marginals[cmap.category_var(r)], atol=0.02)
+    # the incrementally compiled engine and a fresh compilation of the same graph agree to BP's tolerance
+    ref = BeliefPropagation(cmap.graph).run(tol=1e-12, max_iter=5000)
+    for r in rooms:
+        np.testing.assert_allclose(cmap.category(r).probabilities, ref.marginals[cmap.category_var(r)], atol=1e-8)
+
+
+def test_tree_map_built_room_by_room_equals_exact_inference():
+    """Rooms linked as a tree: BP is exact, so the incremental result equals exact inference."""
+    rng = np.random.default_rng(9)
+    cmap = ConceptualMap("office")
+    for i in range(7):
+        add_observed_room(cmap, f"t{i}", [f"t{i}.p"], shape=SHAPES[i % 3], size=SIZES[i % 3],
+                          appearance=APPEARANCES[int(rng.integers(4))])
+        if i:
+            cmap.connect_rooms(f"t{i}", f"t{int(rng.integers(i))}")
+        cmap.infer()
+        exact = exact_infer(cmap.graph)
+        for r in cmap.rooms:
+            np.testing.assert_allclose(cmap.category(r).probabilities, exact.marginals[cmap.category_var(r)],
+                                       atol=1e-9)
+            np.testing.assert_allclose(cmap.room_property(r, "size").probabilities,
+                                       exact.marginals[cmap.room_property_var(r, "size")], atol=1e-9)
+    assert cmap.engine.incremental_compiles == 6
+    # a what-if view warm-started from the incrementally compiled engine equals exact inference
+    view = cmap.given({"t3": "kitchen", "t5.size": "large"})
+    g = cmap.graph.copy()
+    g.set_evidence(cmap.category_var("t3"), cmap.categories.index("kitchen"))
+    g.set_evidence(cmap.room_property_var("t5", "size"), cmap.ontology.value_index("size", "large"))
+    exact = exact_infer(g)
+    for r in cmap.rooms:
+        np.testing.assert_allclose(view.category(r).probabilities, exact.marginals[cmap.category_var(r)], atol=1e-9)
+    # the view refuses to answer once the map's structure changed under it
+    add_observed_room(cmap, "late", ["late.p"])
+    cmap.connect_rooms("late", "t0")
+    with pytest.raises(QueryError):
+        view.query("P(t0)")

@@ -21,6 +21,7 @@ from semgraph.ontology import (
     ontology_path,
     ontology_to_dict,
     save_ontology,
+    validate_ontology,
 )
 
 TINY = {
@@ -296,12 +297,12 @@ def test_yaml_syntax_and_missing_file(tmp_path):
 
 
 def test_validate_and_equality(tiny):
-    assert tiny.validate() is tiny
+    assert validate_ontology(tiny) is tiny
     other = ontology_from_dict(copy.deepcopy(TINY))
     assert other == tiny
     other.connectivity.default = -1.0
     with pytest.raises(OntologyError, match="connectivity.default: negative potential"):
-        other.validate()
+        validate_ontology(other)
     assert other != tiny
     assert isinstance(tiny, Ontology)
 

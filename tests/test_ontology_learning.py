@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from semgraph.cli import main
-from semgraph.ontology import OntologyError, load_ontology, ontology_from_dict, save_ontology
+from semgraph.ontology import OntologyError, load_ontology, ontology_from_dict, save_ontology, validate_ontology
 from semgraph.ontology import learning as L
 
 
@@ -189,7 +189,7 @@ def test_invalid_learned_ontology_is_caught():
     o = L.learn_ontology([tiny_map()], CMAP)
     o.properties["shape"].given_category["hallway"]["square"] = 0.9
     with pytest.raises(OntologyError, match="hallway: probabilities sum to"):
-        o.validate()
+        validate_ontology(o)
 
 
 def test_annotated_map_from_floorplan():

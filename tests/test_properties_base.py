@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from sklearn.base import clone
 
-from semgraph.properties import base
+from semgraph.properties import registry
 from semgraph.properties.base import (
     PropertyModel,
     PropertyModelError,
@@ -160,7 +160,7 @@ def test_lazy_registration(tmp_path, monkeypatch):
         assert get_property_model("plugin_shape").__name__ == "PluginShape"
     finally:
         unregister_property_model("plugin_shape")
-        base._BUILTIN_MODULES.pop("plugin_shape")
+        registry._BUILTIN_MODULES.pop("plugin_shape")
 
 
 def test_check_proba():

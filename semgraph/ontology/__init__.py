@@ -18,6 +18,7 @@ from semgraph.ontology.loader import (
     ontology_path,
     ontology_to_dict,
     save_ontology,
+    validate_ontology,
 )
 from semgraph.ontology.schema import (
     AbstractCategory,
@@ -54,4 +55,5 @@ __all__ = [
     "ontology_path",
     "ontology_to_dict",
     "save_ontology",
+    "validate_ontology",
 ]

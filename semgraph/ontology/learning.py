@@ -33,6 +33,7 @@ from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
+from semgraph.ontology.loader import validate_ontology
 from semgraph.ontology.schema import (
     Category,
     Connectivity,
@@ -587,7 +588,7 @@ def learn_ontology(
         provenance=provenance,
         description=description or f"learned from {len(maps)} annotated maps",
     )
-    return onto.validate()
+    return validate_ontology(onto)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -661,4 +662,4 @@ def learn_appearance_objects(base: Ontology, rooms: Sequence[RoomObservation], *
         "learned_by": "semgraph.ontology.learning.learn_appearance_objects", "alpha_rooms": alpha,
         "source": source, "rooms_per_category": {c: int(k) for c, k in zip(cats, n) if k > 0}}}
     onto.clear_cache()
-    return onto.validate()
+    return validate_ontology(onto)

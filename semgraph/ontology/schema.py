@@ -212,7 +212,7 @@ class AssertionModel:
 @dataclass
 class Ontology:
     """Common-sense knowledge for the conceptual map.  Build with :func:`semgraph.ontology.load_ontology`
-    (validated) or directly and call :meth:`validate`.  Tables are cached on first access: after editing
+    (validated) or directly and check it with :func:`semgraph.ontology.validate_ontology`.  Tables are cached on first access: after editing
     fields in place call :meth:`clear_cache`.  Equality compares the file data (:meth:`to_dict`)."""
 
     name: str
@@ -239,8 +239,6 @@ class Ontology:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Ontology):
             return NotImplemented
-        from semgraph.ontology.loader import ontology_to_dict
-
         return ontology_to_dict(self) == ontology_to_dict(other)
 
     # ---- names ---------------------------------------------------------------------------------
@@ -446,15 +444,91 @@ class Ontology:
         return out
 
     # ---- misc ------------------------------------------------------------------------------------
-    def validate(self) -> "Ontology":
-        """Check the whole ontology (same checks as loading a file); returns ``self``; raises :class:`OntologyError`."""
-        from semgraph.ontology.loader import ontology_from_dict, ontology_to_dict
-
-        ontology_from_dict(ontology_to_dict(self))
-        return self
-
     def to_dict(self) -> dict:
         """The YAML data of this ontology (see ``semgraph/data/ontology/README.md``)."""
-        from semgraph.ontology.loader import ontology_to_dict
-
         return ontology_to_dict(self)
+
+
+# --------------------------------------------------------------------------------------------------
+# Ontology -> dict
+
+
+def _rate_dict(r: ObjectRate) -> dict:
+    return {"p": r.p} if r.p is not None else {"lambda": r.lam}
+
+
+def _put(d: dict, key: str, value, empty_ok=False) -> None:
+    if value is None or (not empty_ok and value in ([], {})):
+        return
+    d[key] = value
+
+
+def ontology_to_dict(onto: Ontology) -> dict:
+    """Plain data of an ontology, in the file layout (optional keys left out when unset)."""
+    d: dict[str, Any] = {"schema_version": onto.schema_version, "name": onto.name}
+    _put(d, "description", onto.description)
+    _put(d, "provenance", onto.provenance)
+    cats = {}
+    for n, c in onto.categories.items():
+        e: dict[str, Any] = {}
+        _put(e, "label", c.label)
+        _put(e, "description", c.description)
+        _put(e, "is_a", list(c.is_a))
+        _put(e, "synonyms", list(c.synonyms))
+        _put(e, "prior", c.prior)
+        cats[n] = e or None
+    d["categories"] = cats
+    if onto.abstract_categories:
+        ab = {}
+        for n, c in onto.abstract_categories.items():
+            e = {}
+            _put(e, "label", c.label)
+            _put(e, "description", c.description)
+            _put(e, "is_a", list(c.is_a))
+            _put(e, "synonyms", list(c.synonyms))
+            ab[n] = e or None
+        d["abstract_categories"] = ab
+    if onto.properties:
+        props = {}
+        for n, p in onto.properties.items():
+            e = {}
+            _put(e, "description", p.description)
+            e["values"] = list(p.values)
+            e["default"] = dict(p.default)
+            _put(e, "given_category", {k: dict(v) for k, v in p.given_category.items()})
+            props[n] = e
+        d["properties"] = props
+    if onto.object_defaults_rate is not None or onto.object_defaults_detector is not None:
+        od: dict[str, Any] = {}
+        if onto.object_defaults_rate is not None:
+            od["default"] = _rate_dict(onto.object_defaults_rate)
+        if onto.object_defaults_detector is not None:
+            det = onto.object_defaults_detector
+            od["detector"] = {"true_positive": det.true_positive, "true_negative": det.true_negative}
+        d["object_defaults"] = od
+    if onto.objects:
+        objs = {}
+        for n, o in onto.objects.items():
+            e = {}
+            _put(e, "label", o.label)
+            _put(e, "description", o.description)
+            _put(e, "synonyms", list(o.synonyms))
+            if o.default is not None:
+                e["default"] = _rate_dict(o.default)
+            _put(e, "given_category", {k: _rate_dict(v) for k, v in o.given_category.items()})
+            if o.detector is not None:
+                e["detector"] = {"true_positive": o.detector.true_positive, "true_negative": o.detector.true_negative}
+            objs[n] = e or None
+        d["objects"] = objs
+    if onto.connectivity is not None:
+        c = onto.connectivity
+        e = {}
+        _put(e, "description", c.description)
+        e["default"] = c.default
+        _put(e, "given_category", {k: dict(v) for k, v in c.given_category.items() if v})
+        d["connectivity"] = e
+    if onto.assertions is not None:
+        e = {"match": onto.assertions.match}
+        _put(e, "description", onto.assertions.description)
+        d["assertions"] = e
+    return d

@@ -41,8 +41,6 @@ test of Pronobis & Jensfelt (ICRA 2012, Sec. IV).
 
 from __future__ import annotations
 
-import importlib
-import warnings
 from collections.abc import Hashable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,6 +48,16 @@ from typing import ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
+
+from semgraph.properties import model_io
+from semgraph.properties.registry import (
+    PropertyModelError,
+    available_property_models,
+    get_property_model,
+    register_lazy_property_model,
+    register_property_model,
+    unregister_property_model,
+)
 
 __all__ = [
     "FORMAT_NAME",
@@ -75,10 +83,6 @@ FORMAT_VERSION = 2
 READABLE_VERSIONS = (1, 2)
 
 
-class PropertyModelError(ValueError):
-    """Bad input to a property model, the registry or the accumulator (message says what and where)."""
-
-
 # --------------------------------------------------------------------------------------------------
 # base class
 # --------------------------------------------------------------------------------------------------
@@ -95,6 +99,9 @@ class PropertyModel(ClassifierMixin, BaseEstimator):
 
     #: Name of the property this model estimates (overridden by subclasses).
     property_name: ClassVar[str] = ""
+    #: Marks semgraph property models for the model-file reader (:mod:`semgraph.properties.model_io`):
+    #: classes defined in ``semgraph`` that carry it are trusted when a file is read.
+    _semgraph_property_model: ClassVar[bool] = True
 
     # -- protocol ---------------------------------------------------------------------------------
     def fit(self, X, y):  # pragma: no cover - abstract
@@ -138,8 +145,6 @@ class PropertyModel(ClassifierMixin, BaseEstimator):
     # -- persistence ------------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
         """Write the model to ``path`` (skops file, format in the module docstring; atomic); return the path."""
-        from semgraph.properties.model_io import write_model_file
-
         payload = {
             "format": FORMAT_NAME,
             "version": FORMAT_VERSION,
@@ -148,7 +153,7 @@ class PropertyModel(ClassifierMixin, BaseEstimator):
             "classes": [str(c) for c in self.classes_] if self.is_fitted else None,
             "model": self,
         }
-        return write_model_file(payload, path)
+        return model_io.write_model_file(payload, path)
 
     @classmethod
     def load(cls, path: str | Path, *, trusted=(), allow_pickle: bool = False) -> PropertyModel:
@@ -160,13 +165,11 @@ class PropertyModel(ClassifierMixin, BaseEstimator):
         subclass :class:`~semgraph.properties.model_io.ModelFileError`) when the file is not a semgraph
         property model or holds untrusted types, :class:`FileNotFoundError` when it is missing.
         """
-        from semgraph.properties.model_io import read_model_file
-
         path = Path(path)
         extra = set(trusted)
         if cls is not PropertyModel:
             extra.add(f"{cls.__module__}.{cls.__qualname__}")
-        payload = read_model_file(path, trusted=extra, allow_pickle=allow_pickle)
+        payload = model_io.read_model_file(path, trusted=extra, allow_pickle=allow_pickle)
         if not isinstance(payload, dict) or payload.get("format") != FORMAT_NAME:
             raise PropertyModelError(f"{path}: not a semgraph property model (missing format {FORMAT_NAME!r})")
         if payload.get("version") not in READABLE_VERSIONS:
@@ -209,116 +212,6 @@ def check_proba(proba, n_classes: int | None = None, *, name: str = "proba", ato
     if bad.size:
         raise PropertyModelError(f"{name} row {int(bad[0])} sums to {sums[bad[0]]:.6g}, not 1")
     return np.clip(p, 0.0, None)
-
-
-# --------------------------------------------------------------------------------------------------
-# registry
-# --------------------------------------------------------------------------------------------------
-
-_REGISTRY: dict[str, type] = {}
-
-#: Built-in property name -> module that registers it on import (imported on demand).
-_BUILTIN_MODULES: dict[str, str] = {
-    "shape": "semgraph.properties.shape_size",
-    "size": "semgraph.properties.shape_size",
-    "doorway": "semgraph.properties.doorway",
-    "appearance": "semgraph.properties.appearance",
-}
-
-ENTRY_POINT_GROUP = "semgraph.property_models"
-
-
-def register_property_model(name: str, cls: type | None = None, *, overwrite: bool = False):
-    """Register a model class under property ``name``.
-
-    Usable as a decorator (``@register_property_model("shape")``) or a call
-    (``register_property_model("shape", ShapeModel)``).  The class must be a
-    :class:`PropertyModel` subclass or at least provide ``fit`` and ``predict_proba``.  Registering a
-    different class under a taken name raises unless ``overwrite=True``.  Returns the class.
-    """
-    if not isinstance(name, str) or not name.strip():
-        raise PropertyModelError(f"property model name must be a non-empty string, got {name!r}")
-
-    def _register(klass: type) -> type:
-        if not isinstance(klass, type):
-            raise PropertyModelError(f"register_property_model({name!r}): expected a class, got {klass!r}")
-        missing = [m for m in ("fit", "predict_proba") if not callable(getattr(klass, m, None))]
-        if missing:
-            raise PropertyModelError(
-                f"register_property_model({name!r}): {klass.__name__} lacks {', '.join(missing)}"
-            )
-        old = _REGISTRY.get(name)
-        if old is not None and old is not klass and not overwrite:
-            same = f"{old.__module__}.{old.__qualname__}" == f"{klass.__module__}.{klass.__qualname__}"
-            if not same:  # re-import of the same module (e.g. reload) is fine
-                raise PropertyModelError(
-                    f"property model {name!r} is already registered ({old.__module__}.{old.__qualname__}); "
-                    "pass overwrite=True to replace it"
-                )
-        _REGISTRY[name] = klass
-        return klass
-
-    if cls is None:
-        return _register
-    return _register(cls)
-
-
-def unregister_property_model(name: str) -> None:
-    """Remove ``name`` from the registry (``KeyError`` naming it when absent)."""
-    if name not in _REGISTRY:
-        raise KeyError(f"property model {name!r} is not registered")
-    del _REGISTRY[name]
-
-
-def _load_entry_points(only: str | None = None) -> None:
-    try:
-        from importlib.metadata import entry_points
-
-        eps = entry_points(group=ENTRY_POINT_GROUP)
-    except Exception:  # noqa: BLE001 - no metadata support: nothing to load
-        return
-    for ep in eps:
-        if (only is not None and ep.name != only) or ep.name in _REGISTRY:
-            continue
-        try:
-            register_property_model(ep.name, ep.load())
-        except Exception as exc:  # noqa: BLE001 - a broken plug-in must not break the others
-            warnings.warn(f"property-model entry point {ep.name!r} ({ep.value}) failed to load: {exc}", stacklevel=3)
-
-
-def get_property_model(name: str) -> type:
-    """Model class registered under property ``name`` (built-ins are imported on demand).
-
-    Raises ``KeyError`` listing the available names when ``name`` is unknown.
-    """
-    if name not in _REGISTRY and name in _BUILTIN_MODULES:
-        importlib.import_module(_BUILTIN_MODULES[name])
-    if name not in _REGISTRY:
-        _load_entry_points(only=name)
-    if name not in _REGISTRY:
-        raise KeyError(f"no property model registered as {name!r}; available: {available_property_models()}")
-    return _REGISTRY[name]
-
-
-def available_property_models() -> list[str]:
-    """Sorted names of all registered models (imports the built-ins and entry-point plug-ins)."""
-    for module in sorted(set(_BUILTIN_MODULES.values())):
-        try:
-            importlib.import_module(module)
-        except ImportError as exc:  # an optional dependency missing: list what works
-            warnings.warn(f"built-in property models in {module} unavailable: {exc}", stacklevel=2)
-    _load_entry_points()
-    return sorted(_REGISTRY)
-
-
-def register_lazy_property_model(name: str, module: str) -> None:
-    """Declare that importing ``module`` registers the model ``name`` (imported on first request).
-
-    Lets a package announce its models without importing heavy dependencies up front.
-    """
-    if not isinstance(name, str) or not name.strip() or not isinstance(module, str) or not module:
-        raise PropertyModelError(f"register_lazy_property_model needs a name and a module path, got {name!r}, {module!r}")
-    _BUILTIN_MODULES[name] = module
 
 
 # --------------------------------------------------------------------------------------------------

@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from semgraph.atomicio import atomic_write_bytes
-from semgraph.properties.base import PropertyModel, PropertyModelError, _REGISTRY
+from semgraph.properties.registry import _REGISTRY, PropertyModelError
 
 __all__ = ["ModelFileError", "SEMGRAPH_HELPER_TYPES", "read_model_file", "untrusted_types",
            "write_model_file"]
@@ -76,7 +76,8 @@ def _is_trusted(name: str, extra: set[str]) -> bool:
         if name in SEMGRAPH_HELPER_TYPES:
             return True
         cls = _resolve_class(name)
-        return cls is not None and issubclass(cls, PropertyModel)
+        # a PropertyModel subclass (the base class sets the marker; importing it here would be a circle)
+        return cls is not None and getattr(cls, "_semgraph_property_model", False) is True
     return False
 
 

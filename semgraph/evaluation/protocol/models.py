@@ -9,7 +9,6 @@ import json
 import os
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -18,15 +17,17 @@ from threadpoolctl import threadpool_limits
 
 from semgraph.config import PACKAGE_DIR, data_root
 from semgraph.datasets import cold
+from semgraph.datasets.cold_laser import cold_laser_samples
 from semgraph.evaluation.protocol.settings import (
     DEFAULT_WORLD_MODEL,
     TRAIN_BUILDING,
     TRAIN_FLOORS,
     WORLDS,
     ProtocolError,
+    ProtocolModels,
 )
 from semgraph.evaluation.protocol.worlds import _train_sequences, training_world_rooms
-from semgraph.ontology import load_ontology, ontology_from_dict, ontology_to_dict
+from semgraph.ontology import load_ontology, ontology_from_dict, ontology_to_dict, validate_ontology
 from semgraph.ontology.learning import (
     COLD_TO_OFFICE,
     UnmappedCategoryError,
@@ -46,24 +47,8 @@ from semgraph.properties.model_io import (
     read_model_file,
     write_model_file,
 )
-from semgraph.datasets.cold_laser import cold_laser_samples
 from semgraph.properties.shape_size import ShapeModel, SizeModel
 from semgraph.simulation.world_model import load_world_model
-
-
-@dataclass
-class ProtocolModels:
-    """Knowledge and property models of one protocol: ``ontology`` (an
-    :class:`~semgraph.ontology.Ontology`), ``laser_models`` ``{"shape": model, "size": model}``
-    (fitted, scikit-learn protocol on laser features), ``info`` (how they were made, JSON-ready)."""
-
-    ontology: Any
-    laser_models: dict[str, Any]
-    info: dict[str, Any] = field(default_factory=dict)
-    #: learned P(doorway | scan) (:class:`~semgraph.properties.DoorwayModel`), the mapper's door detector
-    doorway_model: Any = None
-    #: the same ontology with the former joint-distribution connectivity (for the comparison ablation)
-    joint_connectivity: Any = None
 
 
 def train_protocol_models(
@@ -229,7 +214,7 @@ def _with_size_table(onto, maps, sc, alpha: float = 1.0):
                                                       f"small, < {sc.thresholds[1]:.1f} m² medium, else large; "
                                                       f"{sc.source}); (count + {alpha:g}) / row total")
     out.clear_cache()
-    return out.validate()
+    return validate_ontology(out)
 
 
 def _cache_dir() -> Path:

@@ -11,8 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from semgraph.evaluation.protocol.models import ProtocolModels
-from semgraph.evaluation.protocol.settings import DEFAULT_WORLD_MODEL
+from semgraph.evaluation.protocol.settings import DEFAULT_WORLD_MODEL, ProtocolModels
 from semgraph.evaluation.protocol.worlds import protocol_robot
 from semgraph.evaluation.runs import grid_bounds_for, run_mapper
 from semgraph.mapper import MapperConfig

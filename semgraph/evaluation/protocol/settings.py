@@ -3,6 +3,9 @@ and what in an evaluation is real and what is simulated (:func:`input_provenance
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+from typing import Any
+
 from semgraph.simulation.world_model import load_world_model
 
 TRAIN_BUILDING = "Stockholm"
@@ -69,3 +72,18 @@ def input_provenance(world_model: str = DEFAULT_WORLD_MODEL) -> dict[str, str]:
                                "tables from the COLD annotations; appearance table and object rates from the "
                                "training floors' rooms of the independent world, CogX/office tables as prior)",
     }
+
+
+@dataclass
+class ProtocolModels:
+    """Knowledge and property models of one protocol: ``ontology`` (an
+    :class:`~semgraph.ontology.Ontology`), ``laser_models`` ``{"shape": model, "size": model}``
+    (fitted, scikit-learn protocol on laser features), ``info`` (how they were made, JSON-ready)."""
+
+    ontology: Any
+    laser_models: dict[str, Any]
+    info: dict[str, Any] = field(default_factory=dict)
+    #: learned P(doorway | scan) (:class:`~semgraph.properties.DoorwayModel`), the mapper's door detector
+    doorway_model: Any = None
+    #: the same ontology with the former joint-distribution connectivity (for the comparison ablation)
+    joint_connectivity: Any = None

@@ -6,7 +6,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -19,6 +18,7 @@ from semgraph.evaluation.protocol.settings import (
     WORLD_APPEARANCES,
     WORLDS,
     ProtocolError,
+    ProtocolModels,
 )
 from semgraph.ontology.learning import COLD_TO_OFFICE, RoomObservation, cold_category
 from semgraph.simulation import (
@@ -28,9 +28,6 @@ from semgraph.simulation import (
     world_from_cold,
 )
 from semgraph.simulation.world_model import load_world_model
-
-if TYPE_CHECKING:  # models.py imports this module
-    from semgraph.evaluation.protocol.models import ProtocolModels
 
 
 def default_train_floors(building: str) -> list[str]:

@@ -6,8 +6,6 @@ import numpy as np
 import pytest
 from sklearn.metrics import balanced_accuracy_score
 
-torch = pytest.importorskip("torch")
-
 from semgraph.properties.appearance import (
     AppearanceClassifier,
     AppearanceDescriptor,
@@ -26,11 +24,13 @@ from semgraph.properties.appearance_simulation import (
 from semgraph.properties.base import PropertyModel, get_property_model
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
+@pytest.fixture
+def torch():
+    """torch (the optional ``vision`` extra), on one thread; only the tests of the torch models skip without it."""
+    torch = pytest.importorskip("torch", reason="torch is the optional 'vision' extra")
     old = torch.get_num_threads()
     torch.set_num_threads(1)
-    yield
+    yield torch
     torch.set_num_threads(old)
 
 
@@ -96,7 +96,7 @@ def test_bad_images_raise_clear_errors():
 
 
 # ----------------------------------------------------------------------------- classifier
-def test_classifier_learns_synthetic_scenes_and_round_trips(tmp_path):
+def test_classifier_learns_synthetic_scenes_and_round_trips(tmp_path, torch):
     X, y = dataset(20, 1)
     Xt, yt = dataset(8, 2)
     clf = AppearanceClassifier(epochs=60, n_words=16, seed=0).fit(X, y)
@@ -112,7 +112,7 @@ def test_classifier_learns_synthetic_scenes_and_round_trips(tmp_path):
     assert get_property_model("appearance") is AppearanceClassifier
 
 
-def test_classifier_on_precomputed_descriptors():
+def test_classifier_on_precomputed_descriptors(torch):
     rng = np.random.default_rng(3)
     F = np.vstack([rng.normal(m, 1.0, (40, 5)) for m in (0.0, 2.0, 4.0)])
     y = np.repeat(["a", "b", "c"], 40)
@@ -135,7 +135,7 @@ def _sequence(rng, K=4, T=80, noise=0.9):
     return X, np.array([f"s{v}" for v in labs])
 
 
-def test_lstm_smooths_noisy_per_frame_evidence(tmp_path):
+def test_lstm_smooths_noisy_per_frame_evidence(tmp_path, torch):
     rng = np.random.default_rng(0)
     train = [_sequence(rng) for _ in range(30)]
     test = [_sequence(rng) for _ in range(10)]

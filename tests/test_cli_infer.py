@@ -103,8 +103,10 @@ def brute_engine(monkeypatch):
 
 @pytest.fixture
 def engine():
-    """The real inference engine (skips until semgraph.chaingraph.inference exists)."""
-    return pytest.importorskip("semgraph.chaingraph.inference")
+    """The real inference engine (a failing import is a test failure, not a skip)."""
+    import semgraph.chaingraph.inference as inference
+
+    return inference
 
 
 def _model(tmp_path, text=CHAIN_UAI, name="chain.uai"):

@@ -241,7 +241,10 @@ def test_one_short_floor6_sequence_end_to_end(tiny_models):
     assert len(result["object_presence"]) == len(result["rooms"]) * 6
     json.dumps(result)  # JSON-ready
     agg = ep.aggregate([result], prior=tiny_models.ontology.category_prior())
-    assert 0.0 <= agg["variants"]["full"]["accuracy"] <= 1.0
+    # the pooled accuracy is the fraction of rows whose arg-max full-model probability is the truth
+    right = [int(np.argmax(r["proba"]["full"]) == result["classes"].index(r["true_category"])) for r in result["rooms"]]
+    assert agg["variants"]["full"]["accuracy"] == pytest.approx(np.mean(right))
+    assert agg["rooms_scored"] == len(result["rooms"])
 
 
 @pytest.mark.realdata

@@ -58,7 +58,12 @@ def test_ground_truth_scoring(short_run):
     assert set(gt) == set(short_run.cmap.rooms)
     scores = score_run(short_run)
     assert scores["rooms_scored"] >= 1
-    assert 0.0 <= scores["accuracy"] <= 1.0 and 0.0 <= scores["ece"] <= 1.0
+    # the accuracy is the fraction of scored rooms whose MAP label is the truth (counted here directly)
+    right = sum(r["map"] == r["true_category"] for r in scores["rows"])
+    assert scores["accuracy"] == pytest.approx(right / scores["rooms_scored"])
+    assert 0.0 <= scores["ece"] <= 1.0
+    # accuracy floor on this fixed seed (measured 8 of 9 mapped rooms right): a regression below 7 of 9 fails
+    assert scores["rooms_scored"] >= 6 and scores["accuracy"] >= 0.75, scores["rows"]
     assert scores["accuracy_over_events"], "belief history gives an accuracy curve"
     # better than guessing the prior's favourite for every room would be a weak bar; at least one right
     assert any(r["map"] == r["true_category"] for r in scores["rows"])

@@ -184,6 +184,12 @@ class ChainGraph:
             raise ChainGraphError(f"{what}: the child is also listed as a parent")
         if len(set(ps)) != len(ps):
             raise ChainGraphError(f"{what}: a parent is listed twice")
+        arr = self._check_conditional(ps, c, table, what)
+        self.conditionals.append(Conditional(c, ps, arr, name))
+        return len(self.conditionals) - 1
+
+    def _check_conditional(self, ps: tuple[str, ...], c: str, table, what: str) -> np.ndarray:
+        """The table of ``p(c | ps)`` as a read-only array, checked: shape, entries, rows summing to 1."""
         scope = tuple(self._variables[p] for p in ps) + (self._variables[c],)
         arr = self._check_table(scope, table, what)
         sums = arr.sum(axis=-1)
@@ -196,8 +202,7 @@ class ChainGraph:
                 f"{float(sums[cfg]):.6g} at {where or 'the (empty) parent configuration'} "
                 f"({len(bad)} configuration(s) off by more than {CPT_TOLERANCE:g})"
             )
-        self.conditionals.append(Conditional(c, ps, arr, name))
-        return len(self.conditionals) - 1
+        return arr
 
     def add_potential(
         self, variables: Sequence[str | Variable], table: np.ndarray | Sequence, name: str | None = None

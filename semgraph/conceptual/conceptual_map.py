@@ -41,9 +41,10 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from semgraph.chaingraph import BeliefPropagation, FactorError, FactorGraph, InferenceResult, NonConvergenceWarning
+from semgraph.chaingraph import BeliefPropagation, FactorError, InferenceResult, NonConvergenceWarning
+from semgraph.chaingraph.live_chain_graph import LiveChainGraph
 from semgraph.conceptual.distribution import Distribution, QueryError, did_you_mean
-from semgraph.conceptual.history import BeliefHistory, HistoryEvent
+from semgraph.conceptual.history import BeliefHistory, HistoryEvent  # noqa: F401 - HistoryEvent re-exported (mapfile, users)
 from semgraph.conceptual.observation_models import (
     DEFAULT_MAX_COUNT,
     check_max_count,
@@ -141,6 +142,13 @@ def _row_map(old: tuple[str, ...], new: tuple[str, ...]) -> np.ndarray:
     return np.array([pos.get(r, -1) for r in new], dtype=np.int64)
 
 
+
+def _read_only(table) -> np.ndarray:
+    arr = np.array(table, dtype=np.float64)
+    arr.setflags(write=False)
+    return arr
+
+
 class ConceptualMap:
     """A conceptual map over an ontology; see the module docstring for the model.
 
@@ -187,13 +195,15 @@ class ConceptualMap:
             raise ValueError(f"category_prior must be 'ontology' or 'uniform', got {category_prior!r}")
         #: the room prior factor: the ontology's category prior, or uniform (the original system's choice)
         self.category_prior = category_prior
-        self._prior = self.ontology.category_prior()
+        # read-only copies: the model checks each table once and shares it between the rooms' factors
+        self._prior = _read_only(self.ontology.category_prior())
         if category_prior == "uniform":
-            self._prior = np.full(len(self._prior), 1.0 / len(self._prior))
-        self._connectivity = self.ontology.connectivity_matrix()
-        self._prop_tables = {k: self.ontology.property_table(k) for k in self.properties}
+            self._prior = _read_only(np.full(len(self._prior), 1.0 / len(self._prior)))
+        self._connectivity = _read_only(self.ontology.connectivity_matrix())
+        self._prop_tables = {k: _read_only(self.ontology.property_table(k)) for k in self.properties}
         self._prop_values = {k: self.ontology.property_values(k) for k in self.properties}
-        self._count_tables = {o: poisson_count_table(self.ontology.object_rate(o), self.max_count) for o in self.objects}
+        self._count_tables = {o: _read_only(poisson_count_table(self.ontology.object_rate(o), self.max_count))
+                              for o in self.objects}
         # state
         self.rooms: dict[str, Room] = {}
         self.places: dict[str, Place] = {}
@@ -209,8 +219,11 @@ class ConceptualMap:
         self._history_seen: tuple | None = None  # (rooms, category beliefs) at the last recorded event
         self._history_dirty: set[str] = set()  # rooms whose room-level evidence changed since then
         self._cat_index: tuple | None = None  # ((structure version, rooms), category variable indices)
-        # factor graph bookkeeping
-        self.graph = FactorGraph()
+        # the model: a chain graph (room categories linked by undirected potentials; every property,
+        # count, place-property and assertion variable the child of one conditional on a room's category)
+        # whose factor graph is kept in step edit by edit (semgraph.chaingraph.live_chain_graph); BP runs on it
+        self.model = LiveChainGraph()
+        self.graph = self.model.factor_graph
         self.engine = BeliefPropagation(self.graph)
         self._room_factors: dict[str, list[int]] = {}
         self._place_factors: dict[tuple[str, str], int] = {}
@@ -288,15 +301,15 @@ class ConceptualMap:
         if room in self.rooms:
             raise ValueError(f"room {room!r} already exists")
         self.rooms[room] = Room(room)
-        g = self.graph
-        cat = g.add_variable(self.category_var(room), self.categories)
-        fids = [g.add_factor([cat], self._prior, name=f"prior({room})")]
+        m = self.model
+        cat = m.add_variable(self.category_var(room), self.categories)
+        fids = [m.add_potential([cat], self._prior, name=f"prior({room})")]
         for k in self.properties:
-            v = g.add_variable(self.room_property_var(room, k), self._prop_values[k])
-            fids.append(g.add_factor([cat, v], self._prop_tables[k], name=f"p({k}|{room})"))
+            v = m.add_variable(self.room_property_var(room, k), self._prop_values[k])
+            fids.append(m.add_conditional(v, [cat], self._prop_tables[k], name=f"p({k}|{room})"))
         for o in self.objects:
-            v = g.add_variable(self.count_var(room, o), count_state_names(self.max_count))
-            fids.append(g.add_factor([cat, v], self._count_tables[o], name=f"p(n_{o}|{room})"))
+            v = m.add_variable(self.count_var(room, o), count_state_names(self.max_count))
+            fids.append(m.add_conditional(v, [cat], self._count_tables[o], name=f"p(n_{o}|{room})"))
         self._room_factors[room] = fids
         for p in places:
             self.add_place(p, room)
@@ -317,12 +330,12 @@ class ConceptualMap:
         for ph in [h for h, s in self.placeholders.items() if s.room == room]:
             del self.placeholders[ph]
         for fid in self._room_factors.pop(room):
-            self.graph.remove_factor(fid)
-        self.graph.remove_variable(self.category_var(room))
+            self.model.remove_factor(fid)
+        self.model.remove_variable(self.category_var(room))
         for k in self.properties:
-            self.graph.remove_variable(self.room_property_var(room, k))
+            self.model.remove_variable(self.room_property_var(room, k))
         for o in self.objects:
-            self.graph.remove_variable(self.count_var(room, o))
+            self.model.remove_variable(self.count_var(room, o))
         del self.rooms[room]
         self._mark(f"room {room} removed")
 
@@ -354,7 +367,7 @@ class ConceptualMap:
         self._detach_place(place)
         for k in list(self._place(place).properties):
             if self.place_var(place, k) in self.graph:
-                self.graph.remove_variable(self.place_var(place, k), cascade=True)
+                self.model.remove_variable(self.place_var(place, k), cascade=True)
         del self.places[place]
         self.place_edges = {e for e in self.place_edges if place not in e}
         self._mark(f"place {place} removed")
@@ -366,19 +379,20 @@ class ConceptualMap:
         for k in pl.properties:
             fid = self._place_factors.pop((place, k), None)
             if fid is not None:
-                self.graph.remove_factor(fid)
+                self.model.remove_factor(fid)
         self.rooms[pl.room].places.remove(place)
         pl.room = None
 
     def _attach_place_property(self, place: str, prop: str) -> None:
         pl = self.places[place]
         var = self.place_var(place, prop)
-        g = self.graph
-        v = g.add_variable(var, self._prop_values[prop])
-        g.set_likelihood(var, pl.properties[prop])
+        m = self.model
+        v = m.add_variable(var, self._prop_values[prop])
+        m.set_likelihood(var, pl.properties[prop])
         if pl.room is not None and (place, prop) not in self._place_factors:
-            cat = g.variable(self.category_var(pl.room))
-            self._place_factors[(place, prop)] = g.add_factor([cat, v], self._prop_tables[prop], name=f"p({prop}|{place})")
+            cat = m.variable(self.category_var(pl.room))
+            self._place_factors[(place, prop)] = m.add_conditional(v, [cat], self._prop_tables[prop],
+                                                                   name=f"p({prop}|{place})")
 
     # ----------------------------------------------------------------- geometry for navigation
     def set_place_position(self, place: str, position: Sequence[float] | None) -> None:
@@ -424,10 +438,8 @@ class ConceptualMap:
         if key in self.connections:
             return
         self.connections.add(key)
-        g = self.graph
-        self._conn_factors[key] = g.add_factor(
-            [g.variable(self.category_var(a)), g.variable(self.category_var(b))], self._connectivity,
-            name=f"phi_rc({a},{b})")
+        self._conn_factors[key] = self.model.add_potential(
+            [self.category_var(a), self.category_var(b)], self._connectivity, name=f"phi_rc({a},{b})")
         self._mark(f"rooms {a} and {b} connected")
 
     def disconnect_rooms(self, a: str, b: str) -> None:
@@ -435,7 +447,7 @@ class ConceptualMap:
         if key not in self.connections:
             raise QueryError(f"rooms {a!r} and {b!r} are not connected")
         self.connections.remove(key)
-        self.graph.remove_factor(self._conn_factors.pop(key))
+        self.model.remove_factor(self._conn_factors.pop(key))
         self._mark(f"rooms {a} and {b} disconnected")
 
     def neighbours(self, room: str) -> list[str]:
@@ -529,8 +541,8 @@ class ConceptualMap:
             raise QueryError(f"place {place!r} has no {prop!r} observation")
         fid = self._place_factors.pop((place, prop), None)
         if fid is not None:
-            self.graph.remove_factor(fid)
-        self.graph.remove_variable(self.place_var(place, prop))
+            self.model.remove_factor(fid)
+        self.model.remove_variable(self.place_var(place, prop))
         del pl.properties[prop]
         self._mark(f"{prop} of place {place} removed")
 
@@ -626,9 +638,11 @@ class ConceptualMap:
             lik = self.ontology.value_assertion_likelihood(a.target, str(a.value))
         else:
             raise QueryError(f"unknown assertion kind {a.kind!r}; use category, object or property")
-        # an observed assertion variable (one state: what was said) with phi_ha to its target
-        var = g.add_variable(a.id, [f"said: {a.value}"])
-        fid = g.add_factor([target, var], np.asarray(lik, dtype=float).reshape(-1, 1), name=f"phi_ha({a.id})")
+        # an observed utterance variable, the child of its target: p(said | target) = phi_ha (<= 1 by
+        # construction), p(something else said | target) = 1 - phi_ha; clamped to what was said
+        lik = np.asarray(lik, dtype=float).reshape(-1)
+        var = self.model.add_variable(a.id, [f"said: {a.value}", "said something else"])
+        fid = self.model.add_conditional(var, [target], np.stack([lik, 1.0 - lik], axis=1), name=f"phi_ha({a.id})")
         g.set_evidence(var.name, 0)
         self.assertions[a.id] = a
         self._assert_factors[a.id] = (fid, target.name)
@@ -641,8 +655,8 @@ class ConceptualMap:
             raise did_you_mean("assertion", assertion_id, self.assertions)
         fid, _ = self._assert_factors.pop(assertion_id)
         self._history_dirty.add(self.assertions[assertion_id].room)
-        self.graph.remove_factor(fid)
-        self.graph.remove_variable(assertion_id)
+        self.model.remove_factor(fid)
+        self.model.remove_variable(assertion_id)
         del self.assertions[assertion_id]
         self._mark(f"assertion {assertion_id} retracted")
 
@@ -989,7 +1003,8 @@ class ConceptualMap:
         other._place_factors = dict(self._place_factors)
         other._conn_factors = dict(self._conn_factors)
         other._assert_factors = dict(self._assert_factors)
-        other.graph = self.graph.copy()
+        other.model = self.model.copy()
+        other.graph = other.model.factor_graph
         other.engine = BeliefPropagation(other.graph)
         other.history = BeliefHistory()
         other._history_last = other._history_seen = other._cat_index = None

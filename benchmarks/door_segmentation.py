@@ -29,9 +29,9 @@ DEFAULT_SEQUENCES = ("floor6_cloudy_a1", "floor6_night_a2", "floor6_base_cloudy_
 
 def evaluate(sequence: str, door_model, *, threshold: float = 0.5, seed: int = 0) -> dict:
     from semgraph.datasets.cold import load_topomap, parse_room_id
+    from semgraph.datasets.cold_laser import cold_laser_samples
     from semgraph.evaluation.metrics import segmentation_counts
     from semgraph.properties.laser_features import scan_features
-    from semgraph.datasets.cold_laser import cold_laser_samples
     from semgraph.topology import detect_doorway, form_rooms
 
     m = load_topomap("Stockholm", sequence)

@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from semgraph.datasets.cold import list_sequences
+from semgraph.datasets.cold_laser import cold_laser_samples
 from semgraph.properties.base import (
     ViewpointAccumulator,
     class_averaged_rate_from_confusion,
@@ -50,7 +51,6 @@ from semgraph.properties.base import (
 )
 from semgraph.properties.doorway import DoorwayModel
 from semgraph.properties.laser_features import FEATURE_NAMES, scan_features
-from semgraph.datasets.cold_laser import cold_laser_samples
 from semgraph.properties.shape_size import ShapeModel, SizeModel
 
 RESULTS = Path(__file__).resolve().parent / "results"

@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from semgraph.simulation import RobotConfig, SimulatedRobot, world_from_cold, world_from_floorplan
 from semgraph.messages import AppearanceObservation, GroundTruth, LaserScan, ObjectDetections
+from semgraph.simulation import RobotConfig, SimulatedRobot, world_from_cold, world_from_floorplan
 
 RESULTS = Path(__file__).resolve().parent / "results"
 

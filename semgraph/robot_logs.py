@@ -188,7 +188,7 @@ def read_rosbag(path, *, scan_topic: str | None = None, odom_topic: str | None =
         odom_conns = pick("nav_msgs/msg/Odometry", odom_topic, "odometry")
         last_odom = None
         times, odom, scans = [], [], []
-        for conn, stamp, raw in reader.messages(connections=scan_conns + odom_conns):
+        for conn, _stamp, raw in reader.messages(connections=scan_conns + odom_conns):
             msg = reader.deserialize(raw, conn.msgtype)
             t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
             if conn.msgtype == "nav_msgs/msg/Odometry":

@@ -81,7 +81,7 @@ def _write_map(d: Path, rooms, floor: int):
 def _route(doors):
     """Waypoints: along the corridor, into each room (door -> centre -> door) in x order."""
     pts = [(0.6, 5.0)]
-    for rid, cx, yd, above, (x0, y0, x1, y1) in sorted(doors, key=lambda d: d[1]):
+    for _rid, cx, yd, _above, (x0, y0, x1, y1) in sorted(doors, key=lambda d: d[1]):
         pts += [(cx, 5.0), (cx, yd), (0.5 * (x0 + x1), 0.5 * (y0 + y1)), (cx, yd), (cx, 5.0)]
     pts.append((13.4, 5.0))
     out = []

@@ -3,7 +3,6 @@ warm starts, and the result object."""
 
 from __future__ import annotations
 
-import itertools
 import warnings
 
 import numpy as np
@@ -129,7 +128,7 @@ def test_loopy_marginals_normalised_and_finite(seed, n, extra, schedule, damping
         p = np.asarray(res.marginals[name])
         assert np.all(np.isfinite(p)) and p.sum() == pytest.approx(1.0)
     assert np.isfinite(res.log_z)
-    for fid, b in res.factor_beliefs.items():
+    for _fid, b in res.factor_beliefs.items():
         assert np.all(np.isfinite(b)) and b.sum() == pytest.approx(1.0)
 
 

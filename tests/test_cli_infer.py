@@ -90,7 +90,7 @@ def brute_engine(monkeypatch):
         if not state.converged:
             import warnings
 
-            warnings.warn("did not converge", NonConvergenceWarning)
+            warnings.warn("did not converge", NonConvergenceWarning, stacklevel=2)
         return InferenceResult(marginals=marg, iterations=7 if method != "exact" else 1,
                                residual=1e-3 if not state.converged else 0.0, converged=state.converged,
                                method="bp" if method != "exact" else "exact")

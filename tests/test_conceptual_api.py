@@ -7,11 +7,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from test_conceptual_whatif import loop_map  # noqa: F401 (fixture)
 
 from semgraph.chaingraph import exact_infer
-from semgraph.conceptual import ConceptualMap, Distribution, QueryError
-
-from test_conceptual_whatif import loop_map  # noqa: F401 (fixture)
+from semgraph.conceptual import Distribution, QueryError
 
 
 @settings(max_examples=50, deadline=None)

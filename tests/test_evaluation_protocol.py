@@ -308,7 +308,7 @@ def test_ceiling_posteriors_against_a_direct_computation():
     cats = onto.category_names
     for i, r in enumerate(["a", "b"]):
         w = []
-        for k, c in enumerate(cats):
+        for k, _c in enumerate(cats):
             v = onto.category_prior()[k]
             for o in onto.object_names:
                 lam, n = onto.object_rate(o)[k], counts[r].get(o, 0)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from semgraph.properties.base import PropertyModel, PropertyModelError
-from semgraph.properties.model_io import ModelFileError, read_model_file, write_model_file
+from semgraph.properties.model_io import ModelFileError, read_model_file
 
 
 class _Payload:

@@ -26,7 +26,7 @@ def _square_world(n_side=6, laps=2, seed=0):
     rng = np.random.default_rng(seed)
     truth = []
     step = 5.0 / n_side
-    for lap in range(laps):
+    for _lap in range(laps):
         for side in range(4):
             th = side * np.pi / 2
             corner = [np.array([0, 0]), np.array([5, 0]), np.array([5, 5]), np.array([0, 5])][side]

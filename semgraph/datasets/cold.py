@@ -30,10 +30,11 @@ from __future__ import annotations
 import json
 import math
 import re
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import TYPE_CHECKING, Iterable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -355,7 +356,7 @@ class ColdTopoMap:
 
     # ---- place graph -------------------------------------------------------------------------
     @cached_property
-    def graph(self) -> "nx.Graph":
+    def graph(self) -> nx.Graph:
         """Undirected place graph (networkx).  Node attributes: ``x, y`` (m), ``category``, ``room``,
         ``placeholder``; edge attributes: ``weight`` (affordance; the mean when both ends list the edge)."""
         import networkx as nx
@@ -405,7 +406,7 @@ class ColdTopoMap:
         merge_doorways: bool = False,
         include_placeholders: bool = True,
         exclude: Iterable[str] = ("UN",),
-    ) -> "nx.Graph":
+    ) -> nx.Graph:
         """Room adjacency graph: rooms are adjacent when a place edge joins nodes of the two rooms.
 
         With ``merge_doorways=False`` doorway rooms (``DW``) stay nodes of the graph; with ``True`` they are
@@ -689,7 +690,7 @@ class ColdGroundTruth:
                 best[i] = area
         return out
 
-    def room_graph(self, touch_tol: float = 0.15) -> "nx.Graph":
+    def room_graph(self, touch_tol: float = 0.15) -> nx.Graph:
         """Rooms adjacent when their polygons come within ``touch_tol`` metres of each other (doorway rooms
         included).  This is *geometric* adjacency: rooms sharing a wall are linked too, so use
         :meth:`ColdTopoMap.room_graph` for connectivity through doors.  Node attributes ``category``, ``floor``."""

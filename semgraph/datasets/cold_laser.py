@@ -118,7 +118,7 @@ def cold_laser_samples(
                 xy = xy + gen.normal(scale=position_jitter, size=xy.shape)
             heading = gen.uniform(-np.pi, np.pi, size=len(ids))
             scans = sim.scan(np.column_stack([xy, heading]), angles, rng=gen)
-            for j, i in enumerate(ids):
+            for _j, i in enumerate(ids):
                 rid = topo.node_room[i]
                 is_door = topo.nodes[i].category == "DW" or "-DW-" in rid
                 cols["shape"].append("" if is_door else geo[rid].shape)

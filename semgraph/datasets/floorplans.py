@@ -96,7 +96,7 @@ class FloorPlan:
         return [s.label for s in self.spaces.values()]
 
     @cached_property
-    def graph(self) -> "nx.Graph":
+    def graph(self) -> nx.Graph:
         """Room adjacency graph (networkx): one node per space (attributes ``label``, ``kind``, ``area`` m²,
         ``centroid`` (2,) m) and one edge per pair of spaces joined by at least one portal (attribute
         ``n_portals``)."""
@@ -112,7 +112,7 @@ class FloorPlan:
                 g.add_edge(p.a, p.b, n_portals=1)
         return g
 
-    def room_graph(self) -> "nx.Graph":
+    def room_graph(self) -> nx.Graph:
         """Alias of :attr:`graph` (same API as :meth:`semgraph.datasets.cold.ColdTopoMap.room_graph`)."""
         return self.graph
 

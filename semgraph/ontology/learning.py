@@ -28,8 +28,8 @@ Output is an :class:`~semgraph.ontology.Ontology` that passes validation (``save
 from __future__ import annotations
 
 import datetime as _dt
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 

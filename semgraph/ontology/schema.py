@@ -66,7 +66,7 @@ class OntologyError(ValueError):
         parts.append(self.reason)
         return ": ".join(parts)
 
-    def located(self, path: str | None, line: int | None) -> "OntologyError":
+    def located(self, path: str | None, line: int | None) -> OntologyError:
         """A copy of this error with the file and line filled in."""
         err = type(self).__new__(type(self))
         OntologyError.__init__(err, self.reason, self.key_path, path, line)

@@ -27,6 +27,7 @@ from __future__ import annotations
 import re
 
 from semgraph.conceptual.distribution import Distribution, QueryError, did_you_mean
+from semgraph.ontology import OntologyError
 
 _CALL = re.compile(r"^\s*(?P<fn>[PE])\s*\((?P<body>.*)\)\s*$", re.S)
 
@@ -59,7 +60,6 @@ def _count(text: str) -> int:
 
 def _categories(cmap, name: str) -> list[str]:
     """The concrete categories a name, label, synonym or abstract class ("office") stands for."""
-    from semgraph.ontology import OntologyError
 
     try:
         return list(cmap.ontology.resolve_category(name))
@@ -73,7 +73,6 @@ def evaluate(cmap, text: str):
     Raises :class:`QueryError` for malformed queries and unknown names (the ontology's unknown-name
     errors, e.g. a property value, are re-raised as :class:`QueryError` with the same message).
     """
-    from semgraph.ontology import OntologyError
 
     try:
         return _evaluate(cmap, text)

@@ -22,6 +22,10 @@ import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from semgraph.config import ontology_dir, require_data
+from semgraph.datasets import DatasetFormatError
+from semgraph.ontology.learning import COLD_TO_OFFICE, annotated_maps_from_cold, learn_ontology
+from semgraph.ontology.loader import ontology_from_dict, save_ontology
 from semgraph.ontology.schema import Ontology
 
 __all__ = [
@@ -77,7 +81,6 @@ _COMMITS = {
 def _cogx_dir(data_root: str | Path | None) -> Path:
     if data_root is not None:
         return Path(data_root) / "cogx"
-    from semgraph.config import require_data
 
     return require_data("cogx")
 
@@ -94,7 +97,6 @@ def parse_semmap_xml(path: str | Path) -> dict:
     "defaults": {prop: {value: p}}, "object_models": {obj: (tp, tn)} (relation ``in-room`` only),
     "default_detector": (tp, tn)}``.
     """
-    from semgraph.datasets import DatasetFormatError
 
     path = Path(path)
     try:
@@ -146,7 +148,6 @@ _NT_RE = re.compile(r'^<[^#>]*#([^>]*)>\s+<[^#>]*#([^>]*)>\s+<[^#>]*#([^>]*)>\s*
 def parse_nt(path: str | Path) -> list[tuple[str, str, str, float | None]]:
     """``(subject, predicate, object, value)`` per line of a CogX ``.nt`` file (local names after ``#``;
     value ``None`` when the triple has no literal).  Malformed lines raise with file and line."""
-    from semgraph.datasets import DatasetFormatError
 
     path = Path(path)
     out = []
@@ -169,7 +170,6 @@ def _cold_tables(data_root: str | Path | None):
     """Priors and doorway table learned from COLD-Stockholm floors 4, 5, 7 (paper's training floors)."""
     import os
 
-    from semgraph.ontology.learning import COLD_TO_OFFICE, annotated_maps_from_cold, learn_ontology
 
     old = os.environ.get("SEMGRAPH_DATA")
     try:
@@ -188,7 +188,6 @@ def _cold_tables(data_root: str | Path | None):
 
 def build_office_ontology(data_root: str | Path | None = None) -> Ontology:
     """The office ontology of the ICRA 2012 paper from the CogX default knowledge (+ OMICS, + COLD priors)."""
-    from semgraph.ontology.loader import ontology_from_dict
 
     cdir = _cogx_dir(data_root)
     xml = parse_semmap_xml(cdir / SEMMAP_XML)
@@ -520,7 +519,6 @@ HOME_COCO_TYPICAL = {
 def build_home_ontology(data_root: str | Path | None = None) -> Ontology:
     """The residential ontology of Hwang et al. (IEEE Access 2018, Table 1): 8 categories with household
     objects; object-room typicality from OMICS (CogX ``dora_omics_thingloc.nt``) and COCO classes."""
-    from semgraph.ontology.loader import ontology_from_dict
 
     cdir = _cogx_dir(data_root)
     thingloc = parse_nt(cdir / THINGLOC_NT)
@@ -647,8 +645,6 @@ def build_home_ontology(data_root: str | Path | None = None) -> Ontology:
 
 def write_bundled_ontologies(out_dir: str | Path | None = None, data_root: str | Path | None = None) -> list[Path]:
     """Write ``office.yaml`` and ``home.yaml`` (default: :func:`semgraph.config.ontology_dir`)."""
-    from semgraph.config import ontology_dir
-    from semgraph.ontology.loader import save_ontology
 
     out = Path(out_dir) if out_dir is not None else ontology_dir()
     out.mkdir(parents=True, exist_ok=True)

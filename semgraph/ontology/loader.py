@@ -17,6 +17,7 @@ from typing import Any
 
 import yaml
 
+from semgraph.config import ontology_search_path
 from semgraph.ontology.schema import (
     PROB_TOL,
     SCHEMA_VERSION,
@@ -381,7 +382,6 @@ def ontology_path(name_or_path: str | Path) -> Path:
     p = Path(s)
     if p.suffix in (".yaml", ".yml") or "/" in s or "\\" in s:
         return p
-    from semgraph.config import ontology_search_path
 
     folders = ontology_search_path()
     for folder in folders:
@@ -394,7 +394,6 @@ def ontology_path(name_or_path: str | Path) -> Path:
 
 def available_ontologies() -> list[str]:
     """Names of the ontologies that can be loaded by name (user folders and the bundled ones)."""
-    from semgraph.config import ontology_search_path
 
     names = set()
     for folder in ontology_search_path():

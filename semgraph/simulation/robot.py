@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from semgraph.datasets import cold
 from semgraph.messages import (
     AppearanceObservation,
     GroundTruth,
@@ -40,10 +41,14 @@ from semgraph.messages import (
     ObjectDetections,
     Odometry,
 )
+from semgraph.ontology.learning import shape_of, size_of
+from semgraph.properties.appearance_simulation import SimulatedAppearanceSensor
+from semgraph.simulation.builders import world_from_cold, world_from_floorplan
 from semgraph.simulation.geometry import between, compose
 from semgraph.simulation.sensors import AssertionModel, DetectionModel, OdometryNoise
-from semgraph.simulation.tours import Trajectory
+from semgraph.simulation.tours import Trajectory, cold_trajectory, floorplan_tour
 from semgraph.simulation.world import SimulationError, World
+from semgraph.slam.scan_simulation import ScanSimulator, beam_angles
 
 __all__ = ["RobotConfig", "SimulatedRobot"]
 
@@ -109,7 +114,6 @@ class SimulatedRobot:
         self.config = config or RobotConfig()
         self.seed = seed
         self.trajectory = trajectory if max_steps is None else trajectory.truncated(int(max_steps))
-        from semgraph.slam.scan_simulation import ScanSimulator, beam_angles
 
         self._sim = ScanSimulator(world.occupancy, max_range=self.config.max_range, noise_std=self.config.range_noise,
                                   dropout=self.config.scan_dropout)
@@ -126,9 +130,6 @@ class SimulatedRobot:
     def from_cold(cls, building: str, sequence: str, *, ontology="office", config: RobotConfig | None = None,
                   seed: int | None = 0, max_steps: int | None = None, world: World | None = None) -> SimulatedRobot:
         """Robot following the recorded route of a COLD sequence on its ground-truth floor."""
-        from semgraph.datasets import cold
-        from semgraph.simulation.builders import world_from_cold
-        from semgraph.simulation.tours import cold_trajectory
 
         known = cold.list_sequences(building)
         if sequence not in known:
@@ -143,8 +144,6 @@ class SimulatedRobot:
                        max_steps: int | None = None, start: str | None = None, max_rooms: int | None = None,
                        world: World | None = None) -> SimulatedRobot:
         """Robot touring the rooms of an annotated floor plan (a FloorPlan or its XML path)."""
-        from semgraph.simulation.builders import world_from_floorplan
-        from semgraph.simulation.tours import floorplan_tour
 
         config = config or RobotConfig()
         world = world or world_from_floorplan(plan, ontology, seed=seed)
@@ -190,7 +189,6 @@ class SimulatedRobot:
 
         ``chunk``: number of poses ray-cast together (speed only; the stream does not depend on it
         unless ``scan_dropout > 0``)."""
-        from semgraph.properties.appearance_simulation import SimulatedAppearanceSensor
 
         if int(chunk) < 1:
             raise SimulationError(f"chunk must be >= 1 poses, got {chunk!r}")
@@ -271,7 +269,6 @@ class SimulatedRobot:
             yield HumanAssertion(t, "object", object_class=cls, count=n, text=text, position=pos)
         props = [p for p in ("shape", "size") if p in onto.property_names]
         if u[3] < model.property_probability and props:
-            from semgraph.ontology.learning import shape_of, size_of
 
             prop = props[prop_pick % len(props)]
             try:

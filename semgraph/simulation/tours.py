@@ -20,7 +20,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from semgraph.config import DataNotFoundError
+from semgraph.datasets import cold
 from semgraph.simulation.geometry import wrap_angle
+from semgraph.simulation.planning import GridPlanner, NoPathError
 from semgraph.simulation.world import SimulationError
 
 __all__ = [
@@ -105,7 +108,6 @@ def poses_along(points: np.ndarray, initial_heading: float | None = None) -> np.
 def trajectory_from_waypoints(world, waypoints, *, step: float = 0.25, speed: float = 0.5, planner=None,
                               source: str = "") -> Trajectory:
     """Collision-free :class:`Trajectory` through ``waypoints`` ``(k, 2)`` (see the module docstring)."""
-    from semgraph.simulation.planning import GridPlanner, NoPathError
 
     wp = np.asarray(waypoints, dtype=float).reshape(-1, 2)
     if len(wp) == 0:
@@ -141,8 +143,6 @@ def cold_trajectory(world, building: str, sequence: str, *, step: float = 0.25, 
     """The recorded route of COLD ``building`` / ``sequence`` in ``world`` (see the module docstring).
 
     Raises :class:`SimulationError` for an unknown sequence (listing the known ones)."""
-    from semgraph.config import DataNotFoundError
-    from semgraph.datasets import cold
 
     if topomap is None:
         known = cold.list_sequences(building)
@@ -199,7 +199,6 @@ def floorplan_tour(world, *, start: str | None = None, step: float = 0.25, speed
     visit = [r for r in order if ("room", r) in g]
     if not visit:
         raise SimulationError(f"world {world.name!r}: no reachable room with free space")
-    from semgraph.simulation.planning import GridPlanner, NoPathError
 
     planner = planner or GridPlanner(world)
     path = [interior[visit[0]][None]]

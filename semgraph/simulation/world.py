@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from semgraph.ontology import load_ontology
+from semgraph.ontology.schema import Ontology
 from semgraph.slam.scan_simulation import OccupancyImage
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -238,8 +240,6 @@ def resolve_ontology(ontology) -> Ontology | None:
     """An :class:`~semgraph.ontology.schema.Ontology`, a name / path for ``load_ontology``, or ``None``."""
     if ontology is None:
         return None
-    from semgraph.ontology import load_ontology
-    from semgraph.ontology.schema import Ontology
 
     if isinstance(ontology, Ontology):
         return ontology

@@ -1,5 +1,8 @@
 """Room-category and object-presence metrics for the evaluation of semantic maps.
 
+(Length: the one metrics module of the project on purpose -- every metric exactly once, small
+functions sharing the same argument conventions below.)
+
 Conventions used by every function here:
 
 * ``classes`` -- the ordered category names (``k`` of them); column ``j`` of a probability array is

@@ -1,6 +1,9 @@
 """Build the bundled ontologies (``semgraph/data/ontology/office.yaml``, ``semgraph/data/ontology/home.yaml``) from their sources, so
 that every number is traceable.
 
+(Length: one importer of one source format -- the CogX default-knowledge and OMICS tables -- with the
+provenance of every number written next to it; splitting it would scatter that trail.)
+
 Sources (``<data>/cogx``, see ``../shared/data/README.md``):
 
 * ``default_knowledge-semmap.xml`` -- the CogX/Dora conceptual map's default knowledge (11 categories):

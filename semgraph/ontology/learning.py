@@ -2,6 +2,9 @@
 co-occurrences of neighbouring room categories and of room categories with property values, add Laplace
 smoothing, normalise.
 
+(Length: the learning of every ontology table from annotated maps, one counting convention
+throughout; the COLD / floor-plan category mappings it needs live here too.)
+
 Inputs are :class:`AnnotatedMap` objects -- rooms with a category label, an optional outline polygon and
 place counts, plus the room adjacency -- built from the shared data by :func:`annotated_maps_from_cold`
 (COLD ground truth + topological maps) and :func:`annotated_map_from_floorplan` (floor-plan XML).

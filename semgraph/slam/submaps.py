@@ -36,10 +36,10 @@ from semgraph.slam.scan_update import _OBSERVED_ZERO, InverseSensorModel, integr
 
 
 def _between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Poses ``b`` ``(n, 3)`` in the frame of the pose ``a`` ``(3,)`` (SE(2) ``a^-1 (+) b``)."""
-    c, s = np.cos(a[2]), np.sin(a[2])
-    dx, dy = b[:, 0] - a[0], b[:, 1] - a[1]
-    return np.stack([c * dx + s * dy, -s * dx + c * dy, _wrap(b[:, 2] - a[2])], axis=1)
+    """Poses ``b`` ``(n, 3)`` in the frames of the poses ``a`` (``(3,)`` or ``(n, 3)``): SE(2) ``a^-1 (+) b``."""
+    c, s = np.cos(a[..., 2]), np.sin(a[..., 2])
+    dx, dy = b[:, 0] - a[..., 0], b[:, 1] - a[..., 1]
+    return np.stack([c * dx + s * dy, -s * dx + c * dy, _wrap(b[:, 2] - a[..., 2])], axis=1)
 
 
 def _wrap(a):
@@ -112,6 +112,8 @@ class SubmapGrid:
         scan = _Scan(int(key), np.asarray(ranges, dtype=np.float64).copy(), np.asarray(angles, dtype=np.float64), model)
         sub = self.submaps[-1] if self.submaps and len(self.submaps[-1].scans) < self.keyframes_per_submap else None
         if sub is None:
+            if self.submaps:
+                _crop(self.submaps[-1])  # complete: keep only its observed cells
             sub = self._new_submap(scan.key, [pose], [scan])
             self.submaps.append(sub)
         else:
@@ -125,23 +127,30 @@ class SubmapGrid:
     def compose(self, poses) -> OccupancyGrid:
         """The global grid at the current ``poses`` (``{key: (x, y, theta)}``), updated in place."""
         tol_t, tol_a = self.translation_tolerance, self.angle_tolerance
-        for sub in self.submaps:
-            anchor_now = np.asarray(poses[sub.anchor], dtype=np.float64)
-            keys = sub.keys()
-            if len(keys) > 1:  # bent inside (keyframes moved relative to the anchor): re-ray-cast it
-                then = _between(sub.built[sub.anchor], np.array([sub.built[k] for k in keys]))
-                now = _between(anchor_now, np.array([poses[k] for k in keys], dtype=np.float64))
-                dt, da = _moved_by(now, then)
-                if dt.max() > tol_t or da.max() > tol_a:
-                    self._rebuild(sub, poses)
-            anchor_then = sub.built[sub.anchor]
-            dt, da = _moved_by(anchor_now, anchor_then)
-            target = anchor_then if dt <= tol_t and da <= tol_a else anchor_now
-            if not sub.changed and sub.placed_pose is not None:
-                dt, da = _moved_by(target, sub.placed_pose)
-                if dt <= tol_t and da <= tol_a:
-                    continue
-            self._place(sub, target)
+        subs = self.submaps
+        if subs:  # the checks of every submap at once
+            sizes = np.array([len(sub.scans) for sub in subs])
+            starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+            owner = np.repeat(np.arange(len(subs)), sizes)
+            keys = [sc.key for sub in subs for sc in sub.scans]
+            now = np.array([poses[k] for k in keys], dtype=np.float64).reshape(-1, 3)
+            built = np.array([sub.built[sc.key] for sub in subs for sc in sub.scans]).reshape(-1, 3)
+            # bent inside (a keyframe moved relative to its anchor): re-ray-cast that submap
+            dt, da = _moved_by(_between(now[starts][owner], now), _between(built[starts][owner], built))
+            bent = np.maximum.reduceat(((dt > tol_t) | (da > tol_a)).astype(np.int8), starts) > 0
+            for i in np.flatnonzero(bent):
+                self._rebuild(subs[i], poses)
+                built[starts[i]] = subs[i].built[subs[i].anchor]
+            anchor_now, anchor_built = now[starts], built[starts]
+            dt, da = _moved_by(anchor_now, anchor_built)
+            unmoved = (dt <= tol_t) & (da <= tol_a)
+            target = np.where(unmoved[:, None], anchor_built, anchor_now)
+            placed = np.array([np.full(3, np.nan) if sub.placed_pose is None else sub.placed_pose for sub in subs])
+            dt, da = _moved_by(target, placed)
+            stay = (dt <= tol_t) & (da <= tol_a)  # (False where never placed: NaN)
+            for i in np.flatnonzero(~stay | np.array([sub.changed for sub in subs])):
+                sub = subs[i]
+                self._place(sub, sub.built[sub.anchor] if unmoved[i] else anchor_now[i])
         if self._dirty is not None:  # refresh the cells of the re-placed submaps only
             r0, c0, r1, c1 = self._dirty
             sl = np.s_[r0:r1, c0:c1]
@@ -210,6 +219,8 @@ class SubmapGrid:
         for s in sub.scans:
             integrate_scan(fresh.grid, now[s.key], s.ranges, s.angles, s.model)
         sub.grid, sub.row0, sub.col0, sub.built = fresh.grid, fresh.row0, fresh.col0, now
+        if sub is not self.submaps[-1]:
+            _crop(sub)
         sub.changed = True
         self.n_rebuilds += 1
 
@@ -266,6 +277,22 @@ class SubmapGrid:
         vals = cv2.warpAffine(src, m, (c1 - c0, r1 - r0), flags=cv2.INTER_NEAREST,
                               borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
         return int(r0), int(c0), vals
+
+
+def _crop(sub: Submap) -> None:
+    """Shrink ``sub.grid`` to the bounding box of its observed cells (unknown cells add nothing)."""
+    lo = sub.grid.log_odds
+    rows, cols = np.flatnonzero(lo.any(axis=1)), np.flatnonzero(lo.any(axis=0))
+    if len(rows) == 0:
+        return
+    r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    if (r0, c0, r1, c1) == (0, 0, *lo.shape):
+        return
+    g = sub.grid
+    sub.grid = OccupancyGrid(lo[r0:r1, c0:c1].copy(), g.resolution,
+                             (g.origin[0] + c0 * g.resolution, g.origin[1] + r0 * g.resolution, 0.0),
+                             g.log_odds_min, g.log_odds_max)
+    sub.row0, sub.col0 = sub.row0 + int(r0), sub.col0 + int(c0)
 
 
 def _relative_transform(then: np.ndarray, now: np.ndarray) -> np.ndarray:

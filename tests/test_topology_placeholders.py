@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from semgraph.topology.grid import GridView
 from semgraph.topology.placeholders import (
@@ -138,3 +140,22 @@ def test_from_occupancy_grid():
     v = GridView.from_occupancy_grid(g)
     assert v.free[0].all() and v.occupied[1, 2] and v.unknown[2:].all()
     assert np.allclose(v.cell_to_world([[1, 2]]), g.cell_to_world([[1, 2]]))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10**6), st.integers(2, 25), st.integers(2, 25), st.floats(0.0, 3.0), st.floats(0.0, 0.5))
+def test_frontier_in_the_observed_window_equals_the_whole_grid(seed, margin_r, margin_c, min_area, min_length):
+    """frontier_mask computes in the box of the observed cells (plus one cell); the whole-grid
+    computation gives the same mask, with specks, frontier pieces and regions open to the outside."""
+    from semgraph.topology.grid import GridView
+    from semgraph.topology.placeholders import _frontier_window, frontier_mask
+
+    rng = np.random.default_rng(seed)
+    inner = rng.random((14, 17))
+    free = np.zeros((14 + 2 * margin_r, 17 + 2 * margin_c), dtype=bool)
+    occ = np.zeros_like(free)
+    free[margin_r:-margin_r, margin_c:-margin_c] = inner < 0.55
+    occ[margin_r:-margin_r, margin_c:-margin_c] = (inner >= 0.55) & (inner < 0.7)
+    view = GridView(free, occ, resolution=0.1)
+    whole = _frontier_window(view.free, view.unknown, view.resolution, min_area, min_length)
+    np.testing.assert_array_equal(frontier_mask(view, min_area, min_length), whole)

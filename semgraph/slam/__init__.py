@@ -4,6 +4,8 @@ Modules (one concept each):
 
 * :mod:`~semgraph.slam.occupancy_grid` -- :class:`OccupancyGrid` state and ROS value conversions;
 * :mod:`~semgraph.slam.scan_update` -- vectorised ray casting of laser scans into a grid;
+* :mod:`~semgraph.slam.submaps` -- :class:`SubmapGrid`, a grid composed from keyframe submaps that
+  follows the optimised poses without re-ray-casting every scan;
 * :mod:`~semgraph.slam.map_io` -- ROS ``map_server`` YAML + PGM/PNG read and write;
 * :mod:`~semgraph.slam.pose_graph` -- :class:`PoseGraph` on GTSAM (LM batch, iSAM2, marginals);
 * :mod:`~semgraph.slam.graph_io` -- g2o (``VERTEX_SE2``/``EDGE_SE2``) and TORO (``VERTEX2``/``EDGE2``);
@@ -26,6 +28,7 @@ _EXPORTS = {
     "integrate_scans": "scan_update",
     "scan_endpoints": "scan_update",
     "grid_for_scans": "scan_update",
+    "SubmapGrid": "submaps",
     "MapFormatError": "map_io",
     "read_map": "map_io",
     "write_map": "map_io",

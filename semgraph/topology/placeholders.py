@@ -59,13 +59,35 @@ def frontier_mask(view: GridView, min_unknown_area: float = 0.0, min_frontier_le
     between laser beams -- are ignored, and frontier pieces (8-connected) spanning fewer than
     ``min_frontier_length / resolution`` cells are dropped.
     """
+    observed = view.free | view.occupied
+    rows, cols = np.flatnonzero(observed.any(axis=1)), np.flatnonzero(observed.any(axis=0))
+    if len(rows) and rows[0] >= 2 and cols[0] >= 2 and rows[-1] < view.shape[0] - 2 and cols[-1] < view.shape[1] - 2:
+        # Everything outside the observed cells' box is unknown and, the box lying strictly inside the
+        # grid, one 4-connected ring of unknown cells at least as large as the grid's border.  So the
+        # window box + 1 cell holds every free cell and its neighbours, and an unknown region of the
+        # window touching the window's edge belongs to that ring: computed in the window, exactly.
+        r0, r1, c0, c1 = rows[0] - 1, rows[-1] + 2, cols[0] - 1, cols[-1] + 2
+        ring = (view.shape[0] * view.shape[1] - (r1 - r0) * (c1 - c0)) * view.resolution**2
+        if ring >= min_unknown_area:
+            out = np.zeros(view.shape, dtype=bool)
+            out[r0:r1, c0:c1] = _frontier_window(view.free[r0:r1, c0:c1], ~observed[r0:r1, c0:c1], view.resolution,
+                                                 min_unknown_area, min_frontier_length, edge_is_big=True)
+            return out
+    return _frontier_window(view.free, view.unknown, view.resolution, min_unknown_area, min_frontier_length)
+
+
+def _frontier_window(free: np.ndarray, unk: np.ndarray, resolution: float, min_unknown_area: float,
+                     min_frontier_length: float, edge_is_big: bool = False) -> np.ndarray:
+    """:func:`frontier_mask` on masks ``free`` / ``unk``; ``edge_is_big``: unknown regions touching the
+    edge of the masks continue outside them and count as large."""
     import cv2
 
-    unk = view.unknown
     if min_unknown_area > 0 and unk.any():
         n, lab = cv2.connectedComponents(unk.astype(np.uint8), connectivity=4)
-        areas = np.bincount(lab.ravel(), minlength=n) * view.resolution**2
+        areas = np.bincount(lab.ravel(), minlength=n) * resolution**2
         big = areas >= min_unknown_area
+        if edge_is_big:
+            big[np.concatenate([lab[0], lab[-1], lab[:, 0], lab[:, -1]])] = True
         big[0] = False
         unk = big[lab]
     near = np.zeros_like(unk)
@@ -73,11 +95,11 @@ def frontier_mask(view: GridView, min_unknown_area: float = 0.0, min_frontier_le
     near[:-1, :] |= unk[1:, :]
     near[:, 1:] |= unk[:, :-1]
     near[:, :-1] |= unk[:, 1:]
-    front = view.free & near
+    front = free & near
     if min_frontier_length > 0 and front.any():
         n, lab = cv2.connectedComponents(front.astype(np.uint8), connectivity=8)
         counts = np.bincount(lab.ravel(), minlength=n)
-        keep = counts >= min_frontier_length / view.resolution
+        keep = counts >= min_frontier_length / resolution
         keep[0] = False
         front = keep[lab]
     return front

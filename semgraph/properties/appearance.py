@@ -33,6 +33,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from sklearn.base import TransformerMixin
+from sklearn.utils import check_array
 
 from semgraph.properties.base import (
     PropertyModel,
@@ -280,7 +282,7 @@ def _set_threads(n: int | None) -> None:
 
 
 @register_property_model("appearance")
-class AppearanceClassifier(PropertyModel):
+class AppearanceClassifier(TransformerMixin, PropertyModel):
     """Appearance property model: descriptors + a small torch MLP (see the module docstring).
 
     ``fit(X, y)`` / ``predict_proba(X)``: ``X`` is a sequence of images (see :func:`check_image`), or,
@@ -331,13 +333,17 @@ class AppearanceClassifier(PropertyModel):
 
     def _features(self, X, fitting: bool = False) -> np.ndarray:
         if self.precomputed:
-            F = np.asarray(X, dtype=np.float64)
-            if F.ndim != 2 or F.shape[0] == 0 or F.shape[1] == 0:
-                raise AppearanceError(f"X must be a non-empty (n_samples, n_features) descriptor array, got shape {F.shape}")
+            try:  # scikit-learn's wording for sparse, complex, 1-D or empty input
+                F = check_array(X, dtype=np.float64, ensure_all_finite=False)
+            except TypeError as exc:  # not numbers
+                raise TypeError(f"X must be a numeric (n_samples, n_features) descriptor array: {exc}") from None
+            except ValueError as exc:
+                raise AppearanceError(f"X must be a non-empty (n_samples, n_features) descriptor array: {exc}") from None
             if not np.all(np.isfinite(F)):
                 raise AppearanceError("X contains NaN or infinite descriptor values")
             if not fitting and F.shape[1] != self.n_features_in_:
-                raise AppearanceError(f"X has {F.shape[1]} features, the model was fitted with {self.n_features_in_}")
+                raise AppearanceError(f"X has {F.shape[1]} features, but {type(self).__name__} is expecting "
+                                      f"{self.n_features_in_} features as input (the number it was fitted with)")
             return F
         if fitting:
             self.descriptor_ = AppearanceDescriptor(
@@ -386,6 +392,13 @@ class AppearanceClassifier(PropertyModel):
         self.loss_curve_ = np.array(losses)
         self.weights_ = [p.detach().numpy().astype(np.float64).copy() for p in net.parameters()]
         return self
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()  # a transformer too: transform() gives the (n, n_features) descriptors
+        # images unless precomputed: scikit-learn's estimator checks cannot generate those, so they only run
+        # with precomputed=True (2-D descriptor arrays)
+        tags.input_tags.two_d_array = bool(self.precomputed)
+        return tags
 
     def predict_proba(self, X) -> np.ndarray:
         self._check_fitted()
@@ -525,6 +538,11 @@ class TemporalSceneModel(PropertyModel):
         self.loss_curve_ = np.array(losses)
         self.state_ = {name: p.detach().numpy().copy() for name, p in net.state_dict().items()}
         return self
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.input_tags.two_d_array = False  # X is a list of (T, D) sequences: scikit-learn's data checks do not apply
+        return tags
 
     def predict_proba(self, X) -> np.ndarray:
         import torch

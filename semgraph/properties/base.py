@@ -48,6 +48,8 @@ from typing import ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.exceptions import NotFittedError
+from sklearn.utils.multiclass import check_classification_targets
 
 from semgraph.properties import model_io
 from semgraph.properties.registry import (
@@ -64,6 +66,7 @@ __all__ = [
     "FORMAT_VERSION",
     "PropertyModel",
     "PropertyModelError",
+    "PropertyModelNotFittedError",
     "ViewpointAccumulator",
     "available_property_models",
     "check_proba",
@@ -86,6 +89,10 @@ READABLE_VERSIONS = (1, 2)
 # --------------------------------------------------------------------------------------------------
 # base class
 # --------------------------------------------------------------------------------------------------
+
+
+class PropertyModelNotFittedError(PropertyModelError, NotFittedError):
+    """A property model used before :meth:`PropertyModel.fit` (also scikit-learn's ``NotFittedError``)."""
 
 
 class PropertyModel(ClassifierMixin, BaseEstimator):
@@ -125,21 +132,30 @@ class PropertyModel(ClassifierMixin, BaseEstimator):
 
     def _check_fitted(self) -> None:
         if not self.is_fitted:
-            raise PropertyModelError(
+            raise PropertyModelNotFittedError(
                 f"{type(self).__name__} (property {self.property_name!r}) is not fitted: call fit() first"
             )
 
     @staticmethod
     def _check_labels(y, n_samples: int | None = None) -> np.ndarray:
-        """Validate state names: 1-D, same length as ``X``, at least two distinct values."""
+        """Validate state names: given, discrete (not a continuous target), 1-D, same length as ``X``, at
+        least two distinct values."""
+        if y is None:
+            raise PropertyModelError("this property model requires y to be passed, but the target y is None")
         labels = np.asarray(y)
+        if labels.ndim == 1 and labels.dtype.kind in "fc":
+            try:  # "Unknown label type: continuous" for a regression target (scikit-learn's wording)
+                check_classification_targets(labels)
+            except ValueError as exc:
+                raise PropertyModelError(f"y must hold state names (classes): {exc}") from None
         if labels.ndim != 1:
             raise PropertyModelError(f"y must be 1-D (one state name per sample), got shape {labels.shape}")
         if n_samples is not None and labels.shape[0] != n_samples:
             raise PropertyModelError(f"X has {n_samples} samples but y has {labels.shape[0]} labels")
         labels = labels.astype(str)
         if np.unique(labels).size < 2:
-            raise PropertyModelError(f"y needs at least 2 distinct states to fit a classifier, got {np.unique(labels)}")
+            raise PropertyModelError(
+                f"y needs at least 2 distinct states to fit a classifier, got 1 class: {np.unique(labels)}")
         return labels
 
     # -- persistence ------------------------------------------------------------------------------

@@ -22,8 +22,13 @@ from __future__ import annotations
 from typing import ClassVar
 
 import numpy as np
+from sklearn.utils import check_array
 
-from semgraph.properties.base import PropertyModel, PropertyModelError, register_property_model
+from semgraph.properties.base import (
+    PropertyModel,
+    PropertyModelError,
+    register_property_model,
+)
 from semgraph.properties.laser_features import FEATURE_NAMES, scan_features
 from semgraph.properties.room_geometry import SHAPE_CLASSES, SIZE_CLASSES
 
@@ -87,21 +92,32 @@ class LaserPropertyModel(PropertyModel):
         self.random_state = random_state
 
     # ---- input checks ----------------------------------------------------------------------
-    def _check_X(self, X) -> np.ndarray:
-        x = np.asarray(X, dtype=float)
+    def _check_X(self, X, *, columns: bool = True) -> np.ndarray:
+        """``X`` as a float ``(n, n_features)`` array of finite values; with ``columns`` also checks the
+        feature count (``fit`` checks it after ``y``, so that a bad ``y`` is reported first)."""
+        try:  # dense, real, numeric (scikit-learn's wording for sparse, complex or empty input)
+            x = check_array(X, dtype=float, ensure_all_finite=False, ensure_2d=False, allow_nd=True)
+        except TypeError as exc:  # not numbers
+            raise TypeError(f"{type(self).__name__}: X must be a numeric feature matrix: {exc}") from None
+        except ValueError as exc:
+            raise PropertyModelError(f"{type(self).__name__}: X: {exc}") from None
         if x.ndim != 2 or x.shape[0] == 0:
             raise PropertyModelError(
                 f"{type(self).__name__}: X must be a non-empty (n_scans, {len(FEATURE_NAMES)}) feature matrix, "
                 f"got shape {x.shape} (use the *_scans methods for raw ranges)"
             )
+        bad = np.flatnonzero(~np.all(np.isfinite(x), axis=1))
+        if bad.size:
+            raise PropertyModelError(f"{type(self).__name__}: X row {int(bad[0])} contains NaN or inf")
+        if columns:
+            self._check_columns(x)
+        return x
+
+    def _check_columns(self, x: np.ndarray) -> None:
         if x.shape[1] != len(FEATURE_NAMES):
             raise PropertyModelError(
                 f"{type(self).__name__}: X has {x.shape[1]} columns, expected {len(FEATURE_NAMES)} laser features"
             )
-        bad = np.flatnonzero(~np.all(np.isfinite(x), axis=1))
-        if bad.size:
-            raise PropertyModelError(f"{type(self).__name__}: X row {int(bad[0])} contains NaN or inf")
-        return x
 
     def _normalise_labels(self, y) -> np.ndarray:
         return np.asarray(y).astype(str)
@@ -112,8 +128,10 @@ class LaserPropertyModel(PropertyModel):
         ids (rooms) for grouped calibration folds.  Returns ``self``."""
         from sklearn.calibration import CalibratedClassifierCV
 
-        x = self._check_X(X)
+        x = self._check_X(X, columns=False)
+        self._check_labels(y, x.shape[0])  # the labels as given: present, discrete, 1-D, >= 2 classes
         labels = self._check_labels(self._normalise_labels(y), x.shape[0])
+        self._check_columns(x)
         if self.states:
             unknown = sorted(set(labels) - set(self.states))
             if unknown:

@@ -402,3 +402,54 @@ def residual_queue(
     for k in range(size):
         remaining[k] = queue[(head + k) % F]
     return updates, size == 0 and zero_edge < 0, resid, remaining, zero_edge
+
+
+@nb.njit(cache=True, nogil=True)
+def verify(
+    factors,
+    damping,
+    max_mode,
+    f_edge_ptr,
+    edge_var,
+    edge_off,
+    var_off,
+    v_ptr,
+    v_edges,
+    tab_ptr,
+    log_tab,
+    lin_tab,
+    unary,
+    M,
+    relative,
+):
+    """A verification pass over ``factors``: the change each factor's update would make to each of
+    its messages, all computed from the current messages ``M`` (a parallel pass that measures and
+    applies nothing: each factor's own messages are restored after its update). Returns (per-edge
+    change, 0 on edges not checked; largest change; first edge whose new message is all zero or -1)."""
+    n_in, acc, mx, idx, cards, change, ein = _buffers(f_edge_ptr, edge_off)
+    E = edge_off.shape[0] - 1
+    out = np.zeros(E)
+    saved = np.empty(acc.shape[0] * acc.shape[1])
+    worst = 0.0
+    zero_edge = -1
+    for q in range(factors.shape[0]):
+        f = factors[q]
+        e0 = f_edge_ptr[f]
+        lo = edge_off[e0]
+        hi = edge_off[f_edge_ptr[f + 1]]
+        for k in range(hi - lo):
+            saved[k] = M[lo + k]
+        update_factor(f, damping, max_mode, f_edge_ptr, edge_var, edge_off, var_off, v_ptr, v_edges, tab_ptr,
+                      log_tab, lin_tab, unary, M, n_in, acc, mx, idx, cards, change, ein, relative)
+        for k in range(hi - lo):
+            M[lo + k] = saved[k]
+        for i in range(f_edge_ptr[f + 1] - e0):
+            if change[i] < 0.0:
+                if zero_edge < 0:
+                    zero_edge = e0 + i
+                out[e0 + i] = 0.0
+            else:
+                out[e0 + i] = change[i]
+                if change[i] > worst:
+                    worst = change[i]
+    return out, worst, zero_edge

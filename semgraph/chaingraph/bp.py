@@ -750,6 +750,7 @@ class BeliefPropagation:
             st.u_core_seen = None  # a BP factor changed: every factor may send new messages
         if not getattr(st, "last_converged", True):
             st.u_core_seen = None  # the last run did not converge: everything may still change
+        changed_vars = None
         if st.u_core_seen is not None and st.u_core_seen.shape == u_core.shape:
             with np.errstate(invalid="ignore"):
                 changed_states = ~((u_core == st.u_core_seen) | (np.abs(u_core - st.u_core_seen) < 1e-300))
@@ -760,13 +761,14 @@ class BeliefPropagation:
                 active[st.pending] = True  # factors appended since the last run
         else:
             active = None  # cold start or new structure: update everything
-        st.recompute_beliefs()  # evidence may have changed the unary part
         eps = opts.tol * 0.1 if opts.frontier_eps is None else opts.frontier_eps
         deadline = None if opts.time_limit is None else t_start + opts.time_limit
         iterations, residual, converged = 0, 0.0, False
         stop_reason = "max_iter"
         local = (opts.schedule == "parallel" and opts.frontier and active is not None
                  and active.sum() <= 0.5 * cg.factor_ids.shape[0])
+        if opts.schedule == "parallel" and not local:
+            st.recompute_beliefs()  # evidence may have changed the unary part (the kernels read M only)
         if not cg.groups:
             converged, stop_reason = True, "no loops: nothing to iterate"
         elif active is not None and not active.any() and opts.schedule != "sequential":
@@ -777,7 +779,14 @@ class BeliefPropagation:
             # residual-threshold updates; a warm start after a local change uses the same queue, so
             # the update spreads only as far as messages keep changing (same fixed point as flooding)
             initial = np.arange(cg.factor_ids.shape[0]) if active is None else np.nonzero(active)[0]
-            iterations, residual, converged, stop_reason = self._run_queue_kernel(opts, initial, deadline)
+            # after a converged run, only factors whose inputs change need re-verifying; appended
+            # factors (never verified) are in the initial queue and touch changed variables
+            verified = None
+            if (active is not None and changed_vars is not None
+                    and getattr(st, "last_check", None) == (opts.mode, opts.damping, opts.tol)):
+                verified = changed_vars
+            iterations, residual, converged, stop_reason = self._run_queue_kernel(
+                opts, initial, deadline, verified, st.pending)
             if converged and local:
                 stop_reason = "converged (residual queue, warm start)"
         elif opts.schedule == "sequential":
@@ -789,6 +798,8 @@ class BeliefPropagation:
         st.u_core_seen = u_core
         st.pending = None
         st.last_converged = converged
+        # the options of the full check that proved convergence (an incremental check reuses it)
+        st.last_check = (opts.mode, opts.damping, opts.tol) if converged else None
         st.last_residual = residual
         probs = self._check_support(st.core_probabilities())
         result = self._result(opts, iterations, residual, converged, stop_reason, probs)
@@ -851,6 +862,19 @@ class BeliefPropagation:
         self._raise_no_support(zero)
         return change, float(change.max()) if change.size else 0.0
 
+    def _verification_kernel(self, opts: BPOptions, arrays: dict, unary: np.ndarray, M: np.ndarray,
+                             factors: np.ndarray):
+        """The verification pass restricted to ``factors`` in the compiled kernel, on the flat message
+        array ``M`` (beliefs need not be current): the same parallel pass that applies nothing."""
+        change, worst, zero_edge = _sequential_kernel.verify_kernel()(
+            np.ascontiguousarray(factors, dtype=np.int64), opts.damping, opts.mode == "max", arrays["f_edge_ptr"], arrays["edge_var"], arrays["edge_off"],
+            arrays["var_off"], arrays["v_ptr"], arrays["v_edges"], arrays["tab_ptr"], arrays["log_tab"],
+            arrays["lin_tab"], unary, M, self.compiled.core_is_forest())
+        if zero_edge >= 0:
+            self._state.recompute_beliefs()
+            self._raise_no_support(int(zero_edge))
+        return change, float(worst)
+
     def _raise_no_support(self, zero_edges: np.ndarray | int) -> None:
         """Stop with a clear error when a new message was all zero (``zero_edges``: bool per edge or
         one edge index, -1 for none)."""
@@ -893,11 +917,19 @@ class BeliefPropagation:
             self._no_support(names, "the product of its messages is zero in every state")
         return core_probs
 
-    def _run_queue_kernel(self, opts: BPOptions, initial: np.ndarray, deadline: float | None):
+    def _run_queue_kernel(self, opts: BPOptions, initial: np.ndarray, deadline: float | None,
+                          verified: np.ndarray | None = None, appended: np.ndarray | None = None):
         """Residual-threshold (queue) updates in the compiled kernel, in chunks for the time limit.
-        When the queue empties, a vectorised verification pass over every factor decides: converged
-        if no message would change by ``tol`` or more, else the stale factors are queued again.
-        ``iterations`` counts factor updates divided by the number of factors (equivalent sweeps)."""
+        When the queue empties, a verification pass decides: converged if no message of any factor
+        would change by ``tol`` or more, else the stale factors are queued again. ``iterations``
+        counts factor updates divided by the number of factors (equivalent sweeps).
+
+        ``verified``: bool per core variable, the variables whose unary changed since the last run,
+        given when that run ended with every factor verified (all messages within ``tol`` of their
+        BP update). A factor none of whose variables had its unary or any incoming message changed
+        since then computes exactly the update it computed then, so the pass re-checks only the
+        factors touching a variable whose unary or messages changed, and the ``appended`` factors
+        (never checked; the others' check stands); without ``verified``, every factor is checked."""
         cg, st = self.compiled, self._state
         arrays = cg.sequential_arrays()
         run_queue = _sequential_kernel.queue_kernel()
@@ -909,6 +941,7 @@ class BeliefPropagation:
         done, residual, converged, reason = 0, np.inf, False, "max_iter"
         queue = np.ascontiguousarray(initial, dtype=np.int64)
         chunk = 64 * F
+        M_start = M.copy() if verified is not None else None
         while done < budget:
             n, emptied, resid, queue, zero_edge = run_queue(
                 queue, min(chunk, budget - done), opts.tol, opts.damping, opts.mode == "max",
@@ -922,8 +955,19 @@ class BeliefPropagation:
                 st.recompute_beliefs()
                 self._raise_no_support(int(zero_edge))
             if emptied:
-                st.recompute_beliefs()
-                change, residual = self._verification_pass(opts)
+                if M_start is None:
+                    st.recompute_beliefs()
+                    change, residual = self._verification_pass(opts)
+                else:
+                    moved = verified.copy()
+                    diff = M != M_start
+                    if diff.any():
+                        moved[st.edge_core_var[np.unique(cg.edge_state_edge[np.nonzero(diff)[0]])]] = True
+                    scope = _factors_touching(st, moved)
+                    if appended is not None:
+                        scope[appended] = True
+                    scope = np.nonzero(scope)[0]
+                    change, residual = self._verification_kernel(opts, arrays, unary, M, scope)
                 if residual < opts.tol:
                     converged, reason = True, "converged"
                     break
@@ -933,8 +977,7 @@ class BeliefPropagation:
                 break
         if not converged and queue.size and residual < opts.tol:
             residual = opts.tol  # stopped with factors still queued: not settled
-        st.M = M
-        st.recompute_beliefs()
+        st.M = M  # the caller recomputes the beliefs
         return int(np.ceil(done / F)), residual, converged, reason
 
     def _run_sequential_kernel(self, opts: BPOptions, deadline: float | None):
@@ -974,8 +1017,7 @@ class BeliefPropagation:
             # aim at chunks of ~50 ms between time-limit checks
             spent = time.perf_counter() - t0
             chunk = int(min(4096, max(1, chunk * (2 if spent < 0.05 else 0.5))))
-        st.M = M
-        st.recompute_beliefs()
+        st.M = M  # the caller recomputes the beliefs
         return iterations, residual, converged, reason
 
     def _result(self, opts: BPOptions, iterations: int, residual: float, converged: bool, reason: str,

@@ -32,6 +32,13 @@ def queue_kernel():
     return residual_queue
 
 
+def verify_kernel():
+    """The compiled verification pass (``semgraph.chaingraph._bp_kernels.verify``)."""
+    from semgraph.chaingraph._bp_kernels import verify
+
+    return verify
+
+
 def available() -> bool:
     try:
         import numba  # noqa: F401

@@ -206,9 +206,10 @@ class ConceptualMap:
         self.placeholders: dict[str, Placeholder] = {}
         self.history = BeliefHistory()
         self._history_last: tuple | None = None  # (rooms, stacked belief arrays) last recorded
-        self._history_seen: tuple | None = None  # (rooms, category beliefs) at the last recorded event
         self._history_dirty: set[str] = set()  # rooms whose room-level evidence changed since then
         self._cat_index: tuple | None = None  # ((structure version, rooms), category variable indices)
+        self._history_seen: tuple | None = None  # (rooms, category beliefs) at the last inference event
+        self._room_pos: tuple | None = None  # (rooms, {room: row}) cache
         # factor graph bookkeeping
         self.graph = FactorGraph()
         self.engine = BeliefPropagation(self.graph)
@@ -702,49 +703,58 @@ class ConceptualMap:
         """Rooms whose beliefs moved by more than ``history_tolerance`` since last recorded (full
         beliefs of each), new rooms, and ``None`` for rooms removed since the last record.
 
-        Incremental: the category beliefs of all rooms are read in one gather; a room's full beliefs
-        (room-level properties, object presence) are computed and compared only when its category
-        belief differs at all from the last event's, it is new, or evidence on its room-level
-        variables changed (object searches, assertions, geometry) -- the other rooms' beliefs are
-        functions of the unchanged category belief and evidence, so they cannot have moved."""
+        Incremental: the category beliefs ``b`` of all rooms are read in one gather. Without evidence
+        on its room-level variables, a room's other recorded beliefs (room-level properties, object
+        presence) are ``b`` times stochastic tables, so none moved by more than ``|b - b_recorded|_1``:
+        only rooms above the tolerance in that bound, new rooms and rooms with room-level evidence
+        (object searches, property and count assertions, or edited since the last event) have their
+        full beliefs computed and compared."""
         rooms = tuple(self.rooms)
         R = len(rooms)
+        C = len(self.categories)
         b_all = self._result.marginals.stack(self._category_indices(rooms))
-        last, seen = self._history_last, self._history_seen
+        last = self._history_last
         removed: list[str] = []
         if last is None:
             rows = np.full(R, -1, dtype=np.int64)
             prev = None
         else:
-            last_rooms, last_stacked = last
+            last_rooms, prev = last
             rows = _row_map(last_rooms, rooms)
-            prev = last_stacked
             if len(last_rooms) != int((rows >= 0).sum()):
                 present = set(rooms)
                 removed = [r for r in last_rooms if r not in present]
         known = rows >= 0
         candidates = ~known
-        if seen is not None and seen[0] is not None:
-            seen_rows = rows if seen[0] is (last[0] if last else None) else _row_map(seen[0], rooms)
+        if prev is not None:
+            bound = np.abs(b_all[known] - prev[rows[known], :C]).sum(axis=1)
+            candidates[known] |= bound > self.history_tolerance
+        # rooms with room-level evidence: checked when edited or when b moved at all since the last
+        # event (their other beliefs follow from b, the unchanged evidence and messages that change b)
+        seen = self._history_seen
+        moved = np.ones(R, dtype=bool)
+        if seen is not None:
+            seen_rows = rows if last is not None and seen[0] is last[0] else _row_map(seen[0], rooms)
             ok = seen_rows >= 0
-            same = np.zeros(R, dtype=bool)
-            same[ok] = (seen[1][seen_rows[ok]] == b_all[ok]).all(axis=1)
-            candidates |= ~same
-        else:
-            candidates[:] = True
-        if self._history_dirty:
-            pos = {r: i for i, r in enumerate(rooms)} if len(self._history_dirty) > 64 else None
-            for r in self._history_dirty:
+            moved[ok] = (seen[1][seen_rows[ok]] != b_all[ok]).any(axis=1)
+        evidence_rooms = {r for r, _ in self.object_observations}
+        evidence_rooms |= {a.room for a in self.assertions.values() if a.kind != "category"}
+        for group, need_move in ((self._history_dirty, False), (evidence_rooms, True)):
+            if not group:
+                continue
+            pos = self._room_positions(rooms) if len(group) > 32 else None
+            for r in group:
                 i = pos.get(r) if pos is not None else (rooms.index(r) if r in self.rooms else None)
-                if i is not None:
+                if i is not None and (not need_move or moved[i]):
                     candidates[i] = True
+        self._history_dirty = set()
+        self._history_seen = (rooms, b_all)
         cand = np.nonzero(candidates)[0]
         cand_rooms = [rooms[i] for i in cand]
-        if cand.size == 0:  # no belief moved at all (prev covers every room: none is new)
+        if cand.size == 0:  # no room can have moved (and none is new)
             self._history_last = (rooms, prev if rows.shape[0] == prev.shape[0] and (rows == np.arange(R)).all()
                                   else prev[rows])
             self._history_seen = (rooms, b_all)
-            self._history_dirty = set()
             return {r: None for r in removed}
         arrays = self._belief_arrays(cand_rooms)
         stacked = np.concatenate([a.reshape(len(cand), -1) for a in arrays.values()], axis=1)
@@ -757,11 +767,18 @@ class ConceptualMap:
         ref[cand[changed]] = stacked[changed]
         self._history_last = (rooms, ref)
         self._history_seen = (rooms, b_all)
-        self._history_dirty = set()
         idx = np.nonzero(changed)[0]
         out: dict[str, dict | None] = {r: None for r in removed}
         out.update(self._beliefs_from_arrays([cand_rooms[i] for i in idx], {k: a[idx] for k, a in arrays.items()}))
         return out
+
+    def _room_positions(self, rooms: tuple[str, ...]) -> dict[str, int]:
+        """``{room: row}`` for the rooms tuple (cached with the category indices)."""
+        cached = self._room_pos
+        if cached is None or cached[0] is not rooms and cached[0] != rooms:
+            cached = (rooms, {r: i for i, r in enumerate(rooms)})
+            self._room_pos = cached
+        return cached[1]
 
     def _category_indices(self, rooms: tuple[str, ...]) -> np.ndarray:
         """Positions of the rooms' category variables in the inference results (cached while the
@@ -992,7 +1009,7 @@ class ConceptualMap:
         other.graph = self.graph.copy()
         other.engine = BeliefPropagation(other.graph)
         other.history = BeliefHistory()
-        other._history_last = other._history_seen = other._cat_index = None
+        other._history_last = other._cat_index = other._history_seen = other._room_pos = None
         other._history_dirty = set()
         other._dirty = ["what-if"]
         other._result = None

@@ -16,6 +16,8 @@ LOG_FLOOR = -700.0
 #: in a few sweeps); otherwise as the max difference of its entries scaled to max 1 (libDAI's
 #: measure, on loopy graphs, where message tails far below the maximum converge slowly and do not
 #: matter to tol).
+#: The graph's flat arrays reach the kernels as one tuple ``g`` (a
+#: :class:`~semgraph.chaingraph.sequential_kernel.KernelGraph`), unpacked on entry.
 #: Linear-domain message entries at or below this are recomputed in the log domain.
 TINY = 1e-280
 
@@ -237,15 +239,7 @@ def sweeps(
     damping,
     max_mode,
     seed,
-    f_edge_ptr,
-    edge_var,
-    edge_off,
-    var_off,
-    v_ptr,
-    v_edges,
-    tab_ptr,
-    log_tab,
-    lin_tab,
+    g,
     unary,
     M,
     relative,
@@ -254,6 +248,7 @@ def sweeps(
     (sweeps done, largest message change of the last sweep, converged, zero edge). Converged: a
     whole sweep changed no message by ``tol`` or more. ``zero edge`` is the first edge whose new
     message was all zero (the run stops there), -1 if none."""
+    f_edge_ptr, edge_var, edge_factor, edge_off, var_off, v_ptr, v_edges, tab_ptr, log_tab, lin_tab = g
     np.random.seed(seed)
     F = f_edge_ptr.shape[0] - 1
     n_in, acc, mx, idx, cards, change, ein = _buffers(f_edge_ptr, edge_off)
@@ -309,16 +304,7 @@ def residual_queue(
     eps,
     damping,
     max_mode,
-    f_edge_ptr,
-    edge_var,
-    edge_factor,
-    edge_off,
-    var_off,
-    v_ptr,
-    v_edges,
-    tab_ptr,
-    log_tab,
-    lin_tab,
+    g,
     unary,
     M,
     relative,
@@ -329,6 +315,7 @@ def residual_queue(
     updated, the factors still queued, zero edge: the first edge whose new message was all zero,
     -1 if none). An emptied queue is *not* proof of convergence (changes below ``eps`` may add up):
     the caller verifies with a full sweep."""
+    f_edge_ptr, edge_var, edge_factor, edge_off, var_off, v_ptr, v_edges, tab_ptr, log_tab, lin_tab = g
     F = f_edge_ptr.shape[0] - 1
     n_in, acc, mx, idx, cards, change, ein = _buffers(f_edge_ptr, edge_off)
     queue = np.empty(F, dtype=np.int64)
@@ -386,11 +373,11 @@ def residual_queue(
             if change[i] > eps:
                 v = edge_var[e0 + i]
                 for k in range(v_ptr[v], v_ptr[v + 1]):
-                    g = edge_factor[v_edges[k]]
-                    if g != f and not in_queue[g]:
-                        queue[(head + size) % F] = g
+                    h = edge_factor[v_edges[k]]
+                    if h != f and not in_queue[h]:
+                        queue[(head + size) % F] = h
                         size += 1
-                        in_queue[g] = True
+                        in_queue[h] = True
         last[f] = worst
         if zero_edge >= 0:
             break
@@ -409,15 +396,7 @@ def verify(
     factors,
     damping,
     max_mode,
-    f_edge_ptr,
-    edge_var,
-    edge_off,
-    var_off,
-    v_ptr,
-    v_edges,
-    tab_ptr,
-    log_tab,
-    lin_tab,
+    g,
     unary,
     M,
     relative,
@@ -426,6 +405,7 @@ def verify(
     its messages, all computed from the current messages ``M`` (a parallel pass that measures and
     applies nothing: each factor's own messages are restored after its update). Returns (per-edge
     change, 0 on edges not checked; largest change; first edge whose new message is all zero or -1)."""
+    f_edge_ptr, edge_var, edge_factor, edge_off, var_off, v_ptr, v_edges, tab_ptr, log_tab, lin_tab = g
     n_in, acc, mx, idx, cards, change, ein = _buffers(f_edge_ptr, edge_off)
     E = edge_off.shape[0] - 1
     out = np.zeros(E)

@@ -15,7 +15,8 @@ import copy
 
 import numpy as np
 
-from semgraph.chaingraph.bp import BeliefPropagation, _State
+from semgraph.chaingraph.bp import BeliefPropagation
+from semgraph.chaingraph.bp_state import MessageState
 from semgraph.chaingraph.factor import FactorError
 from semgraph.chaingraph.factor_graph import FactorGraph
 
@@ -75,7 +76,7 @@ def fork_engine(engine: BeliefPropagation) -> BeliefPropagation:
     cg2.leaf_message_log = [a.copy() for a in cg.leaf_message_log]
     new.compiled = cg2
     # messages and belief accumulators
-    st2 = _State.__new__(_State)
+    st2 = MessageState.__new__(MessageState)
     st2.__dict__.update(st.__dict__)
     st2.cg = cg2
     for name, value in st.__dict__.items():

@@ -186,7 +186,8 @@ def extend_compiled(cg: CompiledGraph, graph: FactorGraph, *, leaf_compilation: 
     out._names = None if cg._names is None else cg._names + new_names
     out.cards = np.concatenate([cg.cards, cards_new])
     out.var_offset = np.concatenate([cg.var_offset, S0 + np.cumsum(cards_new)])
-    out.state_var = _grown(out._grow, "state_var", cg.state_var, np.repeat(np.arange(V0, V1, dtype=np.int64), cards_new))
+    new_state_var = np.repeat(np.arange(V0, V1, dtype=np.int64), cards_new)
+    out.state_var = _grown(out._grow, "state_var", cg.state_var, new_state_var)
     S1 = out.n_var_states
     out.is_leaf = is_leaf
     out._multi_degree = multi_deg

@@ -14,7 +14,38 @@ normalised to a maximum of 0.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
+
+
+class KernelGraph(NamedTuple):
+    """The flat arrays every compiled kernel reads, passed as one argument (numba unpacks it).
+
+    Per BP factor ``f``: its edges ``f_edge_ptr[f]:f_edge_ptr[f+1]`` and its log / linear table
+    (C order) ``tab_ptr[f]:tab_ptr[f+1]`` of ``log_tab`` / ``lin_tab``; per edge ``e``: its variable
+    ``edge_var[e]``, factor ``edge_factor[e]`` and message entries ``edge_off[e]:edge_off[e+1]``; per
+    variable ``v``: its states ``var_off[v]:var_off[v+1]`` and edges ``v_edges[v_ptr[v]:v_ptr[v+1]]``.
+    """
+
+    f_edge_ptr: np.ndarray
+    edge_var: np.ndarray
+    edge_factor: np.ndarray
+    edge_off: np.ndarray
+    var_off: np.ndarray
+    v_ptr: np.ndarray
+    v_edges: np.ndarray
+    tab_ptr: np.ndarray
+    log_tab: np.ndarray
+    lin_tab: np.ndarray
+
+
+def kernel_graph(cg) -> KernelGraph:
+    """The :class:`KernelGraph` of a compiled graph (from its cached flat arrays)."""
+    a = cg.sequential_arrays()
+    c = np.ascontiguousarray
+    return KernelGraph(c(a["f_edge_ptr"]), c(a["edge_var"]), c(cg.edge_factor), c(a["edge_off"]), c(a["var_off"]),
+                       c(a["v_ptr"]), c(a["v_edges"]), c(a["tab_ptr"]), c(a["log_tab"]), c(a["lin_tab"]))
 
 
 

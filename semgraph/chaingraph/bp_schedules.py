@@ -1,0 +1,218 @@
+"""Schedules of belief propagation on a :class:`~semgraph.chaingraph.bp_state.MessageState`:
+flooding sweeps with a frontier (``parallel``), the compiled residual queue (``residual``, and warm
+local updates), compiled sequential sweeps (``sequential``), and the verification pass that proves
+convergence. Each runner returns ``(iterations, residual, converged, stop reason)``; an all-zero
+message stops the run with :class:`~semgraph.chaingraph.result.NoSupportError` (or
+:class:`~semgraph.chaingraph.result.InconsistentEvidenceError` on a loop-free graph, where it is proof).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from semgraph.chaingraph import sequential_kernel as _sequential_kernel
+from semgraph.chaingraph.bp_state import MessageState, _factors_touching
+from semgraph.chaingraph.bp_updates import _sweep_parallel
+from semgraph.chaingraph.compiled import CompiledGraph
+from semgraph.chaingraph.result import InconsistentEvidenceError, NoSupportError
+from semgraph.chaingraph.sequential_kernel import KernelGraph, kernel_graph
+
+
+def run_parallel(st: MessageState, opts, active: np.ndarray | None, eps: float, deadline: float | None):
+    """Flooding sweeps. With the frontier, a sweep updates only factors next to a variable that
+    received a message changed by more than ``eps``; a frontier sweep that changes nothing by
+    ``tol`` is followed by a verification pass over every factor, and only a full pass whose
+    largest message change is below ``tol`` ends the run as converged."""
+    cg = st.cg
+    iterations, residual = 0, np.inf
+    while iterations < opts.max_iter:
+        change, zero = _sweep_parallel(st, opts, active)
+        iterations += 1
+        raise_no_support(st, zero)
+        residual = float(change.max()) if change.size else 0.0
+        if residual < opts.tol:
+            # the returned messages must satisfy the BP equations to tol, not only have moved
+            # less than tol in the last sweep
+            change, residual = verification_pass(st, opts)
+            if residual < opts.tol:
+                return iterations, residual, True, "converged"
+            active = np.zeros(cg.factor_ids.shape[0], dtype=bool)
+            active[cg.edge_factor[change >= opts.tol]] = True  # factors whose messages are stale
+        elif opts.frontier:
+            changed_vars = np.zeros(st.core_offset.shape[0] - 1, dtype=bool)
+            changed_vars[st.edge_core_var[change > eps]] = True
+            active = _factors_touching(st, changed_vars)
+            if active.all():
+                active = None
+        if deadline is not None and time.perf_counter() > deadline:
+            return iterations, residual, False, "time_limit"
+    return iterations, residual, False, "max_iter"
+
+
+def verification_pass(st: MessageState, opts) -> tuple[np.ndarray, float]:
+    """One full parallel pass that measures and applies nothing: per-edge message change and its max.
+    Beliefs must be current. Raises (via :meth:`_raise_no_support`) on an all-zero message."""
+    change, zero = _sweep_parallel(st, opts, None, apply=False)
+    raise_no_support(st, zero)
+    return change, float(change.max()) if change.size else 0.0
+
+
+def verification_kernel(st: MessageState, opts, kg: KernelGraph, unary: np.ndarray, M: np.ndarray,
+                        factors: np.ndarray):
+    """The verification pass restricted to ``factors`` in the compiled kernel, on the flat message
+    array ``M`` (beliefs need not be current): the same parallel pass that applies nothing."""
+    change, worst, zero_edge = _sequential_kernel.verify_kernel()(
+        np.ascontiguousarray(factors, dtype=np.int64), opts.damping, opts.mode == "max", kg, unary, M,
+        st.cg.core_is_forest())
+    if zero_edge >= 0:
+        st.recompute_beliefs()
+        raise_no_support(st, int(zero_edge))
+    return change, float(worst)
+
+
+def raise_no_support(st: MessageState, zero_edges: np.ndarray | int) -> None:
+    """Stop with a clear error when a new message was all zero (``zero_edges``: bool per edge or
+    one edge index, -1 for none)."""
+    cg = st.cg
+    if isinstance(zero_edges, np.ndarray):
+        hit = np.nonzero(zero_edges)[0]
+        if hit.size == 0:
+            return
+        edges = hit
+    else:
+        if zero_edges < 0:
+            return
+        edges = np.array([zero_edges])
+    names = sorted({cg.names[int(v)] for v in cg.edge_var[edges]})
+    fids = sorted({int(f) for f in cg.factor_ids[cg.edge_factor[edges]]})
+    st.last_converged = False
+    no_support(cg, names, f"the message of factor(s) {fids[:5]} to it is all zero")
+
+
+def no_support(cg: CompiledGraph, names: list[str], why: str) -> None:
+    """Raise the error for variables without support: a proof on a loop-free graph, not on loops."""
+    shown = ", ".join(repr(n) for n in names[:5]) + (f" and {len(names) - 5} more" if len(names) > 5 else "")
+    if cg.core_is_forest():
+        raise InconsistentEvidenceError(
+            f"the evidence has zero probability: no state of variable {shown} is possible ({why}; "
+            "the graph has no loop, so belief propagation is exact and this is proof)"
+        )
+    raise NoSupportError(
+        f"BP found no support for variable {shown} ({why}). On a graph with loops this does not "
+        "prove the evidence impossible; exact inference decides (method='exact' or 'auto')",
+        names,
+    )
+
+
+def check_support(st: MessageState, core_probs: np.ndarray) -> np.ndarray:
+    """``core_probs``, or a clear error when some variable's belief is zero in every state."""
+    bad = np.isnan(core_probs)
+    if bad.any():
+        vars_ = np.unique(st.core_state_var[bad])
+        names = [st.cg.names[int(v)] for v in st.core_layout_vars[vars_]]
+        st.last_converged = False
+        no_support(st.cg, names, "the product of its messages is zero in every state")
+    return core_probs
+
+
+def run_queue_kernel(st: MessageState, opts, initial: np.ndarray, deadline: float | None,
+                     verified: np.ndarray | None = None, appended: np.ndarray | None = None):
+    """Residual-threshold (queue) updates in the compiled kernel, in chunks for the time limit.
+    When the queue empties, a verification pass decides: converged if no message of any factor
+    would change by ``tol`` or more, else the stale factors are queued again. ``iterations``
+    counts factor updates divided by the number of factors (equivalent sweeps).
+
+    ``verified``: bool per core variable, the variables whose unary changed since the last run,
+    given when that run ended with every factor verified (all messages within ``tol`` of their
+    BP update). A factor none of whose variables had its unary or any incoming message changed
+    since then computes exactly the update it computed then, so the pass re-checks only the
+    factors touching a variable whose unary or messages changed, and the ``appended`` factors
+    (never checked; the others' check stands); without ``verified``, every factor is checked."""
+    cg = st.cg
+    kg = kernel_graph(cg)
+    run_queue = _sequential_kernel.queue_kernel()
+    M = np.ascontiguousarray(st.M, dtype=np.float64)
+    st.M = M
+    unary = np.ascontiguousarray(cg.unary_log, dtype=np.float64)
+    F = max(1, int(cg.factor_ids.shape[0]))
+    budget = int(opts.max_iter) * F
+    done, residual, converged, reason = 0, np.inf, False, "max_iter"
+    queue = np.ascontiguousarray(initial, dtype=np.int64)
+    chunk = 64 * F
+    M_start = M.copy() if verified is not None else None
+    while done < budget:
+        n, emptied, resid, queue, zero_edge = run_queue(
+            queue, min(chunk, budget - done), opts.tol, opts.damping, opts.mode == "max", kg, unary, M,
+            cg.core_is_forest(),
+        )
+        done += int(n)
+        residual = float(resid)
+        if zero_edge >= 0:
+            st.recompute_beliefs()
+            raise_no_support(st, int(zero_edge))
+        if emptied:
+            if M_start is None:
+                st.recompute_beliefs()
+                change, residual = verification_pass(st, opts)
+            else:
+                moved = verified.copy()
+                diff = M != M_start
+                if diff.any():
+                    moved[st.edge_core_var[np.unique(cg.edge_state_edge[np.nonzero(diff)[0]])]] = True
+                scope = _factors_touching(st, moved)
+                if appended is not None:
+                    scope[appended] = True
+                scope = np.nonzero(scope)[0]
+                change, residual = verification_kernel(st, opts, kg, unary, M, scope)
+            if residual < opts.tol:
+                converged, reason = True, "converged"
+                break
+            queue = np.ascontiguousarray(np.unique(cg.edge_factor[change >= opts.tol]), dtype=np.int64)
+        if deadline is not None and time.perf_counter() > deadline:
+            reason = "time_limit"
+            break
+    if not converged and queue.size and residual < opts.tol:
+        residual = opts.tol  # stopped with factors still queued: not settled
+    st.M = M  # the caller recomputes the beliefs
+    return int(np.ceil(done / F)), residual, converged, reason
+
+
+def run_sequential_kernel(st: MessageState, opts, deadline: float | None):
+    """Sequential sweeps in the compiled kernel, in chunks so the time limit is honoured.
+    Converged when one whole sweep (every factor, latest messages) changed no message by ``tol``."""
+    cg = st.cg
+    kg = kernel_graph(cg)
+    sweeps = _sequential_kernel.kernel()
+    M = np.ascontiguousarray(st.M, dtype=np.float64)
+    st.M = M
+    unary = np.ascontiguousarray(cg.unary_log, dtype=np.float64)
+    iterations, residual, converged, reason = 0, np.inf, False, "max_iter"
+    chunk = 8
+    while iterations < opts.max_iter:
+        n = min(chunk, opts.max_iter - iterations)
+        t0 = time.perf_counter()
+        done, diff, conv, zero_edge = sweeps(
+            n, opts.tol, opts.damping, opts.mode == "max", opts.seed + iterations, kg, unary, M,
+            cg.core_is_forest(),
+        )
+        iterations += int(done)
+        if zero_edge >= 0:
+            st.recompute_beliefs()
+            raise_no_support(st, int(zero_edge))
+        residual = float(diff)
+        if conv:
+            st.recompute_beliefs()
+            change, residual = verification_pass(st, opts)
+            if residual < opts.tol:
+                converged, reason = True, "converged"
+                break
+        if deadline is not None and time.perf_counter() > deadline:
+            reason = "time_limit"
+            break
+        # aim at chunks of ~50 ms between time-limit checks
+        spent = time.perf_counter() - t0
+        chunk = int(min(4096, max(1, chunk * (2 if spent < 0.05 else 0.5))))
+    st.M = M  # the caller recomputes the beliefs
+    return iterations, residual, converged, reason

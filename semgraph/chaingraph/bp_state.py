@@ -1,0 +1,179 @@
+"""Message state of belief propagation: the flat log messages factor -> variable of a compiled
+graph, the belief sums derived from them, and what a warm start needs to know about the last run.
+
+:class:`MessageState` is the explicit warm-start object of :class:`~semgraph.chaingraph.BeliefPropagation`
+(``engine.state``): the next run resumes from its messages, updates only the factors next to what
+changed since ``seen_unary`` (plus the ``pending`` appended factors), and re-verifies only those
+when the last run was proved converged with the same options (``last_check``). See
+:mod:`semgraph.chaingraph.bp` for the numerics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from semgraph.chaingraph.compiled import CompiledGraph
+
+NEG_INF = -np.inf
+
+
+def _segment_probabilities(logb: np.ndarray, offset: np.ndarray, state_var: np.ndarray) -> np.ndarray:
+    """Normalise flat log beliefs per variable segment (``offset`` has one entry per variable + 1)."""
+    if logb.size == 0:
+        return logb
+    starts = offset[:-1]
+    mx = np.maximum.reduceat(logb, starts)
+    mx = np.where(np.isfinite(mx), mx, 0.0)
+    p = np.exp(logb - mx[state_var])
+    s = np.add.reduceat(p, starts)
+    return p / s[state_var]
+
+
+def _split(x: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """(finite part with -inf replaced by 0, -inf indicator as float or None when there is none)."""
+    neg = np.isneginf(x)
+    if not neg.any():
+        return x, None
+    return np.where(neg, 0.0, x), neg.astype(np.float64)
+
+
+class MessageState:
+    """Messages and belief accumulators of one compiled graph, and the warm-start bookkeeping.
+
+    Belief arrays cover only the *core* variable states (variables with at least one BP edge);
+    variables without BP edges (leaves, unary-only variables) have their unary as belief.
+    ``es`` maps each edge-state entry to its core variable-state entry.
+    """
+
+    def __init__(self, cg: CompiledGraph, messages: np.ndarray | None = None):
+        self.cg = cg
+        self.M = np.zeros(cg.n_edge_states) if messages is None else messages
+        core = cg.core_layout()
+        self.core_states = core.states  # indices into the full variable-state array
+        self.core_layout_vars = core.vars  # full variable index of each core variable
+        self.es = core.edge_state_core  # (n_edge_states,)
+        self.core_offset = core.offset
+        self.core_state_var = core.state_var
+        self.edge_core_var = core.edge_core_var
+        #: the core unary log-potentials at the end of the last run (None: update every factor)
+        self.u_core_seen: np.ndarray | None = None
+        #: BP factors appended since the last run (updated and verified by the next run)
+        self.pending: np.ndarray | None = None
+        #: whether the last run ended converged (a full check proved it), its final residual, and the
+        #: (mode, damping, tol) of that check (None when it did not converge)
+        self.last_converged: bool = True
+        self.last_residual: float = 0.0
+        self.last_check: tuple | None = None
+        self.recompute_beliefs()
+
+    def recompute_beliefs(self) -> None:
+        cg = self.cg
+        u_fin, u_zero = _split(cg.unary_log[self.core_states])
+        m_fin, m_zero = _split(self.M)
+        es = self.es
+        n = self.core_states.shape[0]
+        self.B_fin = u_fin + np.bincount(es, weights=m_fin, minlength=n) if es.size else u_fin.copy()
+        if u_zero is None and m_zero is None:
+            self.B_zero = None
+        else:
+            z = np.zeros(n) if u_zero is None else u_zero.copy()
+            if m_zero is not None:
+                z += np.bincount(es, weights=m_zero, minlength=n)
+            self.B_zero = z
+        self.M_fin, self.M_zero = m_fin, m_zero
+
+    def core_log_beliefs(self) -> np.ndarray:
+        if self.B_zero is None:
+            return self.B_fin
+        return np.where(self.B_zero > 0.5, NEG_INF, self.B_fin)
+
+    def log_beliefs(self) -> np.ndarray:
+        """Full flat log beliefs (all variables)."""
+        out = self.cg.unary_log.copy()
+        out[self.core_states] = self.core_log_beliefs()
+        return out
+
+    def core_probabilities(self) -> np.ndarray:
+        return _segment_probabilities(self.core_log_beliefs(), self.core_offset, self.core_state_var)
+
+    def var_to_factor(self, idx: np.ndarray) -> np.ndarray:
+        """Log variable -> factor messages at edge-state indices ``idx`` (any shape)."""
+        vs = self.es[idx]
+        out = self.B_fin[vs] - self.M_fin[idx]
+        if self.B_zero is not None:
+            z = self.B_zero[vs]
+            if self.M_zero is not None:
+                z = z - self.M_zero[idx]
+            out = np.where(z > 0.5, NEG_INF, out)
+        return out
+
+
+def _apply_messages(state: MessageState, ix: np.ndarray, new: np.ndarray) -> None:
+    """Set messages at distinct edge-state indices ``ix`` to ``new`` and update the belief sums
+    incrementally (several indices may share a variable state)."""
+    n = state.B_fin.shape[0]
+    vs = state.es[ix]
+    new_neg = np.isneginf(new)
+    if not new_neg.any() and state.M_zero is None:
+        state.B_fin += np.bincount(vs, weights=new - state.M[ix], minlength=n)
+        state.M[ix] = new
+        return
+    if state.M_fin is state.M:
+        state.M_fin = state.M.copy()
+    if state.M_zero is None:
+        state.M_zero = np.zeros(state.M.shape[0])
+    if state.B_zero is None:
+        state.B_zero = np.zeros(n)
+    new_fin = np.where(new_neg, 0.0, new)
+    nz = new_neg.astype(np.float64)
+    state.B_fin += np.bincount(vs, weights=new_fin - state.M_fin[ix], minlength=n)
+    state.B_zero += np.bincount(vs, weights=nz - state.M_zero[ix], minlength=n)
+    state.M[ix] = new
+    state.M_fin[ix] = new_fin
+    state.M_zero[ix] = nz
+
+
+def _factors_touching(state: MessageState, changed_core_vars: np.ndarray) -> np.ndarray:
+    """Bool per BP factor: does the factor contain one of the changed (core) variables?"""
+    F = state.cg.factor_ids.shape[0]
+    active = np.zeros(F, dtype=bool)
+    active[state.cg.edge_factor[changed_core_vars[state.edge_core_var]]] = True
+    return active
+
+def carry_messages(old: CompiledGraph, M_old: np.ndarray, new: CompiledGraph) -> np.ndarray:
+    """Messages of ``new`` taken from ``old`` for the edges present in both compilations (same factor
+    id, scope position and cardinality); other edges start uniform (log 0)."""
+    M = np.zeros(new.n_edge_states)
+    ko, kn = _edge_keys(old), _edge_keys(new)
+    common, io, inew = np.intersect1d(ko, kn, assume_unique=True, return_indices=True)
+    if common.size:
+        card_o = np.diff(old.edge_offset)[io]
+        card_n = np.diff(new.edge_offset)[inew]
+        ok = card_o == card_n
+        io, inew, card = io[ok], inew[ok], card_o[ok]
+        if io.size:
+            rep = np.arange(card.sum()) - np.repeat(np.cumsum(card) - card, card)
+            src = np.repeat(old.edge_offset[io], card) + rep
+            dst = np.repeat(new.edge_offset[inew], card) + rep
+            M[dst] = M_old[src]
+    return M
+
+
+def _edge_keys(cg: CompiledGraph) -> np.ndarray:
+    fid = cg.factor_ids[cg.edge_factor]
+    pos = np.arange(cg.num_edges) - np.searchsorted(cg.edge_factor, cg.edge_factor, side="left")
+    return fid * 64 + pos
+
+
+def extended_state(st: MessageState, old: CompiledGraph, cg: CompiledGraph) -> MessageState:
+    """The state for ``cg``, an extension of ``old`` (:func:`~semgraph.chaingraph.incremental.extend_compiled`):
+    the same messages, appended edges uniform, the appended factors pending, and the seen unary of the
+    new core states unknown (NaN: changed), so the next run updates exactly what the edit touched."""
+    new = MessageState(cg, np.concatenate([st.M, np.zeros(cg.n_edge_states - old.n_edge_states)]))
+    new.pending = np.arange(old.factor_ids.shape[0], cg.factor_ids.shape[0])
+    if st.u_core_seen is not None and st.last_converged:
+        n_new = new.core_states.shape[0] - st.u_core_seen.shape[0]
+        new.u_core_seen = np.concatenate([st.u_core_seen, np.full(n_new, np.nan)])
+        new.last_check = st.last_check
+    new.last_converged, new.last_residual = st.last_converged, st.last_residual
+    return new

@@ -6,7 +6,9 @@ The map is the synthetic office map of ``benchmarks/conceptual_speed.py`` (Delau
 assertions in 5 % of the rooms; seeded). Measured in one process, medians over repeats:
 
 * **add room + re-infer**: a new room with 5 observed places, connected to two existing rooms, then
-  ``infer()`` (warm start; records a history event);
+  ``infer()`` (warm start; records a history event); the engine extends its compiled arrays by the
+  appended variables and factors (:mod:`semgraph.chaingraph.incremental`) instead of recompiling --
+  the ``compile`` column is that extension, and the run counts how many edits were applied that way;
 * **what-if query**: ``P(roomA = kitchen | roomB = office)`` through the query language -- a
   read-only view warm-started from the map's messages (``ConceptualMap.given``) -- side by side with
   the editable copy with a cold BP run (``ConceptualMap.what_if``, the former implementation of
@@ -26,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import statistics
 import sys
@@ -133,6 +136,8 @@ def measure(n_rooms: int, repeats: int, events: int, seed: int, onto) -> dict:
         assert r.converged
     out["add_room_infer_s"] = statistics.median(adds)
     out["add_room_compile_s"] = cmap.engine.compile_seconds
+    out["incremental_compiles"] = cmap.engine.incremental_compiles
+    assert cmap.engine.incremental_compiles >= repeats, "an added room recompiled the whole graph"
 
     # --- history and save after `events` further property-update events
     for i in range(events):
@@ -184,9 +189,14 @@ def markdown(rows: list[dict], meta: dict) -> str:
         "* what-if answers of the two methods differ by at most "
         + ", ".join(f"{r['what_if_max_abs_diff']:.1e}" for r in rows)
         + " (BP tolerance 1e-9); the map was checked unchanged after the queries.",
-        "* add room: the structure change recompiles the whole factor graph (`compile` column); the BP run "
-        "itself is warm-started. Incremental compilation is not implemented, so this stays far above a "
-        "50 ms target at 10 000 rooms.",
+        "* add room: the structure change extends the compiled arrays (`compile` column: the last "
+        "extension) instead of recompiling "
+        + ", ".join(f"({r.get('incremental_compiles', 0)} structure changes extended in place, none "
+                    f"recompiled, at {r['rooms']} rooms)" for r in rows)
+        + "; the BP run is a warm residual queue from the appended factors, then a verification of every "
+        "factor whose inputs changed since the last fully verified run.",
+        f"* load average (1, 5, 15 min) at the start and end of the run: {meta.get('load_start')} and "
+        f"{meta.get('load_end')} -- the machine is shared; compare columns of one row.",
     ]
     return "\n".join(lines) + "\n"
 
@@ -201,6 +211,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     onto = load_ontology("office")
     rows = []
+    load_start = [round(x, 2) for x in os.getloadavg()]
     t_start = time.perf_counter()
     for n in args.rooms:
         row = measure(n, args.repeats, args.events, args.seed, onto)
@@ -215,6 +226,8 @@ def main(argv=None) -> int:
         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
         "seed": args.seed,
         "total_seconds": time.perf_counter() - t_start,
+        "load_start": load_start,
+        "load_end": [round(x, 2) for x in os.getloadavg()],
     }
     if not args.no_save:
         RESULTS.mkdir(parents=True, exist_ok=True)

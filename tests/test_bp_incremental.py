@@ -4,12 +4,14 @@ compilation and of exact inference; the extended arrays equal a fresh compilatio
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from semgraph.chaingraph import BeliefPropagation, FactorGraph, compile_graph, exact_infer
+from semgraph.chaingraph import BeliefPropagation, FactorGraph, NonConvergenceWarning, compile_graph, exact_infer
 from semgraph.chaingraph.incremental import extend_compiled
 
 
@@ -49,6 +51,7 @@ def _max_diff(a, b, names) -> float:
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10_000), steps=st.integers(2, 9), schedule=st.sampled_from(["parallel", "residual"]))
+@example(seed=1593, steps=6, schedule="parallel")  # cold flooding oscillates at step 5; the warm run converges
 def test_property_grown_graph_equals_fresh_compile_and_exact(seed, steps, schedule):
     rng = np.random.default_rng(seed)
     g = FactorGraph()
@@ -57,8 +60,12 @@ def test_property_grown_graph_equals_fresh_compile_and_exact(seed, steps, schedu
         _grow(g, rng, step)
         res = engine.run(schedule=schedule, tol=1e-12, max_iter=20000)
         assert res.converged
-        fresh = BeliefPropagation(g).run(schedule=schedule, tol=1e-12, max_iter=20000)
-        assert _max_diff(res, fresh, g.variable_names) < 1e-8
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NonConvergenceWarning)
+            fresh = BeliefPropagation(g).run(schedule=schedule, tol=1e-12, max_iter=20000)
+        if not fresh.converged:  # cold undamped flooding can oscillate where the warm start converged
+            fresh = BeliefPropagation(g).run(schedule="sequential", tol=1e-12, max_iter=20000)
+        assert fresh.converged and _max_diff(res, fresh, g.variable_names) < 1e-8
         if step == 0 or step == steps - 1:
             exact = exact_infer(g)
             if engine.compiled.core_is_forest():
@@ -162,3 +169,22 @@ def test_connecting_two_old_variables_updates_their_messages(schedule):
     res = engine.run(schedule=schedule, tol=1e-12)
     fresh = BeliefPropagation(g).run(schedule=schedule, tol=1e-12)
     assert res.converged and _max_diff(res, fresh, g.variable_names) < 1e-8
+
+
+def test_a_tighter_tolerance_is_checked_not_assumed():
+    """Nothing changed since a converged run, but the new run asks for a tighter tol: the answer is
+    re-verified (and iterated) under the new tolerance instead of reported converged at once."""
+    rng = np.random.default_rng(5)
+    g = FactorGraph()
+    vs = [g.add_variable(f"v{i}", 3) for i in range(5)]
+    for v in vs:
+        g.add_factor([v], rng.random(3) + 0.1)
+    for i in range(5):
+        g.add_factor([vs[i], vs[(i + 1) % 5]], _table(rng, (3, 3)))
+    engine = BeliefPropagation(g)
+    loose = engine.run(tol=1e-3)
+    tight = engine.run(tol=1e-12, max_iter=10000)
+    assert loose.converged and tight.converged
+    assert tight.details["stop_reason"] != "converged (nothing changed since the last run)"
+    ref = BeliefPropagation(g).run(tol=1e-12, max_iter=10000)
+    assert _max_diff(tight, ref, g.variable_names) < 1e-9

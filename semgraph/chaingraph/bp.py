@@ -196,8 +196,9 @@ class BeliefPropagation:
             st.recompute_beliefs()  # evidence may have changed the unary part (the kernels read M only)
         if not cg.groups:
             converged, stop_reason = True, "no loops: nothing to iterate"
-        elif active is not None and not active.any() and opts.schedule != "sequential":
-            # nothing changed since a run that converged (verified by a full pass)
+        elif (active is not None and not active.any() and opts.schedule != "sequential"
+              and st.last_check == (opts.mode, opts.damping, opts.tol)):
+            # nothing changed since a run that converged, verified with these options
             converged, stop_reason = True, "converged (nothing changed since the last run)"
             residual = st.last_residual
         elif opts.schedule == "residual" or local:

@@ -117,3 +117,61 @@ def test_what_if_copies_the_model():
     assert other.model is not m.model and other.graph is other.model.factor_graph
     other.add_room("r9")
     assert m.category_var("r9") not in m.graph and "r9" not in m.rooms
+
+
+def _triangle(m: ConceptualMap) -> None:
+    for r, p in (("a", "pa"), ("b", "pb"), ("c", "pc")):
+        m.add_room(r, places=[p])
+    m.connect_rooms("a", "b")
+    m.connect_rooms("b", "c")
+    m.connect_rooms("a", "c")
+    m.set_place_property("pa", "appearance", {"kitchen": 0.9, "office": 0.1})
+    m.set_place_property("pb", "size", {"small": 0.8, "large": 0.2})
+    m.set_place_property("pc", "shape", {"elongated": 0.9, "square": 0.1})
+
+
+def _exact_reference(m: ConceptualMap) -> dict[str, np.ndarray]:
+    fg = ChainGraph.convert(m.model).graph
+    for name, lik in m.graph.likelihoods.items():
+        fg.set_likelihood(name, lik)
+    for name, state in m.graph.evidence.items():
+        fg.set_evidence(name, state)
+    ex = exact_infer(fg)
+    return {r: ex.marginals[m.category_var(r)] for r in m.rooms}
+
+
+def test_small_loopy_map_gets_exact_posteriors_and_loopy_bp_alone_does_not():
+    m = ConceptualMap("office")
+    _triangle(m)
+    res = m.infer()
+    assert res.method == "exact" and res.details["bp"]["converged"]
+    ref = _exact_reference(m)
+    for r in m.rooms:
+        np.testing.assert_allclose(m.category(r).probabilities, ref[r], atol=1e-10)
+    # the same map on loopy BP alone: approximate (why the small-map rule exists)
+    bp_only = ConceptualMap("office")
+    bp_only.exact_max_rooms = 0
+    _triangle(bp_only)
+    assert bp_only.infer().method != "exact"
+    err = max(np.abs(bp_only.category(r).probabilities - ref[r]).max() for r in "abc")
+    assert err > 1e-3
+    # a tree-shaped map keeps BP (exact there), also warm-started
+    m.disconnect_rooms("a", "c")
+    assert m.infer().method != "exact"
+    ref = _exact_reference(m)
+    for r in m.rooms:
+        np.testing.assert_allclose(m.category(r).probabilities, ref[r], atol=1e-8)
+
+
+def test_exact_marginals_of_every_variable_with_nested_assertions_equal_the_full_junction_tree():
+    m = ConceptualMap("office", max_count=4)
+    _triangle(m)
+    m.observe_objects("a", "computer", 2)
+    m.assert_objects("b", "computer", "present")     # child of a count variable (nested conditional)
+    m.assert_property("c", "size", "large")          # child of a room-level property variable
+    m.assert_category("a", "kitchen")
+    res = m.infer()
+    assert res.method == "exact"
+    full = exact_infer(m.graph)  # the junction tree of the whole factor graph: an independent computation
+    for name in m.graph.variable_names:
+        np.testing.assert_allclose(m._result.marginals[name], full.marginals[name], atol=1e-10, err_msg=name)

@@ -30,6 +30,7 @@ def _flat(beliefs: dict) -> np.ndarray:
 def test_map_built_room_by_room_is_incremental_exact_and_records_the_right_rooms():
     rng = np.random.default_rng(4)
     cmap = ConceptualMap("office")
+    cmap.exact_max_rooms = 0  # incremental BP on a loopy map is what this test is about
     recorded: dict[str, np.ndarray] = {}  # brute-force reference: last recorded beliefs per room
     rooms: list[str] = []
     for i in range(9):

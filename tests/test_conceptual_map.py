@@ -27,7 +27,9 @@ TOL = 1e-6
 # ----------------------------------------------------------------------------- helpers
 def fresh(cmap: ConceptualMap) -> ConceptualMap:
     """A map built from scratch (cold start) with the same content as ``cmap``."""
-    return map_from_dict(cmap.to_dict(beliefs=False, history=False))
+    out = map_from_dict(cmap.to_dict(beliefs=False, history=False))
+    out.exact_max_rooms = cmap.exact_max_rooms  # a run-time setting, not part of the map file
+    return out
 
 
 def assert_same_beliefs(a: ConceptualMap, b: ConceptualMap, tol: float = TOL) -> None:
@@ -718,6 +720,7 @@ def oscillating_map(bp_options=None) -> ConceptualMap:
     """Seed 148 of the random edits: 5 rooms, 7 links, where undamped parallel BP oscillates."""
     rng = np.random.default_rng(148)
     cmap = ConceptualMap("office", max_count=4, bp_options=bp_options)
+    cmap.exact_max_rooms = 0  # BP's own fallback is under test (small loopy maps are otherwise solved exactly)
     for step in range(20):
         random_edit(cmap, rng, step)
         if step % 2 == 1:

@@ -16,6 +16,7 @@ from test_conceptual_map import add_observed_room
 @pytest.fixture
 def loop_map() -> ConceptualMap:
     cmap = ConceptualMap("office")
+    cmap.exact_max_rooms = 0  # these tests are about BP's warm-started forks on a loopy map
     add_observed_room(cmap, "hall", ["h1", "h2"], shape="elongated", size="large", appearance="hallway")
     add_observed_room(cmap, "a", ["a1", "a2"], shape="rectangular")
     add_observed_room(cmap, "b", ["b1"])
@@ -89,3 +90,18 @@ def test_query_conditions_use_the_view(loop_map):
     assert p == pytest.approx(cmap.given({"a": "kitchen", "hall.size": "small"}).category("b")["single_office"])
     with pytest.raises(QueryError, match="no rooms"):
         ConceptualMap("office").given({})
+
+
+def test_given_on_a_small_loopy_map_is_exact():
+    cmap = ConceptualMap("office")
+    for r in ("x", "y", "z"):
+        cmap.add_room(r, places=[f"{r}1"])
+        cmap.set_place_property(f"{r}1", "appearance", {"kitchen": 0.5, "office": 0.5})
+    for a, b in (("x", "y"), ("y", "z"), ("x", "z")):
+        cmap.connect_rooms(a, b)
+    view = cmap.given({"x": "kitchen"})
+    assert view.infer().method == "exact"
+    ref = cmap.what_if({"x": "kitchen"})
+    plain = exact_infer(ref.graph)
+    for r in ("y", "z"):
+        np.testing.assert_allclose(view.category(r).probabilities, plain.marginals[cmap.category_var(r)], atol=1e-10)

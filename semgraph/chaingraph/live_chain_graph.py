@@ -35,6 +35,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from semgraph.chaingraph.chain_graph import ChainGraph, ChainGraphError, Conditional, Potential
+from semgraph.chaingraph.exact import exact_infer
 from semgraph.chaingraph.factor import DiscreteFactor, Variable
 from semgraph.chaingraph.factor_graph import FactorGraph
 
@@ -170,6 +171,121 @@ class LiveChainGraph(ChainGraph):
 
     def clear_evidence(self, name: str | Variable | None = None) -> None:
         self.factor_graph.clear_evidence(None if name is None else self.variable(name).name)
+
+    # ------------------------------------------------------------------ exact inference
+    def _sum_out_children(self, fg: FactorGraph):
+        """Per conditional, bottom-up: ``e'(c)`` = the child's evidence times the messages of its own
+        children, and ``m(ps) = sum_c T(ps, c) e'(c)``.  Returns ``({fid: (T * e', m)}, core fids)``, the
+        core fids being the conditionals whose parents are all parentless-part variables.  A nested
+        conditional (a parent that is itself a child) must have exactly one parent."""
+        kids: dict[str, list[int]] = {}
+        for fid, t in self._tables.items():
+            if isinstance(t, Conditional):
+                for p in t.parents:
+                    kids.setdefault(p, []).append(fid)
+        out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+        def evidence(v: str) -> np.ndarray:
+            card = self._variables[v].cardinality
+            if v in fg.evidence:
+                e = np.zeros(card)
+                e[fg.evidence[v]] = 1.0
+                return e
+            return np.asarray(fg.likelihoods.get(v, np.ones(card)), dtype=float)
+
+        def visit(fid: int) -> np.ndarray:  # m of conditional fid (memoised in out)
+            if fid in out:
+                return out[fid][1]
+            t = self._tables[fid]
+            e = evidence(t.child).copy()
+            for k in kids.get(t.child, ()):
+                if len(self._tables[k].parents) != 1:
+                    raise ChainGraphError(f"{self._tables[k].child!r} has a child-variable parent among several")
+                e = e * visit(k)
+            te = t.table * e
+            out[fid] = (te, te.sum(axis=-1))
+            return out[fid][1]
+
+        core = [fid for fid, t in self._tables.items() if isinstance(t, Conditional)
+                and not any(p in self._child_factor for p in t.parents)]
+        for fid in core:
+            visit(fid)
+        return out, core
+
+    def core_graph(self, evidence_from: FactorGraph | None = None) -> tuple[FactorGraph, dict[int, int | None]]:
+        """The parentless part (room categories, potentials) with every conditional summed out exactly into
+        a factor ``m(ps) = sum_c p(c | ps) e'(c)`` over its parents (``e'``: the child's evidence times
+        the messages of the child's own children; the factors of one parent multiplied into one).  Returns
+        the core graph and ``{conditional fid: core factor id, or None when merged into its parent's}``.  ``evidence_from``: the factor graph whose evidence is used (default
+        :attr:`factor_graph`; e.g. a forked copy with extra conditions)."""
+        core, where, _ = self._core(self.factor_graph if evidence_from is None else evidence_from)
+        return core, where
+
+    def _core(self, fg: FactorGraph):
+        summed, core_fids = self._sum_out_children(fg)
+        core = FactorGraph()
+        for t in self._tables.values():
+            if isinstance(t, Potential):
+                core.add_factor([self._variables[v] for v in t.variables], t.table)
+        # single-parent conditionals: one product factor per parent (fewer, larger-scope-free factors);
+        # a conditional with several parents keeps a factor of its own (its parents' joint belief is needed)
+        unary: dict[str, np.ndarray] = {}
+        where: dict[int, int | None] = {}
+        for fid in core_fids:
+            ps = self._tables[fid].parents
+            if len(ps) == 1:
+                unary[ps[0]] = unary[ps[0]] * summed[fid][1] if ps[0] in unary else summed[fid][1]
+                where[fid] = None
+            else:
+                where[fid] = core.add_factor([self._variables[p] for p in ps], summed[fid][1])
+        for v, vec in unary.items():
+            core.add_factor([self._variables[v]], vec)
+        for name in core.variable_names:
+            if name in fg.evidence:
+                core.set_evidence(name, fg.evidence[name])
+            elif name in fg.likelihoods:
+                core.set_likelihood(name, fg.likelihoods[name])
+        return core, where, summed
+
+    def exact_marginals(self, evidence_from: FactorGraph | None = None) -> dict[str, np.ndarray]:
+        """Exact posterior marginals of every variable: a junction tree on :meth:`core_graph`, then the
+        children top-down, ``P(c) = sum_ps w(ps) T(ps, c) e'(c)`` with ``w = Bel(ps) / m(ps)`` (0 where
+        ``m = 0``) -- ``Bel`` the exact belief of the parents (a core factor's belief, or the parent's
+        marginal for a nested conditional).  Raises
+        :class:`~semgraph.chaingraph.exact.ExactInferenceTooLarge` when the core is too large."""
+        fg = self.factor_graph if evidence_from is None else evidence_from
+        core, where, summed = self._core(fg)
+        res = exact_infer(core, factor_beliefs=any(c is not None for c in where.values()))
+        out = {name: np.asarray(res.marginals[name], dtype=float) for name in core.variable_names}
+        kids: dict[str, list[int]] = {}
+        for fid, t in self._tables.items():
+            if isinstance(t, Conditional):
+                for p in t.parents:
+                    kids.setdefault(p, []).append(fid)
+
+        def child_marginal(fid: int, bel: np.ndarray) -> None:
+            te, m = summed[fid]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                w = np.where(m > 0, bel / np.where(m > 0, m, 1.0), 0.0)
+            p = np.tensordot(w, te, axes=(tuple(range(w.ndim)), tuple(range(w.ndim))))
+            child = self._tables[fid].child
+            out[child] = p / p.sum()
+            for k in kids.get(child, ()):
+                child_marginal(k, out[child])
+
+        for fid, cfid in where.items():
+            bel = out[self._tables[fid].parents[0]] if cfid is None else res.factor_beliefs[cfid]
+            child_marginal(fid, np.asarray(bel, dtype=float))
+        for name in self._variables:  # variables without any table: their evidence alone
+            if name not in out:
+                card = self._variables[name].cardinality
+                if name in fg.evidence:
+                    e = np.zeros(card)
+                    e[fg.evidence[name]] = 1.0
+                else:
+                    e = np.asarray(fg.likelihoods.get(name, np.ones(card)), dtype=float)
+                out[name] = e / e.sum()
+        return out
 
     # ------------------------------------------------------------------ copies
     def copy(self) -> LiveChainGraph:

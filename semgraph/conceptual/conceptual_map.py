@@ -36,12 +36,20 @@ from __future__ import annotations
 import copy
 import time
 import warnings
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
-from semgraph.chaingraph import BeliefPropagation, FactorError, InferenceResult, NonConvergenceWarning
+from semgraph.chaingraph import (
+    BeliefPropagation,
+    FactorError,
+    InferenceResult,
+    NonConvergenceWarning,
+    exact_is_cheap,
+)
+from semgraph.chaingraph.bp_results import FlatMarginals
 from semgraph.chaingraph.live_chain_graph import LiveChainGraph
 from semgraph.conceptual.distribution import Distribution, QueryError, did_you_mean
 from semgraph.conceptual.history import BeliefHistory, HistoryEvent  # noqa: F401 - HistoryEvent re-exported (mapfile, users)
@@ -143,6 +151,13 @@ def _row_map(old: tuple[str, ...], new: tuple[str, ...]) -> np.ndarray:
 
 
 
+#: Default :attr:`ConceptualMap.exact_max_rooms`.  Measured (2 loaded cores, 5 places and one object class
+#: observed per room): exact on the room graph costs ~40 ms per inference at 10 rooms and ~170 ms at 30,
+#: warm-started BP ~10 ms; beyond a dozen rooms the loopy-BP error is accepted for speed.
+EXACT_MAX_ROOMS = 12
+#: Largest junction tree (table entries) of the room graph solved exactly on a loopy map.
+EXACT_MAX_ENTRIES = 200_000
+
 def _read_only(table) -> np.ndarray:
     arr = np.array(table, dtype=np.float64)
     arr.setflags(write=False)
@@ -232,6 +247,10 @@ class ConceptualMap:
         self._assert_factors: dict[str, tuple[int, str]] = {}
         self._dirty: list[str] = []
         self._result: InferenceResult | None = None
+        #: maps with a loop in their room graph and at most this many rooms get exact posteriors when a
+        #: junction tree is small (loopy BP is approximate there; on a forest it is exact); 0 = always BP
+        self.exact_max_rooms = EXACT_MAX_ROOMS
+        self._exact_choice: tuple | None = None
         self._n_assertions = 0
 
     # ================================================================= naming
@@ -707,11 +726,59 @@ class ConceptualMap:
                 # unchanged evidence would stop at once (the frontier is empty) and claim convergence
                 self.engine.reset()
                 self._result = self.engine.run(**{**opts, "damping": 0.5})
+        if self._exact_is_better():
+            self._result = self._exact_result(self._result)
         trigger = "; ".join(self._dirty[-3:]) + (f" (+{len(self._dirty) - 3} more)" if len(self._dirty) > 3 else "")
         self._dirty.clear()
         if record:
             self.history.record(time.time(), trigger or "forced", self._history_changes())
         return self._result
+
+    def _exact_is_better(self) -> bool:
+        """Whether this map gets exact posteriors: its room graph has a loop (on a forest BP is already
+        exact), at most :attr:`exact_max_rooms` rooms, and a small junction tree of its room graph with the
+        leaves summed out (:meth:`~semgraph.chaingraph.live_chain_graph.LiveChainGraph.core_graph`).
+        Decided once per structure version."""
+        if self.exact_max_rooms <= 0 or len(self.rooms) > self.exact_max_rooms or not self.connections:
+            return False
+        key = self.graph.structure_version
+        if self._exact_choice is not None and self._exact_choice[0] == key:
+            return self._exact_choice[1]
+        parent: dict[str, str] = {}
+
+        def find(x: str) -> str:
+            while parent.setdefault(x, x) != x:
+                parent[x] = parent[parent[x]]
+                x = parent[x]
+            return x
+
+        loopy = False
+        for a, b in (tuple(c) for c in self.connections):
+            ra, rb = find(a), find(b)
+            if ra == rb:
+                loopy = True
+                break
+            parent[ra] = rb
+        choice = loopy and exact_is_cheap(self.model.core_graph(self.graph)[0], max_total_entries=EXACT_MAX_ENTRIES)
+        self._exact_choice = (key, choice)
+        return choice
+
+    def _exact_result(self, bp: InferenceResult) -> InferenceResult:
+        """Exact marginals in the layout the map reads (:class:`~semgraph.chaingraph.bp_results.FlatMarginals`);
+        BP's run stays in ``details["bp"]`` and its messages in the engine (used by :meth:`explain`)."""
+        t0 = time.perf_counter()
+        exact = self.model.exact_marginals(self.graph)  # the map's evidence (a what-if view: with its conditions)
+        names = list(exact)
+        parts = [exact[n] for n in names]
+        offset = np.concatenate([[0], np.cumsum([len(q) for q in parts])]).astype(np.int64)
+        flat = np.concatenate(parts) if parts else np.zeros(0)
+        marginals = FlatMarginals(flat, offset, {n: i for i, n in enumerate(names)})
+        return InferenceResult(marginals, iterations=0, residual=0.0, converged=True, method="exact",
+                               seconds=time.perf_counter() - t0,
+                               details={"bp": {"iterations": bp.iterations, "converged": bp.converged,
+                                               "residual": bp.residual, "method": bp.method},
+                                        "why": "loopy room graph with a small junction tree: exact on the room "
+                                               "graph, leaves summed out exactly"})
 
     def _history_changes(self) -> dict[str, dict | None]:
         """Rooms whose beliefs moved by more than ``history_tolerance`` since last recorded (full
@@ -797,7 +864,7 @@ class ConceptualMap:
     def _category_indices(self, rooms: tuple[str, ...]) -> np.ndarray:
         """Positions of the rooms' category variables in the inference results (cached while the
         graph's structure is unchanged)."""
-        key = (self.graph.structure_version, len(rooms))
+        key = (self.graph.structure_version, len(rooms), self._result.method == "exact")  # two layouts
         cached = self._cat_index
         if cached is None or cached[0] != key:
             cached = (key, self._result.marginals.indices([self.category_var(r) for r in rooms]))
@@ -1008,7 +1075,7 @@ class ConceptualMap:
             obj = None
         return self.object_count(room, obj) if obj is not None else self.room_property(room, attr)
 
-    def what_if(self, conditions: Mapping[str, Any] | Iterable[tuple[str, Any]]) -> "ConceptualMap":
+    def what_if(self, conditions: Mapping[str, Any] | Iterable[tuple[str, Any]]) -> ConceptualMap:
         """A copy of the map with extra hard evidence (``{"room3.computer": 1, "room2": "kitchen",
         "room3.size": "large"}``) for what-if questions; the map itself is unchanged."""
         other = copy.copy(self)
@@ -1032,7 +1099,7 @@ class ConceptualMap:
             other.graph.set_evidence(var, state)
         return other
 
-    def given(self, conditions: Mapping[str, Any] | Iterable[tuple[str, Any]]) -> "ConceptualMap":
+    def given(self, conditions: Mapping[str, Any] | Iterable[tuple[str, Any]]) -> ConceptualMap:
         """A read-only view of the map with extra hard evidence (same conditions as :meth:`what_if`),
         for what-if queries: inference on the view warm-starts from this map's current messages
         (:func:`semgraph.chaingraph.fork.fork_engine`), so only the part of the map the conditions
@@ -1123,7 +1190,7 @@ class ConceptualMap:
         save_map(self, path, **kwargs)
 
     @classmethod
-    def load(cls, path, **kwargs) -> "ConceptualMap":
+    def load(cls, path, **kwargs) -> ConceptualMap:
         from semgraph.conceptual.mapfile import load_map
 
         return load_map(path, **kwargs)

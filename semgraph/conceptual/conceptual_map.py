@@ -1,5 +1,8 @@
 """The probabilistic conceptual map (Pronobis & Jensfelt, ICRA 2012, Sec. VI, Fig. 4).
 
+(Length: one public class, the API users program against -- edits, evidence, inference, queries and
+history of one map; its parts that stand alone live next to it: query, explain, history, mapfile.)
+
 Model
 -----
 For every room ``r``: a category variable ``r.category`` (the ontology's concrete categories) with

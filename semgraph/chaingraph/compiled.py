@@ -1,5 +1,8 @@
 """Compilation of a :class:`FactorGraph` into flat index arrays for vectorised belief propagation.
 
+(Length: one data layout and the one function that builds it; the layout is documented once, here,
+for every kernel that reads it -- the incremental extension lives in :mod:`~.incremental`.)
+
 Layout (in the spirit of PGMax's flat arrays)
 ---------------------------------------------
 * **Variable states** are concatenated: variable ``v`` owns entries

@@ -138,32 +138,17 @@ def main(argv=None) -> int:
           f"(sizes {room_sizes[:10]}...), placeholders {len(added)}")
 
     # figure
-    import matplotlib
+    from semgraph.viz.topology import plot_topology
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(10, 10))
-    ax.imshow(1 - grid.probabilities(), cmap="gray", origin="lower", extent=grid.extent())
     ids, xy = tracker.tmap.place_positions(poses)
     assignment = rooms.assignment()
-    colours = np.array([assignment.get(int(i), -1) for i in ids])
-    for a, b in tracker.tmap.place_graph().edges:
-        pa, pb = tracker.tmap.position(a, poses), tracker.tmap.position(b, poses)
-        ax.plot([pa[0], pb[0]], [pa[1], pb[1]], "-", color="0.6", lw=0.5)
-    room_mask = colours >= 0
-    ax.scatter(xy[room_mask, 0], xy[room_mask, 1], c=colours[room_mask] % 20, cmap="tab20", s=20,
-               label="places (colour = room)")
-    ax.scatter(xy[~room_mask, 0], xy[~room_mask, 1], c="k", marker="x", s=30, label="doorway places")
-    ph = np.array([tracker.tmap.position(p.id, poses) for p in tracker.tmap.placeholders()]).reshape(-1, 2)
-    ax.scatter(ph[:, 0], ph[:, 1], facecolors="none", edgecolors="r", s=20, label="placeholders")
-    ax.plot(optimised[:, 0], optimised[:, 1], "-", color="tab:blue", lw=0.3, alpha=0.5)
-    ax.set_title(f"Intel Research Lab: {len(place_ids)} places, {len(rooms.rooms)} rooms, {len(added)} placeholders")
-    ax.legend(loc="lower right")
-    ax.set_aspect("equal")
     args.out.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.out / "intel_topology.png", dpi=80)
-    plt.close(fig)
+    plot_topology({int(i): p for i, p in zip(ids, xy)}, edges=list(tracker.tmap.place_graph().edges),
+                  place_room={int(i): assignment.get(int(i)) for i in ids},
+                  placeholders_xy={p.id: tracker.tmap.position(p.id, poses) for p in tracker.tmap.placeholders()},
+                  grid=grid, trajectory=optimised,
+                  title=f"Intel Research Lab: {len(place_ids)} places, {len(rooms.rooms)} rooms, {len(added)} placeholders",
+                  path=args.out / "intel_topology.png")
 
     summary = {
         "scans": len(scans), "loop_closures": n_loops,

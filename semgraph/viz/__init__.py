@@ -11,6 +11,8 @@ writes a PNG atomically:
   :func:`significant_columns`);
 * :mod:`semgraph.viz.trajectory` -- robot trajectories over the grid: :class:`Track`,
   :func:`trajectories_on_axes`, :func:`plot_trajectories`;
+* :mod:`semgraph.viz.topology` -- the topological map (places by room, doorways, placeholders):
+  :func:`topology_on_axes`, :func:`plot_topology`;
 * :mod:`semgraph.viz.summary` -- the evaluation summary: :func:`accuracy_over_time_on_axes`,
   :func:`ablations_on_axes`, :func:`plot_summary`;
 * :mod:`semgraph.viz.mapper_figures` -- both figures of a mapper's result as PNGs (:func:`write_mapper_figures`);
@@ -37,6 +39,7 @@ _EXPORTS = {
     "belief_evolution": ("belief_panel_on_axes", "plot_belief_evolution"),
     "belief_tables": ("belief_table", "significant_columns"),
     "trajectory": ("Track", "plot_trajectories", "trajectories_on_axes"),
+    "topology": ("plot_topology", "topology_on_axes"),
     "summary": ("ablations_on_axes", "accuracy_over_time_on_axes", "plot_summary"),
     "mapper_figures": ("write_mapper_figures",),
     "segmentation": ("room_label_preview",),
@@ -50,6 +53,7 @@ __all__ = [  # noqa: RUF022 -- grouped by sub-module, as _EXPORTS
     "belief_panel_on_axes", "plot_belief_evolution",
     "belief_table", "significant_columns",
     "Track", "plot_trajectories", "trajectories_on_axes",
+    "plot_topology", "topology_on_axes",
     "ablations_on_axes", "accuracy_over_time_on_axes", "plot_summary",
     "write_mapper_figures",
     "room_label_preview",

@@ -83,9 +83,16 @@ def _select(requested, available: list[str], kind: str, where: str) -> list[str]
     return out
 
 
-def _known_names(rooms: Sequence[str], names: Iterable[str], kind: str, where: str) -> None:
-    """Raise for the first of ``names`` that is not in ``rooms``."""
-    known = set(rooms)
-    for n in names:
-        if n not in known:
-            raise _did_you_mean(kind, n, rooms, where)
+def _pairs(pairs: Iterable, known, kind: str, where: str) -> list[tuple]:
+    """``pairs`` (e.g. connected rooms, graph edges) as tuples of two members of ``known``; ``where`` names the
+    argument (``where[i]`` in the message)."""
+    out = []
+    for i, pair in enumerate(pairs):
+        pair = tuple(pair)
+        if len(pair) != 2:
+            raise ValueError(f"{where}[{i}] must be a pair of {kind}s, got {pair!r}")
+        for x in pair:
+            if x not in known:
+                raise _did_you_mean(kind, x, [str(k) for k in known], f"{where}[{i}]")
+        out.append(pair)
+    return out

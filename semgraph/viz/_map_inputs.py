@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from semgraph.viz._checks import _did_you_mean, _polygon, _resolve_label, _xy
+from semgraph.viz._checks import _did_you_mean, _pairs, _polygon, _resolve_label, _xy
 
 _WHERE = "plot_semantic_map"
 
@@ -83,15 +83,7 @@ def _map_data(cmap, connections, place_room) -> _MapInputs:
         vals = np.array(list(d.values()), dtype=float)
         if not np.all(np.isfinite(vals)) or np.any(vals < -1e-9) or not vals.sum() > 0:
             raise ValueError(f"{_WHERE}: category distribution of room {r!r} is not a distribution: {d}")
-    checked = []
-    for i, c in enumerate(conns):
-        c = tuple(c)
-        if len(c) != 2:
-            raise ValueError(f"{_WHERE}: connections[{i}] must be a pair of rooms, got {c!r}")
-        for r in c:
-            if r not in beliefs:
-                raise _did_you_mean("room", r, rooms, f"{_WHERE}: connections[{i}]")
-        checked.append(c)
+    checked = _pairs(conns, beliefs, "room", f"{_WHERE}: connections")
     return _MapInputs(rooms, beliefs, cats, checked, dict(place_room or {}), resolver)
 
 

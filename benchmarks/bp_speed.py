@@ -170,9 +170,9 @@ def bench_uai(repeats: int) -> dict:
 
 # ----------------------------------------------------------------------------- section 2
 def _pgmpy_worker(path: str, queue) -> None:
+    from pgmpy.factors.discrete import DiscreteFactor as PgFactor
     from pgmpy.inference import VariableElimination
     from pgmpy.models import DiscreteMarkovNetwork as MarkovNetwork
-    from pgmpy.factors.discrete import DiscreteFactor as PgFactor
 
     g = read_uai(path)
     model = MarkovNetwork()
@@ -261,7 +261,7 @@ def bench_conceptual(rooms_list: list[int], repeats: int, naive_budget: float, p
                 engine2.run(tol=1e-9)
                 rng = np.random.default_rng(R)
                 times, its = [], []
-                for k in range(20):
+                for _k in range(20):
                     room = int(rng.integers(R))
                     for j in range(15):
                         var = f"x{R + room * 15 + j}"

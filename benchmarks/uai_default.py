@@ -42,7 +42,7 @@ import numpy as np
 
 from semgraph.atomicio import atomic_write_text
 from semgraph.chaingraph import exact_infer, loopy_bp, read_uai, write_uai, write_uai_evidence
-from semgraph.chaingraph.formats import read_mar, read_uai_evidence_samples
+from semgraph.chaingraph.formats import read_mar
 from semgraph.chaingraph.generators import pedigree_model
 from semgraph.cli import main as cli_main
 from semgraph.config import PROJECT_ROOT, data_root

@@ -30,8 +30,9 @@ live (call :meth:`process` per message) or offline over a log (:meth:`run`).
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 import numpy as np
 

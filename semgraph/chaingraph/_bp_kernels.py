@@ -255,7 +255,7 @@ def sweeps(
     done = 0
     diff = np.inf
     converged = False
-    for sweep in range(n_sweeps):
+    for _sweep in range(n_sweeps):
         order = np.random.permutation(F)
         diff = 0.0
         for oi in range(F):

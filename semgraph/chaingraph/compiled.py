@@ -151,7 +151,7 @@ class CompiledGraph:
     table_version: int = 0  # bumped whenever a BP factor's table is replaced
     _sequential: tuple | None = None  # (table_version, arrays) for the sequential kernel
     leaf_mode: str = "sum"  # leaf messages sum ("sum") or maximise ("max") the leaf out
-    _core: "CoreLayout | None" = None
+    _core: CoreLayout | None = None
     _names: list | None = None
     _locations: dict | None = None
     _forest: bool | None = None  # core_is_forest() cache
@@ -342,7 +342,7 @@ class CompiledGraph:
                 f"evidence and zero entries of the factors rule out every state of variable(s) {bad}"
             )
 
-    def core_layout(self) -> "CoreLayout":
+    def core_layout(self) -> CoreLayout:
         """Variable states of the variables that have at least one BP edge (cached)."""
         if self._core is None:
             core_vars = np.nonzero(self.degree > 0)[0]
@@ -587,7 +587,7 @@ def compile_graph(graph: FactorGraph, *, leaf_compilation: bool = True, mode: st
 
     groups: list[FactorGroup] = []
     by_sig2: dict[tuple[int, ...], list[int]] = {}
-    for row, (fid, scope) in enumerate(bp_factors):
+    for row, (_fid, scope) in enumerate(bp_factors):
         by_sig2.setdefault(tuple(int(cards[v]) for v in scope), []).append(row)
     for sig, rows in sorted(by_sig2.items()):
         rows_a = np.array(rows, dtype=np.int64)

@@ -13,8 +13,8 @@ Conventions
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -49,7 +49,7 @@ class Variable:
             raise FactorError(f"variable {self.name!r} has duplicate state names: {states}")
 
     @classmethod
-    def with_cardinality(cls, name: str, cardinality: int) -> "Variable":
+    def with_cardinality(cls, name: str, cardinality: int) -> Variable:
         """A variable with states ``"0", "1", ..., str(cardinality - 1)``."""
         if int(cardinality) < 1:
             raise FactorError(f"variable {name!r}: cardinality must be >= 1, got {cardinality}")
@@ -78,7 +78,7 @@ class Variable:
         return f"Variable({self.name!r}, {self.cardinality} states)"
 
 
-def as_variable(name: "str | Variable", states: "int | Sequence[str] | None" = None) -> "Variable":
+def as_variable(name: str | Variable, states: int | Sequence[str] | None = None) -> Variable:
     """A :class:`Variable` from a Variable, or a name with a state list or a cardinality."""
     if isinstance(name, Variable):
         return name
@@ -153,14 +153,14 @@ class DiscreteFactor:
         return f"DiscreteFactor({label}scope={list(self.variable_names)})"
 
     # ------------------------------------------------------------------ algebra
-    def permute(self, order: Sequence[Variable | str]) -> "DiscreteFactor":
+    def permute(self, order: Sequence[Variable | str]) -> DiscreteFactor:
         """The same factor with its axes in ``order`` (all scope variables, any order)."""
         axes = [self.axis(v) for v in order]
         if sorted(axes) != list(range(len(self.scope))):
             raise FactorError(f"permute: {order} is not a permutation of {list(self.variable_names)}")
         return DiscreteFactor(tuple(self.scope[a] for a in axes), np.transpose(self.table, axes), self.name)
 
-    def product(self, other: "DiscreteFactor") -> "DiscreteFactor":
+    def product(self, other: DiscreteFactor) -> DiscreteFactor:
         """Pointwise product over the union of the scopes (this factor's variables first)."""
         scope = list(self.scope)
         for v in other.scope:
@@ -176,19 +176,19 @@ class DiscreteFactor:
 
     __mul__ = product
 
-    def marginalize(self, variables: Iterable[Variable | str]) -> "DiscreteFactor":
+    def marginalize(self, variables: Iterable[Variable | str]) -> DiscreteFactor:
         """Sum out ``variables``."""
         axes = tuple(sorted({self.axis(v) for v in variables}))
         keep = tuple(v for i, v in enumerate(self.scope) if i not in axes)
         return DiscreteFactor(keep, self.table.sum(axis=axes) if axes else self.table, self.name)
 
-    def maximize(self, variables: Iterable[Variable | str]) -> "DiscreteFactor":
+    def maximize(self, variables: Iterable[Variable | str]) -> DiscreteFactor:
         """Max out ``variables`` (max-marginal)."""
         axes = tuple(sorted({self.axis(v) for v in variables}))
         keep = tuple(v for i, v in enumerate(self.scope) if i not in axes)
         return DiscreteFactor(keep, self.table.max(axis=axes) if axes else self.table, self.name)
 
-    def reduce(self, evidence: Mapping[str, int | str]) -> "DiscreteFactor":
+    def reduce(self, evidence: Mapping[str, int | str]) -> DiscreteFactor:
         """Condition on hard evidence ``{variable name: state index or name}``; evidence on variables
         outside the scope is ignored. The observed variables leave the scope."""
         index: list[object] = []
@@ -201,7 +201,7 @@ class DiscreteFactor:
                 keep.append(v)
         return DiscreteFactor(tuple(keep), self.table[tuple(index)], self.name)
 
-    def normalize(self) -> "DiscreteFactor":
+    def normalize(self) -> DiscreteFactor:
         """Scale the table to sum to one; raises :class:`FactorError` when it sums to zero."""
         total = float(self.table.sum())
         if not total > 0:

@@ -15,7 +15,7 @@ messages can be reused safely (see :mod:`semgraph.chaingraph.bp`).
 from __future__ import annotations
 
 from bisect import bisect_right
-from typing import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -264,7 +264,7 @@ class FactorGraph:
         return vec
 
     # ------------------------------------------------------------------ misc
-    def copy(self) -> "FactorGraph":
+    def copy(self) -> FactorGraph:
         g = FactorGraph()
         g._variables = dict(self._variables)
         g._factors = dict(self._factors)

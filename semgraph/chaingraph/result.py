@@ -115,7 +115,7 @@ class InferenceResult:
         except KeyError:
             raise KeyError(f"no marginal for variable {name!r}") from None
 
-    def max_abs_difference(self, other: "InferenceResult") -> float:
+    def max_abs_difference(self, other: InferenceResult) -> float:
         """Largest absolute difference of any marginal entry between two results."""
         worst = 0.0
         for name, p in self.marginals.items():

@@ -380,7 +380,7 @@ def map_from_dict(data: dict, *, path=None, ontology=None):
             cmap.history.append(HistoryEvent(index, t, trigger, dict(_as_obj(e["rooms"], path, f"{key}.rooms"))))
         else:
             changes: dict = dict(_as_obj(e["changes"], path, f"{key}.changes"))
-            for j, r in enumerate(_as_list(e.get("removed"), path, f"{key}.removed")):
+            for r in _as_list(e.get("removed"), path, f"{key}.removed"):
                 changes[str(r)] = None
             cmap.history.record(t, trigger, changes, index)
     if len(cmap.history):

@@ -8,6 +8,14 @@ is reported, so reading stays a single ``str.split``.
 
 from __future__ import annotations
 
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+
+from semgraph.chaingraph.formats.errors import FormatError
+
 #: Reader guard rails, shared by the UAI and libDAI readers: the largest table a reader allocates
 #: (entries, 8 bytes each: 128 MiB), the largest variable cardinality and the largest total number of
 #: variable states of one model. A file declaring more is rejected with a FormatError naming the file
@@ -19,13 +27,6 @@ MAX_TOTAL_STATES = 10_000_000
 #: libDAI's .fg can declare big tables in a few bytes).
 MAX_TOTAL_TABLE_ENTRIES = 2**25
 
-import os
-import re
-from pathlib import Path
-
-import numpy as np
-
-from semgraph.chaingraph.formats.errors import FormatError
 
 _INT_RE = re.compile(r"[+-]?[0-9]+\Z")
 #: Space-joined integers (one regex call checks many tokens at once).

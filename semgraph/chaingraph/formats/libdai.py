@@ -57,7 +57,6 @@ from semgraph.chaingraph.formats._tokens import (
 )
 from semgraph.chaingraph.formats.errors import FormatError
 
-
 _XNAME_RE = re.compile(r"x([0-9]+)\Z")
 
 

@@ -183,7 +183,7 @@ class OccupancyGrid:
         """Clamp the log-odds in place to ``[log_odds_min, log_odds_max]``."""
         np.clip(self.log_odds, self.log_odds_min, self.log_odds_max, out=self.log_odds)
 
-    def copy(self) -> "OccupancyGrid":
+    def copy(self) -> OccupancyGrid:
         return OccupancyGrid(
             self.log_odds.copy(), self.resolution, self.origin, self.log_odds_min, self.log_odds_max
         )
@@ -208,7 +208,7 @@ class OccupancyGrid:
         width: int | None = None,
         log_odds_min: float = DEFAULT_LOG_ODDS_MIN,
         log_odds_max: float = DEFAULT_LOG_ODDS_MAX,
-    ) -> "OccupancyGrid":
+    ) -> OccupancyGrid:
         """Grid from ``nav_msgs/OccupancyGrid`` values (-1 unknown, 0..100 = percent occupied).
 
         ``values`` is ``(rows, cols)``, or flat (the message's ``data``) together with ``width``
@@ -247,7 +247,7 @@ class OccupancyGrid:
         origin=(0.0, 0.0, 0.0),
         log_odds_min: float = DEFAULT_LOG_ODDS_MIN,
         log_odds_max: float = DEFAULT_LOG_ODDS_MAX,
-    ) -> "OccupancyGrid":
+    ) -> OccupancyGrid:
         """All-unknown grid covering at least ``width_m`` x ``height_m`` metres (cells = ceil(extent / res))."""
         if resolution <= 0:
             raise ValueError(f"resolution must be positive, got {resolution!r}")
@@ -267,7 +267,7 @@ class OccupancyGrid:
         resolution: float,
         margin: float = 0.0,
         **kwargs,
-    ) -> "OccupancyGrid":
+    ) -> OccupancyGrid:
         """All-unknown grid covering the world box ``[x_min, x_max] x [y_min, y_max]`` plus ``margin`` m."""
         x0, y0 = x_min - margin, y_min - margin
         return cls.empty(

@@ -25,8 +25,9 @@ from __future__ import annotations
 
 import time
 import warnings
+from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Iterable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -283,11 +284,11 @@ class PoseGraph:
     @classmethod
     def from_data(
         cls,
-        data: "PoseGraphData",
+        data: PoseGraphData,
         robust: str = "none",
         robust_k: float | None = None,
         prior_information: np.ndarray = GAUGE_PRIOR_INFORMATION,
-    ) -> "PoseGraph":
+    ) -> PoseGraph:
         """Graph from file data: all vertices as initial values, sequential edges (``j == i+1``) as
         odometry, others as loop closures, and a gauge prior on each ``FIX`` vertex (or on the
         lowest id when none is fixed) at its file pose."""
@@ -304,7 +305,7 @@ class PoseGraph:
                 pg.add_loop_closure(e.i, e.j, e.measurement, information=e.information)
         return pg
 
-    def to_data(self, poses: dict[int, np.ndarray] | None = None) -> "PoseGraphData":
+    def to_data(self, poses: dict[int, np.ndarray] | None = None) -> PoseGraphData:
         """File data with ``poses`` (default: the optimised poses, else the initial ones) and the
         between factors as edges (priors are not written; their keys become ``fixed`` when the prior
         is the gauge prior of :meth:`from_data`)."""

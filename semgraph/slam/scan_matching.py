@@ -59,7 +59,7 @@ class PointMap:
 
     @classmethod
     def from_points(cls, points: np.ndarray, k: int = 6, max_neighbour_distance: float = 0.6,
-                    max_flatness: float = 0.2) -> "PointMap":
+                    max_flatness: float = 0.2) -> PointMap:
         """Estimate normals by PCA over the ``k`` nearest neighbours (within ``max_neighbour_distance``
         metres); keep points whose smaller/larger eigenvalue ratio is below ``max_flatness``."""
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
@@ -88,7 +88,7 @@ class PointMap:
         return cls(pts, normals, cKDTree(pts) if len(pts) else cKDTree(np.zeros((0, 2))))
 
     @classmethod
-    def from_frames(cls, frames) -> "PointMap":
+    def from_frames(cls, frames) -> PointMap:
         """Union of per-frame maps: ``frames`` yields ``(pose, points (n, 2), normals (n, 2))`` in each
         frame's robot coordinates (normals estimated once per frame); only the KD-tree is rebuilt."""
         pts, nrm = [], []
@@ -149,7 +149,7 @@ def match_scan(points: np.ndarray, target: PointMap, initial_pose, *, max_iterat
     gate = float(max_distance)
     converged = False
     it = 0
-    for it in range(1, int(max_iterations) + 1):
+    for it in range(1, int(max_iterations) + 1):  # noqa: B007 - the iteration count is reported after the loop
         q = transform_points(pose, src)
         d, j = target.tree.query(q, distance_upper_bound=gate)
         ok = np.isfinite(d)

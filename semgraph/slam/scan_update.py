@@ -21,8 +21,8 @@ Beam angles are relative to the sensor heading, counter-clockwise positive, radi
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Sequence
 
 import numpy as np
 

@@ -27,7 +27,7 @@ after a closure one placement per moved submap (plus ``keyframes_per_submap`` ra
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 

@@ -6,10 +6,9 @@ import json
 
 import numpy as np
 import pytest
+from test_conceptual_mapfile_v2 import corridor_map
 
 from semgraph.conceptual import to_spark_dsg
-
-from test_conceptual_mapfile_v2 import corridor_map
 
 dsg = pytest.importorskip("spark_dsg", reason="spark_dsg (test extra) is not installed")
 

@@ -21,7 +21,7 @@ from semgraph.chaingraph import (
     infer,
     loopy_bp,
 )
-from semgraph.chaingraph.bp import _sweep_parallel, BPOptions
+from semgraph.chaingraph.bp import BPOptions, _sweep_parallel
 
 SCHEDULES = ("parallel", "sequential", "residual")
 

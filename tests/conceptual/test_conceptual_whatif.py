@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_conceptual_map import add_observed_room
 
 from semgraph.chaingraph import FactorError, exact_infer
 from semgraph.chaingraph.fork import fork_engine
 from semgraph.conceptual import ConceptualMap, QueryError
-
-from test_conceptual_map import add_observed_room
 
 
 @pytest.fixture

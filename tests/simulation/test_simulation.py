@@ -9,6 +9,16 @@ import numpy as np
 import pytest
 
 from semgraph.datasets.floorplans import FloorPlan, Portal, Space
+from semgraph.messages import (
+    AppearanceObservation,
+    GroundTruth,
+    HumanAssertion,
+    LaserScan,
+    MessageError,
+    ObjectDetections,
+    Odometry,
+    check_stream_order,
+)
 from semgraph.ontology import load_ontology
 from semgraph.properties.object_detections import Detection, locate_with_depth
 from semgraph.simulation import (
@@ -27,16 +37,6 @@ from semgraph.simulation import (
     world_from_floorplan,
 )
 from semgraph.simulation.geometry import between, compose, integrate
-from semgraph.messages import (
-    AppearanceObservation,
-    GroundTruth,
-    HumanAssertion,
-    LaserScan,
-    MessageError,
-    ObjectDetections,
-    Odometry,
-    check_stream_order,
-)
 
 
 def _space(sid, kind, label, x0, y0, x1, y1):
@@ -51,7 +51,9 @@ def _plan() -> FloorPlan:
         "O": _space("O", "R", "OFFICE", 0, 2, 5, 6),
         "K": _space("K", "R", "KITCHEN", 5, 2, 10, 6),
     }
-    pt = lambda x, y: np.array([[x, y], [x, y]], dtype=float)
+    def pt(x, y):
+        return np.array([[x, y], [x, y]], dtype=float)
+
     portals = [Portal("C", "O", pt(2.5, 2.0)), Portal("C", "K", pt(7.5, 2.0))]
     return FloorPlan(Path("synthetic.xml"), "syn", "synthetic", "OFFICE", 0.01, spaces, portals)
 

@@ -7,11 +7,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_conceptual_map import add_observed_room
 
 from semgraph.chaingraph import BeliefPropagation, exact_infer
 from semgraph.conceptual import ConceptualMap, QueryError
-
-from test_conceptual_map import add_observed_room
 
 SHAPES = ("square", "elongated", "rectangular")
 SIZES = ("small", "medium", "large")

@@ -10,7 +10,7 @@ import pytest
 from semgraph.cli import main
 from semgraph.conceptual import load_map
 
-STORY = str(Path(__file__).resolve().parents[1] / "semgraph" / "data" / "maps" / "office_story.json")
+STORY = str(Path(__file__).resolve().parents[2] / "semgraph" / "data" / "maps" / "office_story.json")
 
 
 def test_query_text(capsys):

@@ -13,7 +13,7 @@ from semgraph.conceptual import ConceptualMap, MapFormatError, load_map, map_fro
 from semgraph.conceptual.mapfile import FORMAT, VERSION
 from semgraph.ontology.loader import ontology_path
 
-STORY = Path(__file__).resolve().parents[1] / "semgraph" / "data" / "maps" / "office_story.json"
+STORY = Path(__file__).resolve().parents[2] / "semgraph" / "data" / "maps" / "office_story.json"
 
 
 def rich_map() -> ConceptualMap:
@@ -290,7 +290,7 @@ def test_spark_dsg_export():
 
 
 # ----------------------------------------------------------------------------- the format document
-DOC = Path(__file__).resolve().parents[1] / "docs" / "semantic_map_format.md"
+DOC = Path(__file__).resolve().parents[2] / "docs" / "semantic_map_format.md"
 
 
 def test_the_examples_of_the_format_document_load(tmp_path):

@@ -6,10 +6,10 @@ import gzip
 
 import numpy as np
 import pytest
+from test_slam_scan_matching import ANGLES, MAX_RANGE, _loop_tour, _room_segments, cast
 
 from semgraph.robot_logs import LogFormatError, interpolate_poses, read_log
 from semgraph.slam.scan_slam import between
-from test_slam_scan_matching import ANGLES, MAX_RANGE, _loop_tour, _room_segments, cast
 
 rosbags = pytest.importorskip("rosbags", reason="rosbags (extra 'ros') is needed to write and read test bags")
 

@@ -7,9 +7,9 @@ import time
 import numpy as np
 import pytest
 
+from semgraph.messages import GroundTruth, LaserScan, ObjectDetections, Odometry, check_stream_order
 from semgraph.properties.object_detections import locate_with_depth
 from semgraph.simulation import GridPlanner, RobotConfig, SimulatedRobot, SimulationError, world_from_cold
-from semgraph.messages import GroundTruth, LaserScan, ObjectDetections, Odometry, check_stream_order
 
 pytestmark = pytest.mark.realdata
 

@@ -8,8 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from semgraph.datasets import DatasetFormatError
-from semgraph.datasets import cold
+from semgraph.datasets import DatasetFormatError, cold
 
 
 def _node_line(nid, x, y, code="CR", placeholder=0, neighbours=()):

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from semgraph.datasets import DatasetFormatError
-from semgraph.ontology import load_ontology
 from semgraph.ontology import cogx_import as ci
+from semgraph.ontology import load_ontology
 
 
 @pytest.fixture(scope="module")

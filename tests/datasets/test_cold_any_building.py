@@ -9,7 +9,6 @@ import pytest
 from semgraph.cli import main
 from semgraph.datasets import cold
 from semgraph.ontology.learning import COLD_TO_OFFICE, COLD_UNCATEGORISED, UnmappedCategoryError, cold_category
-
 from tests.cold_synthetic import write_building
 
 

@@ -20,7 +20,7 @@ from scipy.stats import binom
 from semgraph.conceptual import ConceptualMap, MapFormatError, QueryError, load_map, save_map
 from semgraph.conceptual.observation_models import MAX_COUNT_LIMIT, MAX_DETECTIONS, detection_likelihood
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def small_map() -> ConceptualMap:

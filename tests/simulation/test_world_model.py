@@ -9,14 +9,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from test_simulation import _plan
 
+from semgraph.messages import GroundTruth
 from semgraph.ontology import load_ontology
 from semgraph.ontology.learning import COLD_TO_OFFICE, RoomObservation, learn_appearance_objects
 from semgraph.simulation import SimulatedRobot, floorplan_tour, world_from_floorplan
-from semgraph.messages import GroundTruth
 from semgraph.simulation.world_model import WorldModelError, apply_world_model, load_world_model
-
-from tests.test_simulation import _plan
 
 CODES = {"C": "CR", "O": "2PO", "K": "KT"}
 

@@ -18,10 +18,12 @@ from semgraph.conceptual.conceptual_map import (
     Place,
     Placeholder,
     Room,
+    load_map,
+    map_from_dict,
 )
 from semgraph.conceptual.distribution import Distribution, QueryError
 from semgraph.conceptual.explain import EvidenceRow, Explanation
-from semgraph.conceptual.mapfile import MapFormatError, load_map, map_from_dict, save_map, to_spark_dsg
+from semgraph.conceptual.mapfile import MapFormatError, save_map, to_spark_dsg
 from semgraph.conceptual.query import evaluate as evaluate_query
 
 __all__ = [

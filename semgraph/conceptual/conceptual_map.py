@@ -54,6 +54,7 @@ from semgraph.chaingraph import (
 )
 from semgraph.chaingraph.bp_results import FlatMarginals
 from semgraph.chaingraph.live_chain_graph import LiveChainGraph
+from semgraph.conceptual import mapfile
 from semgraph.conceptual.distribution import Distribution, QueryError, did_you_mean
 from semgraph.conceptual.history import BeliefHistory, HistoryEvent  # noqa: F401 - HistoryEvent re-exported (mapfile, users)
 from semgraph.conceptual.observation_models import (
@@ -1183,20 +1184,14 @@ class ConceptualMap:
 
     # ================================================================= persistence
     def to_dict(self, *, beliefs: bool = True, history: bool = True) -> dict:
-        from semgraph.conceptual.mapfile import map_to_dict
-
-        return map_to_dict(self, beliefs=beliefs, history=history)
+        return mapfile.map_to_dict(self, beliefs=beliefs, history=history)
 
     def save(self, path, **kwargs) -> None:
-        from semgraph.conceptual.mapfile import save_map
-
-        save_map(self, path, **kwargs)
+        mapfile.save_map(self, path, **kwargs)
 
     @classmethod
     def load(cls, path, **kwargs) -> ConceptualMap:
-        from semgraph.conceptual.mapfile import load_map
-
-        return load_map(path, **kwargs)
+        return mapfile.read_map(path, cls, **kwargs)
 
     def __repr__(self) -> str:
         return (f"ConceptualMap({self.ontology.name!r}: {len(self.rooms)} rooms, {len(self.places)} places, "
@@ -1221,3 +1216,14 @@ class _ConditionedMap(ConceptualMap):
      split_room, set_place_property, clear_place_property, observe_objects, forget_objects, assert_category,
      assert_objects, assert_property, retract_assertion, set_placeholder, remove_placeholder, save,
      what_if, given) = (_read_only,) * 22
+
+
+def map_from_dict(data: dict, *, path=None, ontology=None) -> ConceptualMap:
+    """A :class:`ConceptualMap` from the JSON data of a map file (errors name the key); see
+    :mod:`semgraph.conceptual.mapfile`."""
+    return mapfile.build_map(data, ConceptualMap, path=path, ontology=ontology)
+
+
+def load_map(path, *, ontology=None) -> ConceptualMap:
+    """Read a semantic-map JSON file (format: ``docs/semantic_map_format.md``)."""
+    return mapfile.read_map(path, ConceptualMap, ontology=ontology)

@@ -31,11 +31,14 @@ The full specification is docs/semantic_map_format.md.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from semgraph.conceptual.history import HistoryEvent
 
 FORMAT = "semgraph-map"
 VERSION = 2
@@ -51,8 +54,6 @@ def _err(path, key: str, msg: str) -> MapFormatError:
 
 
 def map_to_dict(cmap, *, beliefs: bool = True, history: bool = True) -> dict:
-    from semgraph.conceptual.conceptual_map import ConceptualMap  # noqa: F401 (type)
-
     onto = cmap.ontology
     source = onto.provenance.get("source_file") if isinstance(onto.provenance, dict) else None
     data: dict[str, Any] = {
@@ -190,9 +191,10 @@ def _as_obj(value, path, key, required: tuple[str, ...] = (), allowed: tuple[str
     return value
 
 
-def map_from_dict(data: dict, *, path=None, ontology=None):
-    """Build a :class:`~semgraph.conceptual.ConceptualMap` from the JSON data (errors name the key)."""
-    from semgraph.conceptual.conceptual_map import ConceptualMap, HistoryEvent
+def build_map(data: dict, cls, *, path=None, ontology=None):
+    """Build a map of class ``cls`` (:class:`~semgraph.conceptual.ConceptualMap`; passed in, so that this
+    module does not import the class that imports it) from the JSON data (errors name the key).  Users
+    call :func:`semgraph.conceptual.map_from_dict`."""
 
     data = _as_obj(data, path, "<top>", required=("rooms",),
                    allowed=("format", "version", "ontology", "settings", "rooms", "connections", "places",
@@ -222,7 +224,7 @@ def map_from_dict(data: dict, *, path=None, ontology=None):
         candidate = Path(path).parent / onto_ref
         onto_ref = str(candidate) if candidate.exists() else onto_ref
     try:
-        cmap = ConceptualMap(onto_ref, change_threshold=0.0, **{k: v for k, v in settings.items()
+        cmap = cls(onto_ref, change_threshold=0.0, **{k: v for k, v in settings.items()
                                                                    if k != "change_threshold"})
     except (ValueError, KeyError, OSError) as exc:
         raise _err(path, "ontology", str(exc)) from exc
@@ -422,13 +424,12 @@ def _rename_assertion(cmap, old: str, new: str) -> None:
     """Keep a file's assertion ids (re-create the observed variable under the new name)."""
     a = cmap.assertions[old]
     cmap.retract_assertion(old)
-    from semgraph.conceptual.conceptual_map import Assertion
-
-    cmap._add_assertion(Assertion(new, a.room, a.kind, a.value, a.target))
+    cmap._add_assertion(dataclasses.replace(a, id=new))
 
 
-def load_map(path, *, ontology=None):
-    """Read a semantic-map JSON file (see the module docstring)."""
+def read_map(path, cls, *, ontology=None):
+    """Read a semantic-map JSON file (see the module docstring) into a map of class ``cls``; users call
+    :func:`semgraph.conceptual.load_map`."""
     p = Path(path)
     try:
         text = p.read_bytes().decode("utf-8")
@@ -436,7 +437,7 @@ def load_map(path, *, ontology=None):
         raise MapFormatError(f"{p}: cannot read: {exc.strerror or exc}") from exc
     except UnicodeDecodeError as exc:
         raise MapFormatError(f"{p}: not a semantic-map JSON file (byte {exc.start} is not UTF-8 text)") from None
-    return map_from_dict(parse_map_json(text, p), path=p, ontology=ontology)
+    return build_map(parse_map_json(text, p), cls, path=p, ontology=ontology)
 
 
 def parse_map_json(text: str, path=None):

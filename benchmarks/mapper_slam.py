@@ -60,15 +60,12 @@ def _between(a, b):
 def run_robot(robot, label: str, config=None, read_grid: bool = True) -> dict:
     """Drive ``robot`` through the mapper; ATE, closures and per-scan timings (``read_grid``: read the
     composed occupancy grid after every scan and time it separately)."""
-    from semgraph.evaluation.runs import world_bounds
+    from semgraph.evaluation.runs import grid_bounds_for
     from semgraph.mapper import MapperConfig, SemanticMapper
     from semgraph.slam.scan_slam import compose
 
     cfg = config or MapperConfig()
-    x0, y0, _ = robot.true_poses[0]
-    xmin, ymin, xmax, ymax = world_bounds(robot.world)
-    r = max(abs(xmin - x0), abs(xmax - x0), abs(ymin - y0), abs(ymax - y0)) + 2.0
-    cfg.grid_bounds = (-r, -r, r, r)
+    cfg.grid_bounds = grid_bounds_for(robot)
     mapper = SemanticMapper(cfg)
     truth: dict[int, np.ndarray] = {}
     dead = [np.zeros(3)]

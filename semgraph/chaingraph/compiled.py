@@ -376,7 +376,7 @@ class CompiledGraph:
                 self._forest = True
             elif E <= _SMALL_FOREST_CHECK:
                 # small graphs (the maps a CLI command loads): union-find, no scipy import at start-up
-                self._forest = _edges_form_forest(self.edge_factor, F + core.edge_core_var, F + Vc)
+                self._forest = edges_form_forest(self.edge_factor, F + core.edge_core_var, F + Vc)
             else:
                 from scipy.sparse import coo_matrix
                 from scipy.sparse.csgraph import connected_components
@@ -632,12 +632,12 @@ def compile_graph(graph: FactorGraph, *, leaf_compilation: bool = True, mode: st
 _SMALL_FOREST_CHECK = 20_000
 
 
-def _edges_form_forest(a: np.ndarray, b: np.ndarray, n_nodes: int) -> bool:
+def edges_form_forest(a: np.ndarray, b: np.ndarray, n_nodes: int) -> bool:
     """Whether the undirected edges ``a[i] -- b[i]`` over nodes ``0 .. n_nodes - 1`` have no cycle.
 
-    >>> _edges_form_forest(np.array([0, 1]), np.array([1, 2]), 3)
+    >>> edges_form_forest(np.array([0, 1]), np.array([1, 2]), 3)
     True
-    >>> _edges_form_forest(np.array([0, 1, 2]), np.array([1, 2, 0]), 3)
+    >>> edges_form_forest(np.array([0, 1, 2]), np.array([1, 2, 0]), 3)
     False
     """
     parent = list(range(n_nodes))

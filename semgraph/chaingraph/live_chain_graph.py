@@ -173,31 +173,37 @@ class LiveChainGraph(ChainGraph):
         self.factor_graph.clear_evidence(None if name is None else self.variable(name).name)
 
     # ------------------------------------------------------------------ exact inference
-    def _sum_out_children(self, fg: FactorGraph):
-        """Per conditional, bottom-up: ``e'(c)`` = the child's evidence times the messages of its own
-        children, and ``m(ps) = sum_c T(ps, c) e'(c)``.  Returns ``({fid: (T * e', m)}, core fids)``, the
-        core fids being the conditionals whose parents are all parentless-part variables.  A nested
-        conditional (a parent that is itself a child) must have exactly one parent."""
+    def _conditionals_by_parent(self) -> dict[str, list[int]]:
+        """Parent variable -> ids of the conditionals it is a parent of."""
         kids: dict[str, list[int]] = {}
         for fid, t in self._tables.items():
             if isinstance(t, Conditional):
                 for p in t.parents:
                     kids.setdefault(p, []).append(fid)
-        out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        return kids
 
-        def evidence(v: str) -> np.ndarray:
-            card = self._variables[v].cardinality
-            if v in fg.evidence:
-                e = np.zeros(card)
-                e[fg.evidence[v]] = 1.0
-                return e
-            return np.asarray(fg.likelihoods.get(v, np.ones(card)), dtype=float)
+    def _evidence_vector(self, fg: FactorGraph, name: str) -> np.ndarray:
+        """A fresh vector over the variable's states: one-hot for hard evidence, the likelihood, or ones."""
+        card = self._variables[name].cardinality
+        if name in fg.evidence:
+            e = np.zeros(card)
+            e[fg.evidence[name]] = 1.0
+            return e
+        return np.array(fg.likelihoods.get(name, np.ones(card)), dtype=float)
+
+    def _sum_out_children(self, fg: FactorGraph):
+        """Per conditional, bottom-up: ``e'(c)`` = the child's evidence times the messages of its own
+        children, and ``m(ps) = sum_c T(ps, c) e'(c)``.  Returns ``({fid: (T * e', m)}, core fids)``, the
+        core fids being the conditionals whose parents are all parentless-part variables.  A nested
+        conditional (a parent that is itself a child) must have exactly one parent."""
+        kids = self._conditionals_by_parent()
+        out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
         def visit(fid: int) -> np.ndarray:  # m of conditional fid (memoised in out)
             if fid in out:
                 return out[fid][1]
             t = self._tables[fid]
-            e = evidence(t.child).copy()
+            e = self._evidence_vector(fg, t.child)
             for k in kids.get(t.child, ()):
                 if len(self._tables[k].parents) != 1:
                     raise ChainGraphError(f"{self._tables[k].child!r} has a child-variable parent among several")
@@ -257,11 +263,7 @@ class LiveChainGraph(ChainGraph):
         core, where, summed = self._core(fg)
         res = exact_infer(core, factor_beliefs=any(c is not None for c in where.values()))
         out = {name: np.asarray(res.marginals[name], dtype=float) for name in core.variable_names}
-        kids: dict[str, list[int]] = {}
-        for fid, t in self._tables.items():
-            if isinstance(t, Conditional):
-                for p in t.parents:
-                    kids.setdefault(p, []).append(fid)
+        kids = self._conditionals_by_parent()
 
         def child_marginal(fid: int, bel: np.ndarray) -> None:
             te, m = summed[fid]
@@ -278,12 +280,7 @@ class LiveChainGraph(ChainGraph):
             child_marginal(fid, np.asarray(bel, dtype=float))
         for name in self._variables:  # variables without any table: their evidence alone
             if name not in out:
-                card = self._variables[name].cardinality
-                if name in fg.evidence:
-                    e = np.zeros(card)
-                    e[fg.evidence[name]] = 1.0
-                else:
-                    e = np.asarray(fg.likelihoods.get(name, np.ones(card)), dtype=float)
+                e = self._evidence_vector(fg, name)
                 out[name] = e / e.sum()
         return out
 

@@ -53,6 +53,7 @@ from semgraph.chaingraph import (
     exact_is_cheap,
 )
 from semgraph.chaingraph.bp_results import FlatMarginals
+from semgraph.chaingraph.compiled import edges_form_forest
 from semgraph.chaingraph.live_chain_graph import LiveChainGraph
 from semgraph.conceptual import mapfile
 from semgraph.conceptual.distribution import Distribution, QueryError, did_you_mean
@@ -748,21 +749,9 @@ class ConceptualMap:
         key = self.graph.structure_version
         if self._exact_choice is not None and self._exact_choice[0] == key:
             return self._exact_choice[1]
-        parent: dict[str, str] = {}
-
-        def find(x: str) -> str:
-            while parent.setdefault(x, x) != x:
-                parent[x] = parent[parent[x]]
-                x = parent[x]
-            return x
-
-        loopy = False
-        for a, b in (tuple(c) for c in self.connections):
-            ra, rb = find(a), find(b)
-            if ra == rb:
-                loopy = True
-                break
-            parent[ra] = rb
+        index = {r: i for i, r in enumerate(self.rooms)}
+        pairs = np.array([[index[r] for r in c] for c in self.connections], dtype=np.int64)
+        loopy = not edges_form_forest(pairs[:, 0], pairs[:, 1], len(index))
         choice = loopy and exact_is_cheap(self.model.core_graph(self.graph)[0], max_total_entries=EXACT_MAX_ENTRIES)
         self._exact_choice = (key, choice)
         return choice

@@ -24,6 +24,7 @@ Layout (in the spirit of PGMax's flat arrays)
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -157,6 +158,10 @@ class CompiledGraph:
     _forest: bool | None = None  # core_is_forest() cache
     _multi_degree: np.ndarray | None = None  # (V,) non-unary factors per variable (BP and leaf), cached
     _grow: dict = field(default_factory=dict)  # spare-capacity buffers of appended arrays (incremental.py)
+    #: compiled graphs that may share this one's evidence arrays (what-if forks and their base,
+    #: :func:`semgraph.chaingraph.fork.fork_engine`): an array still held by a living sharer is
+    #: copied before this graph writes into it (copy-on-write), see :meth:`_own` / :meth:`_own_leaf`
+    _sharers: list = field(default_factory=list)  # weak references
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -183,6 +188,37 @@ class CompiledGraph:
 
     def var_slice(self, v: int) -> slice:
         return slice(int(self.var_offset[v]), int(self.var_offset[v + 1]))
+
+    # ------------------------------------------------------------------ copy-on-write
+    def share_with(self, other: CompiledGraph) -> None:
+        """Record that ``other`` shares (some of) this graph's evidence arrays, and vice versa."""
+        self._sharers = [*self._live_sharers(), weakref.ref(other)]
+        other._sharers = [*other._live_sharers(), weakref.ref(self)]
+
+    def _live_sharers(self) -> list:
+        return [r for r in self._sharers if r() is not None]
+
+    def _sharer_graphs(self) -> list:
+        return [g for g in (r() for r in self._sharers) if g is not None]
+
+    def _own(self, name: str) -> np.ndarray:
+        """The evidence array ``name``, copied first if a living sharer holds the same object."""
+        arr = getattr(self, name)
+        if any(getattr(o, name, None) is arr for o in self._sharer_graphs()):
+            arr = arr.copy()
+            setattr(self, name, arr)
+        return arr
+
+    def _own_leaf(self, gi: int) -> None:
+        """Make leaf group ``gi``'s ``leaf_unary_log`` / ``leaf_message_log`` rows this graph's own."""
+        for name in ("leaf_unary_log", "leaf_message_log"):
+            lst = getattr(self, name)
+            arr = lst[gi]
+            if any(any(a is arr for a in getattr(o, name)) for o in self._sharer_graphs()):
+                if any(getattr(o, name) is lst for o in self._sharer_graphs()):
+                    lst = list(lst)
+                    setattr(self, name, lst)
+                lst[gi] = arr.copy()
 
     # ------------------------------------------------------------------ evidence
     def refresh_evidence(self, graph: FactorGraph) -> bool:
@@ -218,6 +254,7 @@ class CompiledGraph:
 
     def _unary_of_vars(self, graph: FactorGraph, vars_: np.ndarray) -> None:
         """Recompute static_unary_log for ``vars_`` from their unary factors."""
+        self._own("static_unary_log")
         for v in vars_:
             sl = self.var_slice(int(v))
             acc = np.zeros(int(self.cards[v]))
@@ -262,43 +299,72 @@ class CompiledGraph:
 
     def _refresh_vars(self, graph: FactorGraph, vars_: np.ndarray) -> None:
         """Evidence or unary tables of ``vars_`` changed: update their unary, the leaf messages of
-        the leaves among them, and the anchors' unary -- incrementally while all values involved
-        are finite, by a full re-assembly otherwise."""
+        the leaves among them, and the anchors' unary -- by adding the changes while all values
+        involved are finite, by re-assembling the affected variables' segments otherwise (hard
+        evidence, zeros)."""
         self._unary_of_vars(graph, vars_)
+        ev_unary = self._own("_evidence_unary")
         states = np.concatenate([np.arange(self.var_offset[v], self.var_offset[v + 1]) for v in vars_.tolist()])
-        old_ev = self._evidence_unary[states].copy()
+        old_ev = ev_unary[states].copy()
         for v in vars_.tolist():
             sl = self.var_slice(v)
-            self._evidence_unary[sl] = self.static_unary_log[sl] + self._evidence_log_vec(graph, v)
-        new_ev = self._evidence_unary[states]
+            ev_unary[sl] = self.static_unary_log[sl] + self._evidence_log_vec(graph, v)
+        new_ev = ev_unary[states]
         finite = bool(np.isfinite(old_ev).all() and np.isfinite(new_ev).all())
         deltas: list[tuple[np.ndarray, np.ndarray]] = [(states, new_ev - old_ev)] if finite else []
+        affected = [vars_]  # variables whose unary_log segment changes
         if self.leaves:
             touched = np.zeros(self.num_variables, dtype=bool)
             touched[vars_] = True
             for gi, lg in enumerate(self.leaves):
                 rows = np.nonzero(touched[lg.leaf_var])[0]
                 if rows.size:
-                    lu = _gather_rows(self._evidence_unary, self.var_offset, lg.leaf_var[rows], lg.signature[1])
+                    self._own_leaf(gi)
+                    lu = _gather_rows(ev_unary, self.var_offset, lg.leaf_var[rows], lg.signature[1])
                     self.leaf_unary_log[gi][rows] = lu
                     sub = LeafGroup(lg.signature, lg.factor_ids[rows], lg.anchor_var[rows], lg.leaf_var[rows],
                                     lg.lin[rows], lg.log_scale[rows], lg.leaf_axis[rows])
                     new_msg = _leaf_messages(sub, lu, self.leaf_mode)
                     old_msg = self.leaf_message_log[gi][rows].copy()
                     self.leaf_message_log[gi][rows] = new_msg
+                    affected.append(lg.anchor_var[rows])
                     if finite and np.isfinite(new_msg).all() and np.isfinite(old_msg).all():
                         ca = lg.signature[0]
                         idx = self.var_offset[lg.anchor_var[rows]][:, None] + np.arange(ca)[None, :]
                         deltas.append((idx.ravel(), (new_msg - old_msg).ravel()))
                     else:
                         finite = False
-        if not finite or self.unary_log is None:
+        if self.unary_log is None:
             self._assemble_unary()
             return
-        unary = self.unary_log.copy()
-        for idx, d in deltas:
-            np.add.at(unary, idx, d)
+        unary = self.unary_log.copy()  # earlier results keep reading the old one
+        if finite:
+            for idx, d in deltas:
+                np.add.at(unary, idx, d)
+        else:
+            self._assemble_segments(unary, np.unique(np.concatenate(affected)))
         self.unary_log = unary
+
+    def _assemble_segments(self, unary: np.ndarray, vars_: np.ndarray) -> None:
+        """Recompute ``unary`` (the full unary_log) on the segments of ``vars_`` only: their evidence
+        unary plus the messages of the leaves anchored at them; raises when one rules out every state."""
+        cc = self.cards[vars_]
+        states = np.repeat(self.var_offset[vars_], cc) + (np.arange(int(cc.sum())) - np.repeat(np.cumsum(cc) - cc, cc))
+        unary[states] = self._evidence_unary[states]
+        mask = np.zeros(self.num_variables, dtype=bool)
+        mask[vars_] = True
+        for lg, msg in zip(self.leaves, self.leaf_message_log):
+            rows = np.nonzero(mask[lg.anchor_var])[0]
+            if rows.size:
+                ca = lg.signature[0]
+                idx = (self.var_offset[lg.anchor_var[rows]][:, None] + np.arange(ca)[None, :]).ravel()
+                np.add.at(unary, idx, msg[rows].ravel())
+        starts = np.concatenate([[0], np.cumsum(cc)[:-1]])
+        impossible = np.maximum.reduceat(unary[states], starts) == NEG_INF
+        if impossible.any():
+            bad = [self.variables[int(v)].name for v in vars_[impossible][:5]]
+            raise InconsistentEvidenceError(
+                f"evidence and zero entries of the factors rule out every state of variable(s) {bad}")
 
     def _refresh_table(self, graph: FactorGraph, fid: int) -> None:
         """A non-unary factor's table was replaced (same scope): update its stacked row."""
@@ -307,6 +373,7 @@ class CompiledGraph:
             hit = np.nonzero(lg.factor_ids == fid)[0]
             if hit.size:
                 r = int(hit[0])
+                self._own_leaf(gi)
                 t = f.table if lg.leaf_axis[r] == 1 else f.table.T
                 lin, ls = _scale(t[None])
                 lg.lin[r] = lin[0]

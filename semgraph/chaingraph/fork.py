@@ -66,14 +66,13 @@ def fork_engine(engine: BeliefPropagation) -> BeliefPropagation:
     new.__dict__.update(engine.__dict__)
     new.graph = fork_graph
     new.options = copy.copy(engine.options)
-    # compiled graph: structure arrays shared (read-only), evidence-dependent arrays owned
+    # compiled graph: structure arrays shared (read-only); evidence-dependent arrays shared too and
+    # copied by whichever of the two graphs writes into one first (copy-on-write, CompiledGraph._own)
     cg2 = copy.copy(cg)
-    for name in ("static_unary_log", "_evidence_unary", "unary_log"):
-        value = getattr(cg, name, None)
-        if value is not None:
-            setattr(cg2, name, value.copy())
-    cg2.leaf_unary_log = [a.copy() for a in cg.leaf_unary_log]
-    cg2.leaf_message_log = [a.copy() for a in cg.leaf_message_log]
+    cg2._sharers = []
+    cg2.leaf_unary_log = list(cg.leaf_unary_log)
+    cg2.leaf_message_log = list(cg.leaf_message_log)
+    cg.share_with(cg2)
     new.compiled = cg2
     # messages and belief accumulators
     st2 = MessageState.__new__(MessageState)

@@ -588,7 +588,7 @@ class ConceptualMap:
             vec = np.full(len(values), 0.1 / max(1, len(values) - 1))
             vec[i] = 0.9
         else:
-            vec = np.asarray(distribution, dtype=float).reshape(-1)
+            vec = np.array(distribution, dtype=float).reshape(-1)  # a copy: the map's own, read-only below
             if vec.shape[0] != len(values):
                 raise QueryError(f"property {prop!r} has {len(values)} values {values}, got {vec.shape[0]} numbers")
         if not np.all(np.isfinite(vec)) or np.any(vec < 0) or not vec.sum() > 0:
@@ -596,7 +596,9 @@ class ConceptualMap:
         total = vec.sum()
         # already normalised (e.g. read back from a saved map): keep the numbers as given so that a
         # save -> load -> save round trip is bit-identical (re-dividing drifts the last digits)
-        return vec if abs(total - 1.0) <= 1e-12 else vec / total
+        out = vec if abs(total - 1.0) <= 1e-12 else vec / total
+        out.setflags(write=False)  # stored observations never change in place (the map file caches their text)
+        return out
 
     def observe_objects(self, room: str, obj: str, detected: int) -> None:
         """The room was searched for ``obj`` and ``detected`` distinct instances were found

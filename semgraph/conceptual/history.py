@@ -42,6 +42,8 @@ class BeliefHistory(Sequence):
         self._changes: list[dict[str, dict | None]] = []
         self._room_events: dict[str, list[int]] = {}  # room -> positions of the events recording it
         self._room_values: dict[str, list[dict | None]] = {}
+        #: JSON text of each event, filled by the map-file writer (an event never changes once recorded)
+        self._json_lines: list[str] = []
 
     # ---------------------------------------------------------------- writing
     def record(self, time: float, trigger: str, changes: dict[str, dict | None], index: int | None = None) -> None:

@@ -53,7 +53,8 @@ def _err(path, key: str, msg: str) -> MapFormatError:
     return MapFormatError(f"{where}{key}: {msg}")
 
 
-def map_to_dict(cmap, *, beliefs: bool = True, history: bool = True) -> dict:
+def map_to_dict(cmap, *, beliefs: bool = True, history: bool = True, places: bool = True) -> dict:
+    """The map as the JSON data of its file (``places=False``: without the ``places`` key)."""
     onto = cmap.ontology
     source = onto.provenance.get("source_file") if isinstance(onto.provenance, dict) else None
     data: dict[str, Any] = {
@@ -64,7 +65,7 @@ def map_to_dict(cmap, *, beliefs: bool = True, history: bool = True) -> dict:
                      "placeholder_space_scale": cmap.placeholder_space_scale},
         "rooms": [_room_entry(r, cmap) for r in cmap.rooms.values()],
         "connections": sorted(sorted(c) for c in cmap.connections),
-        "places": [_place_entry(cmap, p) for p in cmap.places.values()],
+        **({"places": [_place_entry(cmap, p) for p in cmap.places.values()]} if places else {}),
         "objects": [{"room": o.room, "class": o.object, "detected": o.detected}
                     for o in cmap.object_observations.values()],
         "assertions": [],
@@ -161,13 +162,135 @@ def dumps_map(data: dict) -> str:
 def save_map(cmap, path, *, beliefs: bool = True, history: bool = True) -> None:
     """Write the map to a JSON file (versioned; see the module docstring).
 
+    The text is the JSON of :func:`map_to_dict` (one line per list entry, per room of
+    ``beliefs.rooms`` and per history event), written without building the large sections as
+    Python objects: a place's line and a history event's line are formatted once and reused by later
+    saves while the place's observations are unchanged (events never change), so saving again costs
+    time in what changed since; the posterior ``beliefs`` (recomputed on load) are formatted from
+    the belief arrays with 10 significant digits (BP's tolerance is 1e-9). Observations and history
+    keep every digit (shortest round-trip repr).
+
     The write is atomic (:func:`semgraph.atomicio.atomic_write_text`: temporary file in the same
     folder, fsync, rename): a crash, a kill or a full disk during the save leaves the previous file
     intact and loadable.
     """
     from semgraph.atomicio import atomic_write_text
 
-    atomic_write_text(path, dumps_map(map_to_dict(cmap, beliefs=beliefs, history=history)))
+    atomic_write_text(path, dumps_map_fast(cmap, beliefs=beliefs, history=history))
+
+
+def dumps_map_fast(cmap, *, beliefs: bool = True, history: bool = True) -> str:
+    """The text :func:`save_map` writes: ``json.loads`` of it equals :func:`map_to_dict` (up to the
+    10-digit rounding of ``beliefs``), see :func:`save_map`."""
+    data = map_to_dict(cmap, beliefs=False, history=False, places=False)
+    keys = list(data)
+    out = ["{"]
+    body: list[tuple[str, list[str] | None, str | None]] = []  # (key, lines of a list/object, or one value)
+    for key in keys:
+        if key == "objects":
+            body.append(("places", _place_lines(cmap), None) if cmap.places else ("places", None, "[]"))
+        value = data[key]
+        if isinstance(value, list) and value:
+            body.append((key, [json.dumps(v, allow_nan=False) for v in value], None))
+        else:
+            body.append((key, None, json.dumps(value, allow_nan=False)))
+    if beliefs and cmap.rooms:
+        body.append(("beliefs", _belief_lines(cmap), "{"))
+    if history:
+        lines = _history_lines(cmap.history)
+        body.append(("history", lines, None) if lines else ("history", None, "[]"))
+    for n, (key, lines, one) in enumerate(body):
+        end = "," if n < len(body) - 1 else ""
+        head = json.dumps(key) + ": "
+        if lines is None:
+            out.append(head + one + end)
+        elif one == "{":  # an object whose lines are given whole (beliefs)
+            out.append(head + "{")
+            out.extend(lines)
+            out.append("}" + end)
+        else:
+            out.append(head + "[")
+            out.extend(" " + line + "," for line in lines[:-1])
+            out.append(" " + lines[-1])
+            out.append("]" + end)
+    out.append("}")
+    return "\n".join(out) + "\n"
+
+
+def _place_lines(cmap) -> list[str]:
+    """JSON of every place entry (:func:`_place_entry`), each reused from the last save while the
+    place's position and observation arrays are the same objects (observations are read-only)."""
+    cache = cmap.__dict__.setdefault("_place_json", {})
+    lines = []
+    for p in cmap.places.values():
+        key = (p.position, tuple(p.properties.items()))
+        hit = cache.get(p.id)
+        if (hit is None or hit[0][0] != key[0] or len(hit[0][1]) != len(key[1])
+                or any(a[0] != b[0] or a[1] is not b[1] for a, b in zip(hit[0][1], key[1]))):
+            hit = (key, json.dumps(_place_entry(cmap, p), allow_nan=False))
+            cache[p.id] = hit
+        lines.append(hit[1])
+    if len(cache) > 2 * len(cmap.places) + 64:  # forget removed places
+        for k in [k for k in cache if k not in cmap.places]:
+            del cache[k]
+    return lines
+
+
+def _history_lines(h) -> list[str]:
+    """JSON of every history event (:func:`_history_entry`), formatted once per event."""
+    cache = h._json_lines
+    if len(cache) > len(h):
+        cache.clear()
+    for i in range(len(cache), len(h)):
+        cache.append(json.dumps(_history_entry(h, i), allow_nan=False))
+    return cache
+
+
+def _template(parts: list[tuple[str, list[str]]]) -> str:
+    """A ``%``-template of nested JSON objects ``{"a": {"x": %.10g, ...}, ...}`` (``parts``: key and
+    its value names; an empty name list means one number)."""
+    def esc(x: str) -> str:
+        return json.dumps(x).replace("%", "%%")
+
+    items = []
+    for key, names in parts:
+        if names:
+            items.append(esc(key) + ": {" + ", ".join(esc(n) + ": %.10g" for n in names) + "}")
+        else:
+            items.append(esc(key) + ": %.10g")
+    return ", ".join(items)
+
+
+def _belief_lines(cmap) -> list[str]:
+    """Lines of the ``beliefs`` object (see the format documentation): one per room of ``rooms`` and
+    ``expected_counts``, formatted from the belief arrays (10 significant digits)."""
+    cmap.infer()
+    rooms = list(cmap.rooms)
+    arrays = cmap._belief_arrays(rooms, expected=True)
+    props, objs = list(cmap.properties), list(cmap.objects)
+    M = np.concatenate([arrays["category"]] + [arrays["p:" + k] for k in props]
+                       + [arrays["o:" + o][:, None] for o in objs], axis=1)
+    E = np.stack([arrays["e:" + o] for o in objs], axis=1) if objs else np.zeros((len(rooms), 0))
+    if not (np.isfinite(M).all() and np.isfinite(E).all()):
+        raise ValueError("the map's beliefs are not finite numbers; cannot write them")
+    t_room = ("{" + _template([("category", list(cmap.categories))]) + ', "properties": {'
+              + _template([(k, list(cmap._prop_values[k])) for k in props]) + '}, "objects": {'
+              + _template([(o, []) for o in objs]) + "}}")
+    t_exp = "{" + _template([(o, []) for o in objs]) + "}"
+    keys = [json.dumps(r).replace("%", "%%") for r in rooms]
+    rows_m, rows_e = M.tolist(), E.tolist()
+    lines = [' "rooms": {']
+    lines.extend(("  " + keys[i] + ": " + t_room) % tuple(rows_m[i]) + ("," if i < len(rooms) - 1 else "")
+                 for i in range(len(rooms)))
+    lines.append(" },")
+    lines.append(' "expected_counts": {')
+    lines.extend(("  " + keys[i] + ": " + t_exp) % tuple(rows_e[i]) + ("," if i < len(rooms) - 1 else "")
+                 for i in range(len(rooms)))
+    lines.append(" },")
+    ph = {h: {"p_room": cmap.placeholder_room_probability(h), "leads_to": cmap.placeholder_categories(h)}
+          for h in cmap.placeholders}
+    lines.append(' "placeholders": ' + json.dumps(ph, allow_nan=False))
+    return lines
 
 
 def _as_list(value, path, key) -> list:

@@ -129,3 +129,49 @@ def test_version_1_files_load_and_are_written_as_version_2(tmp_path):
     assert back.rooms["r0"].label == "x" and back.places["p1"].position == (1.0, 0.5)
     save_map(back, tmp_path / "v2.json")
     assert json.loads((tmp_path / "v2.json").read_text())["version"] == 2
+
+
+def test_saved_text_is_the_map_dict_and_reuses_unchanged_lines(tmp_path):
+    """save_map writes the JSON of map_to_dict (beliefs to 10 significant digits); a second save
+    after an edit reuses the unchanged places' and events' text and still equals the dict."""
+    from semgraph.conceptual.mapfile import dumps_map_fast, map_to_dict
+
+    cmap = ConceptualMap("office")
+    for i in range(6):
+        cmap.add_room(f"r{i}", places=[f"p{i}a", f"p{i}b"])
+        cmap.set_place_property(f"p{i}a", "appearance", "kitchen" if i % 2 else "office")
+        cmap.set_place_property(f"p{i}b", "size", [0.2, 0.5, 0.3])
+        if i:
+            cmap.connect_rooms(f"r{i - 1}", f"r{i}")
+        cmap.infer()
+    cmap.observe_objects("r1", "computer", 2)
+    cmap.set_placeholder("ph%1", "r2", doorway=0.7, associated_space=4.0)
+
+    def check():
+        text = dumps_map_fast(cmap)
+        got, ref = json.loads(text), map_to_dict(cmap)
+        gb, rb = got.pop("beliefs"), ref.pop("beliefs")
+        assert got == ref
+        assert gb.keys() == rb.keys() and gb["placeholders"] == rb["placeholders"]
+        for part in ("rooms", "expected_counts"):
+            assert list(gb[part]) == list(rb[part])
+        for r in rb["rooms"]:
+            for sec in ("category", "objects"):
+                for k, v in rb["rooms"][r][sec].items():
+                    assert gb["rooms"][r][sec][k] == pytest.approx(v, rel=1e-9, abs=1e-300)
+            for k, d in rb["rooms"][r]["properties"].items():
+                assert gb["rooms"][r]["properties"][k] == pytest.approx(d, rel=1e-9)
+            assert gb["expected_counts"][r] == pytest.approx(rb["expected_counts"][r], rel=1e-9)
+        return text
+
+    first = check()
+    cmap.set_place_property("p3a", "appearance", "bathroom")
+    cmap.remove_room("r5")
+    cmap.infer()
+    second = check()
+    assert second != first and '{"id": "r5"' in first and '{"id": "r5"' not in second
+    path = tmp_path / "m.json"
+    save_map(cmap, path)
+    back = load_map(path)
+    assert back.history == cmap.history
+    assert back.to_dict(beliefs=False) == cmap.to_dict(beliefs=False)

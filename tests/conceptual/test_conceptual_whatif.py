@@ -104,3 +104,48 @@ def test_given_on_a_small_loopy_map_is_exact():
     plain = exact_infer(ref.graph)
     for r in ("y", "z"):
         np.testing.assert_allclose(view.category(r).probabilities, plain.marginals[cmap.category_var(r)], atol=1e-10)
+
+
+def test_view_and_map_share_evidence_arrays_copy_on_write(loop_map):
+    """The view shares the map's compiled evidence arrays until one of them writes: editing the map
+    after making a view changes neither the view's answers nor (the other way) the map's."""
+    cmap = loop_map
+    view = cmap.given({"a": "kitchen", "hall.size": "small"})
+    copy = cmap.what_if({"a": "kitchen", "hall.size": "small"})
+    v_before = {r: view.category(r).probabilities.copy() for r in cmap.rooms}
+    # the map's engine now writes the evidence of two places (leaf rows and unary segments)
+    cmap.set_place_property("b1", "appearance", "kitchen")
+    cmap.set_place_property("h1", "size", "small")
+    cmap.infer()
+    exact = exact_infer(cmap.graph)
+    for r in cmap.rooms:
+        np.testing.assert_allclose(cmap.category(r).probabilities, exact.marginals[cmap.category_var(r)], atol=1e-6)
+    # the view still answers as the copy made before the edits (its own evidence, the old map's)
+    fresh = cmap.given({"a": "kitchen"})
+    for r in cmap.rooms:
+        np.testing.assert_array_equal(view.category(r).probabilities, v_before[r])
+        np.testing.assert_allclose(view.category(r).probabilities, copy.category(r).probabilities, atol=1e-7)
+    g = cmap.graph.copy()
+    g.set_evidence(cmap.category_var("a"), cmap.categories.index("kitchen"))
+    ref = exact_infer(g)
+    for r in cmap.rooms:
+        np.testing.assert_allclose(fresh.category(r).probabilities, ref.marginals[cmap.category_var(r)], atol=1e-6)
+
+
+def test_hard_evidence_refresh_equals_a_fresh_compile(loop_map):
+    """Clamping a core variable (non-finite unary) re-assembles only its segment; the flat arrays
+    equal those of a fresh compilation."""
+    from semgraph.chaingraph.compiled import compile_graph
+
+    engine = fork_engine(loop_map.engine)
+    g = engine.graph
+    for var, state in loop_map._resolve_conditions({"a": "kitchen", "k.cereal_box": 0, "hall.size": "small"}).items():
+        g.set_evidence(var, state)
+    cg = engine.compiled
+    assert cg.refresh_evidence(g)
+    fresh = compile_graph(g)
+    np.testing.assert_array_equal(cg.var_offset, fresh.var_offset)
+    np.testing.assert_allclose(cg.unary_log, fresh.unary_log, atol=1e-12)
+    np.testing.assert_array_equal(np.isneginf(cg.unary_log), np.isneginf(fresh.unary_log))
+    # the map's own arrays are unchanged (no -inf from the fork's clamps)
+    np.testing.assert_allclose(loop_map.engine.compiled.unary_log, compile_graph(loop_map.graph).unary_log, atol=1e-12)

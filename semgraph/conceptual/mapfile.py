@@ -32,6 +32,7 @@ The full specification is docs/semantic_map_format.md.
 from __future__ import annotations
 
 import dataclasses
+import gc
 import json
 from pathlib import Path
 from typing import Any
@@ -176,7 +177,14 @@ def save_map(cmap, path, *, beliefs: bool = True, history: bool = True) -> None:
     """
     from semgraph.atomicio import atomic_write_text
 
-    atomic_write_text(path, dumps_map_fast(cmap, beliefs=beliefs, history=history))
+    paused = gc.isenabled()
+    gc.disable()  # the text is built from ~10^6 short-lived objects: no collector passes over the map meanwhile
+    try:
+        text = dumps_map_fast(cmap, beliefs=beliefs, history=history)
+    finally:
+        if paused:
+            gc.enable()
+    atomic_write_text(path, text)
 
 
 def dumps_map_fast(cmap, *, beliefs: bool = True, history: bool = True) -> str:
@@ -191,9 +199,9 @@ def dumps_map_fast(cmap, *, beliefs: bool = True, history: bool = True) -> str:
             body.append(("places", _place_lines(cmap), None) if cmap.places else ("places", None, "[]"))
         value = data[key]
         if isinstance(value, list) and value:
-            body.append((key, [json.dumps(v, allow_nan=False) for v in value], None))
+            body.append((key, list(map(_ENC.encode, value)), None))
         else:
-            body.append((key, None, json.dumps(value, allow_nan=False)))
+            body.append((key, None, _ENC.encode(value)))
     if beliefs and cmap.rooms:
         body.append(("beliefs", _belief_lines(cmap), "{"))
     if history:
@@ -217,17 +225,22 @@ def dumps_map_fast(cmap, *, beliefs: bool = True, history: bool = True) -> str:
     return "\n".join(out) + "\n"
 
 
+#: one encoder for the many short entries of a save (json.dumps with options builds one per call)
+_ENC = json.JSONEncoder(allow_nan=False)
+
+
 def _place_lines(cmap) -> list[str]:
     """JSON of every place entry (:func:`_place_entry`), each reused from the last save while the
-    place's position and observation arrays are the same objects (observations are read-only)."""
+    place's position and observation arrays are the same objects (observations are read-only; the
+    cache keeps the arrays, so their ids are not reused)."""
     cache = cmap.__dict__.setdefault("_place_json", {})
     lines = []
     for p in cmap.places.values():
-        key = (p.position, tuple(p.properties.items()))
+        props = p.properties
+        key = (p.position, tuple(props), tuple(map(id, props.values())))
         hit = cache.get(p.id)
-        if (hit is None or hit[0][0] != key[0] or len(hit[0][1]) != len(key[1])
-                or any(a[0] != b[0] or a[1] is not b[1] for a, b in zip(hit[0][1], key[1]))):
-            hit = (key, json.dumps(_place_entry(cmap, p), allow_nan=False))
+        if hit is None or hit[0] != key:
+            hit = (key, _ENC.encode(_place_entry(cmap, p)), tuple(props.values()))
             cache[p.id] = hit
         lines.append(hit[1])
     if len(cache) > 2 * len(cmap.places) + 64:  # forget removed places
@@ -242,7 +255,7 @@ def _history_lines(h) -> list[str]:
     if len(cache) > len(h):
         cache.clear()
     for i in range(len(cache), len(h)):
-        cache.append(json.dumps(_history_entry(h, i), allow_nan=False))
+        cache.append(_ENC.encode(_history_entry(h, i)))
     return cache
 
 

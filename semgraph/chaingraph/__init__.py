@@ -14,12 +14,14 @@ Main entry points
 * :class:`ChainGraph` -- directed + undirected edges, converted with :meth:`ChainGraph.to_factor_graph`;
 * :func:`infer` -- ``method="auto" | "bp" | "exact"``; :class:`BeliefPropagation` -- a BP engine that
   keeps its messages for warm starts; :func:`exact_infer` -- junction tree;
+* :meth:`InferenceResult.distribution` -- a marginal with its state names (a :class:`Distribution`);
 * :func:`load_model` / :func:`save_model` and the readers/writers of :mod:`.formats`.
 """
 
 from semgraph.chaingraph.bp import BeliefPropagation, BPOptions, loopy_bp
 from semgraph.chaingraph.chain_graph import ChainGraph, ChainGraphConversion, ChainGraphError
 from semgraph.chaingraph.compiled import CompiledGraph, compile_graph
+from semgraph.chaingraph.distribution import Distribution
 from semgraph.chaingraph.elimination import (
     AUTO_EXACT_MAX_TOTAL_ENTRIES,
     ExactCost,
@@ -56,6 +58,7 @@ from semgraph.chaingraph.result import (
 )
 
 __all__ = [
+    "Distribution",
     "AUTO_EXACT_MAX_TOTAL_ENTRIES",
     "ChainGraphConversion",
     "JunctionTree",

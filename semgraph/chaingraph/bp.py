@@ -229,6 +229,7 @@ class BeliefPropagation:
         st.last_residual = residual
         probs = check_support(st, st.core_probabilities())
         result = assemble_result(st, opts, iterations, residual, converged, stop_reason, probs, self.compile_seconds)
+        result.set_state_names(self.graph.variables_by_name)
         support = _support_status(cg, st, probs)
         result.details["support"] = support
         if support == "unverified":

@@ -391,6 +391,7 @@ def exact_infer(
         method="exact",
         seconds=time.perf_counter() - t0,
         details=details,
+        states=graph.variables_by_name,
     )
 
 

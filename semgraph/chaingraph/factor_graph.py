@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from bisect import bisect_right
 from collections.abc import Iterable, Iterator, Mapping, Sequence
+from types import MappingProxyType
 
 import numpy as np
 
@@ -127,6 +128,11 @@ class FactorGraph:
     @property
     def variables(self) -> list[Variable]:
         return list(self._variables.values())
+
+    @property
+    def variables_by_name(self) -> Mapping[str, Variable]:
+        """Read-only live view ``name -> Variable`` (no copy; it follows later edits of the graph)."""
+        return MappingProxyType(self._variables)
 
     @property
     def variable_names(self) -> list[str]:

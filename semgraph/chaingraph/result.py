@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
+
+from semgraph.chaingraph.distribution import Distribution, UnknownValueError, did_you_mean
 
 
 class InconsistentEvidenceError(ValueError):
@@ -54,6 +58,10 @@ class InferenceResult:
         that change fell below the tolerance (1 / 0.0 / True for exact inference).
     method:
         ``"bp"``, ``"exact"``, ...; ``seconds`` the wall time; ``details`` method-specific extras.
+    states:
+        ``{variable name: state names}`` of the model (a mapping such as ``FactorGraph.variables``'
+        ``Variable.states``, or a callable giving it); used by :meth:`distribution` to name the
+        entries of a marginal. Without it the states are named ``"0", "1", ...``.
 
     ``factor_beliefs`` and ``log_z`` may be given as zero-argument callables; they are evaluated once,
     on first access.
@@ -71,6 +79,7 @@ class InferenceResult:
         method: str = "",
         seconds: float = 0.0,
         details: dict | None = None,
+        states=None,
     ) -> None:
         self.marginals = marginals
         self._factor_beliefs = {} if factor_beliefs is None else factor_beliefs
@@ -82,6 +91,7 @@ class InferenceResult:
         self.method = method
         self.seconds = seconds
         self.details = {} if details is None else details
+        self._states = states
 
     @property
     def factor_beliefs(self) -> dict[int, np.ndarray]:
@@ -114,6 +124,52 @@ class InferenceResult:
             return self.marginals[name]
         except KeyError:
             raise KeyError(f"no marginal for variable {name!r}") from None
+
+    def set_state_names(self, states) -> None:
+        """Attach the model's state names (see ``states`` in the class docstring)."""
+        self._states = states
+
+    def states(self, name: str) -> tuple[str, ...]:
+        """State names of variable ``name`` (index order of its marginal)."""
+        p = self.marginal(name)
+        table = self._states() if callable(self._states) else self._states
+        names = None if table is None else table.get(name)
+        if names is None:
+            return tuple(str(i) for i in range(len(p)))
+        names = tuple(getattr(names, "states", names))
+        if len(names) != len(p):
+            raise ValueError(f"variable {name!r}: {len(names)} state names for a marginal of {len(p)} entries")
+        return names
+
+    def distribution(self, name: str) -> Distribution:
+        """The marginal of ``name`` with its state names: a :class:`Distribution` (a Mapping
+        ``state -> probability``; ``.to_pandas()``, ``.map()``, ...).
+
+        >>> from semgraph.chaingraph import FactorGraph, infer
+        >>> g = FactorGraph()
+        >>> room = g.add_variable("room", ["kitchen", "office"])
+        >>> _ = g.add_factor([room], [0.3, 0.7])
+        >>> d = infer(g).distribution("room")
+        >>> d.map(), round(d["kitchen"], 3)
+        ('office', 0.3)
+        """
+        if name not in self.marginals:
+            raise UnknownValueError(str(did_you_mean("variable", name, list(self.marginals))))
+        return Distribution(self.states(name), np.asarray(self.marginal(name), dtype=float), variable=name)
+
+    def distributions(self, names: Sequence[str] | None = None) -> dict[str, Distribution]:
+        """:meth:`distribution` of each of ``names`` (default: every variable), in that order."""
+        return {n: self.distribution(n) for n in (self.marginals if names is None else names)}
+
+    def to_pandas(self, names: Sequence[str] | None = None):
+        """The marginals as a long ``pandas.DataFrame`` with columns ``variable, state, probability``
+        (one row per state of each of ``names``, default every variable); needs pandas."""
+        try:
+            import pandas as pd
+        except ImportError:  # pragma: no cover - pandas comes with the test extra
+            raise ImportError("InferenceResult.to_pandas() needs pandas (pip install pandas)") from None
+        rows = [(n, s, float(p)) for n, d in self.distributions(names).items() for s, p in d.items()]
+        return pd.DataFrame(rows, columns=["variable", "state", "probability"])
 
     def max_abs_difference(self, other: InferenceResult) -> float:
         """Largest absolute difference of any marginal entry between two results."""

@@ -10,6 +10,7 @@ True
 1.0
 """
 
+from semgraph.chaingraph.distribution import Distribution, QueryError
 from semgraph.conceptual.conceptual_map import (
     Assertion,
     ConceptualMap,
@@ -21,7 +22,6 @@ from semgraph.conceptual.conceptual_map import (
     load_map,
     map_from_dict,
 )
-from semgraph.conceptual.distribution import Distribution, QueryError
 from semgraph.conceptual.explain import EvidenceRow, Explanation
 from semgraph.conceptual.mapfile import MapFormatError, save_map, to_spark_dsg
 from semgraph.conceptual.query import evaluate as evaluate_query

@@ -54,9 +54,9 @@ from semgraph.chaingraph import (
 )
 from semgraph.chaingraph.bp_results import FlatMarginals
 from semgraph.chaingraph.compiled import edges_form_forest
+from semgraph.chaingraph.distribution import Distribution, QueryError, did_you_mean
 from semgraph.chaingraph.live_chain_graph import LiveChainGraph
 from semgraph.conceptual import mapfile
-from semgraph.conceptual.distribution import Distribution, QueryError, did_you_mean
 from semgraph.conceptual.history import BeliefHistory, HistoryEvent  # noqa: F401 - HistoryEvent re-exported (mapfile, users)
 from semgraph.conceptual.observation_models import (
     DEFAULT_MAX_COUNT,
@@ -767,7 +767,7 @@ class ConceptualMap:
         flat = np.concatenate(parts) if parts else np.zeros(0)
         marginals = FlatMarginals(flat, offset, {n: i for i, n in enumerate(names)})
         return InferenceResult(marginals, iterations=0, residual=0.0, converged=True, method="exact",
-                               seconds=time.perf_counter() - t0,
+                               seconds=time.perf_counter() - t0, states=self.graph.variables_by_name,
                                details={"bp": {"iterations": bp.iterations, "converged": bp.converged,
                                                "residual": bp.residual, "method": bp.method},
                                         "why": "loopy room graph with a small junction tree: exact on the room "

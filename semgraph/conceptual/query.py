@@ -18,7 +18,7 @@ property values of the map's ontology; synonyms are accepted for categories and 
 
 Conditions are *what-if* evidence: the answer is computed on a read-only view of the map
 (:meth:`~semgraph.conceptual.ConceptualMap.given`, warm-started from the map's messages); the map
-itself is left unchanged. Two conditions giving one variable different values are an error. Unknown names raise :class:`~semgraph.conceptual.distribution.QueryError` listing
+itself is left unchanged. Two conditions giving one variable different values are an error. Unknown names raise :class:`~semgraph.chaingraph.distribution.QueryError` listing
 the closest matches.
 """
 
@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import re
 
-from semgraph.conceptual.distribution import Distribution, QueryError, did_you_mean
+from semgraph.chaingraph.distribution import Distribution, QueryError, did_you_mean
 from semgraph.ontology import OntologyError
 
 _CALL = re.compile(r"^\s*(?P<fn>[PE])\s*\((?P<body>.*)\)\s*$", re.S)

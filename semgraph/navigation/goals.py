@@ -36,7 +36,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from semgraph.conceptual.distribution import QueryError, did_you_mean
+from semgraph.chaingraph.distribution import QueryError, did_you_mean
 from semgraph.navigation import place_graph as pg
 
 #: default ``min_probability`` of :func:`semantic_goal`

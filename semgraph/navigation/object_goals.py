@@ -53,7 +53,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from semgraph.conceptual.distribution import did_you_mean
+from semgraph.chaingraph.distribution import did_you_mean
 from semgraph.navigation import place_graph as pg
 from semgraph.navigation.goals import (
     PLACEHOLDER,

@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
+from semgraph.chaingraph.distribution import did_you_mean
 from semgraph.conceptual import ConceptualMap, Distribution, QueryError, evaluate_query
-from semgraph.conceptual.distribution import did_you_mean
 from semgraph.conceptual.query import answer_to_json, format_answer
 
 

@@ -1,4 +1,4 @@
-"""Discrete distributions returned by the query API."""
+"""Discrete distributions over named states: the query API's answers and named marginals of inference results."""
 
 from __future__ import annotations
 

@@ -1207,10 +1207,12 @@ class _ConditionedMap(ConceptualMap):
      what_if, given) = (_read_only,) * 22
 
 
-def map_from_dict(data: dict, *, path=None, ontology=None) -> ConceptualMap:
+def map_from_dict(data: dict, *, path=None, ontology=None, bp_options=None) -> ConceptualMap:
     """A :class:`ConceptualMap` from the JSON data of a map file (errors name the key); see
-    :mod:`semgraph.conceptual.mapfile`."""
-    return mapfile.build_map(data, ConceptualMap, path=path, ontology=ontology)
+    :mod:`semgraph.conceptual.mapfile`. ``ontology`` overrides the file's; ``bp_options`` as for
+    :class:`ConceptualMap`. This is the one way a map is rebuilt from its content (loading, and the
+    evaluation's ablations, which filter :meth:`ConceptualMap.to_dict` first)."""
+    return mapfile.build_map(data, ConceptualMap, path=path, ontology=ontology, bp_options=bp_options)
 
 
 def load_map(path, *, ontology=None) -> ConceptualMap:

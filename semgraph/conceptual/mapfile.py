@@ -60,8 +60,7 @@ def map_to_dict(cmap, *, beliefs: bool = True, history: bool = True) -> dict:
         "format": FORMAT,
         "version": VERSION,
         "ontology": getattr(cmap, "ontology_ref", None) or source or onto.name,
-        "settings": {"max_count": cmap.max_count, "change_threshold": cmap.change_threshold,
-                     "placeholder_space_scale": cmap.placeholder_space_scale},
+        "settings": _settings_entry(cmap),
         "rooms": [_room_entry(r, cmap) for r in cmap.rooms.values()],
         "connections": sorted(sorted(c) for c in cmap.connections),
         "places": [_place_entry(cmap, p) for p in cmap.places.values()],
@@ -100,6 +99,18 @@ def map_to_dict(cmap, *, beliefs: bool = True, history: bool = True) -> dict:
         h = cmap.history
         data["history"] = [_history_entry(h, i) for i in range(len(h))]
     return data
+
+
+def _settings_entry(cmap) -> dict:
+    """Model settings; ``category_prior`` and ``object_classes`` only when they differ from the defaults
+    (the ontology's prior, every object class of the ontology), so default maps stay as before."""
+    settings: dict[str, Any] = {"max_count": cmap.max_count, "change_threshold": cmap.change_threshold,
+                                "placeholder_space_scale": cmap.placeholder_space_scale}
+    if getattr(cmap, "category_prior", "ontology") != "ontology":
+        settings["category_prior"] = cmap.category_prior
+    if list(cmap.objects) != list(cmap.ontology.object_names):
+        settings["object_classes"] = list(cmap.objects)
+    return settings
 
 
 def _history_entry(history, i: int) -> dict:
@@ -191,10 +202,11 @@ def _as_obj(value, path, key, required: tuple[str, ...] = (), allowed: tuple[str
     return value
 
 
-def build_map(data: dict, cls, *, path=None, ontology=None):
+def build_map(data: dict, cls, *, path=None, ontology=None, bp_options=None):
     """Build a map of class ``cls`` (:class:`~semgraph.conceptual.ConceptualMap`; passed in, so that this
     module does not import the class that imports it) from the JSON data (errors name the key).  Users
-    call :func:`semgraph.conceptual.map_from_dict`."""
+    call :func:`semgraph.conceptual.map_from_dict`.  ``ontology`` replaces the file's ontology (same
+    categories, e.g. other tables); ``bp_options`` are the new map's BP options (not stored in files)."""
 
     data = _as_obj(data, path, "<top>", required=("rooms",),
                    allowed=("format", "version", "ontology", "settings", "rooms", "connections", "places",
@@ -207,8 +219,20 @@ def build_map(data: dict, cls, *, path=None, ontology=None):
         raise _err(path, "version", f"expected a positive integer, got {version!r}")
     if version > VERSION:
         raise _err(path, "version", f"file version {version} is newer than this semgraph ({VERSION})")
-    settings = _as_obj(data.get("settings", {}), path, "settings",
-                       allowed=("max_count", "change_threshold", "placeholder_space_scale"))
+    settings = dict(_as_obj(data.get("settings", {}), path, "settings",
+                            allowed=("max_count", "change_threshold", "placeholder_space_scale", "category_prior",
+                                     "object_classes")))
+    model_options: dict[str, Any] = {}
+    if "category_prior" in settings:
+        prior = settings.pop("category_prior")
+        if prior not in ("ontology", "uniform"):
+            raise _err(path, "settings.category_prior", f"expected 'ontology' or 'uniform', got {prior!r}")
+        model_options["category_prior"] = prior
+    if "object_classes" in settings:
+        classes = settings.pop("object_classes")
+        if not isinstance(classes, list) or not all(isinstance(c, str) for c in classes):
+            raise _err(path, "settings.object_classes", f"expected a list of object class names, got {classes!r}")
+        model_options["objects"] = classes
     for k, v in settings.items():
         if isinstance(v, bool) or not isinstance(v, (int, float)) or (k == "max_count" and not isinstance(v, int)):
             raise _err(path, f"settings.{k}", f"expected a number, got {v!r}")
@@ -224,10 +248,11 @@ def build_map(data: dict, cls, *, path=None, ontology=None):
         candidate = Path(path).parent / onto_ref
         onto_ref = str(candidate) if candidate.exists() else onto_ref
     try:
-        cmap = cls(onto_ref, change_threshold=0.0, **{k: v for k, v in settings.items()
-                                                                   if k != "change_threshold"})
+        cmap = cls(onto_ref, change_threshold=0.0, bp_options=bp_options,
+                   **{k: v for k, v in settings.items() if k != "change_threshold"}, **model_options)
     except (ValueError, KeyError, OSError) as exc:
-        raise _err(path, "ontology", str(exc)) from exc
+        key = "settings.object_classes" if "objects" in model_options and "object" in str(exc) else "ontology"
+        raise _err(path, key, str(exc)) from exc
     cmap.ontology_ref = data.get("ontology", "office") if ontology is None else None
     try:
         place_entries = _as_list(data.get("places"), path, "places")

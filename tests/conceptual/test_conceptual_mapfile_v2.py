@@ -129,3 +129,31 @@ def test_version_1_files_load_and_are_written_as_version_2(tmp_path):
     assert back.rooms["r0"].label == "x" and back.places["p1"].position == (1.0, 0.5)
     save_map(back, tmp_path / "v2.json")
     assert json.loads((tmp_path / "v2.json").read_text())["version"] == 2
+
+
+def test_category_prior_and_object_classes_survive_a_round_trip(tmp_path):
+    cmap = ConceptualMap("office", category_prior="uniform", objects=["computer", "book"])
+    cmap.add_room("a", places=["p0"])
+    cmap.set_place_property("p0", "appearance", "office")
+    cmap.observe_objects("a", "computer", 2)
+    path = tmp_path / "map.json"
+    save_map(cmap, path)
+    settings = json.loads(path.read_text())["settings"]
+    assert settings["category_prior"] == "uniform" and settings["object_classes"] == ["computer", "book"]
+    back = load_map(path)
+    assert back.category_prior == "uniform" and back.objects == ["computer", "book"]
+    np.testing.assert_allclose(back.category("a").probabilities, cmap.category("a").probabilities, atol=1e-12)
+    default = ConceptualMap("office")
+    default.add_room("b")
+    assert set(default.to_dict(beliefs=False)["settings"]) == {"max_count", "change_threshold",
+                                                               "placeholder_space_scale"}
+
+
+@pytest.mark.parametrize("settings,key", [({"category_prior": "flat"}, "settings.category_prior"),
+                                          ({"object_classes": "book"}, "settings.object_classes"),
+                                          ({"object_classes": ["cupp"]}, "settings.object_classes")])
+def test_bad_model_settings_name_the_key(settings, key):
+    from semgraph.conceptual import MapFormatError, map_from_dict
+
+    with pytest.raises(MapFormatError, match=key.replace(".", r"\.")):
+        map_from_dict({"rooms": [{"id": "a"}], "settings": settings})

@@ -8,7 +8,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from semgraph.conceptual import ConceptualMap
+from semgraph.conceptual import map_from_dict
 from semgraph.evaluation.naive_bayes import BernoulliRoomClassifier
 
 
@@ -17,46 +17,31 @@ def rebuild_map(cmap, *, connectivity: bool = True, properties: Sequence[str] | 
                 ontology=None):
     """A fresh :class:`~semgraph.conceptual.ConceptualMap` over ``cmap``'s ontology with the same rooms,
     places and evidence, minus what is switched off: room connections (``connectivity=False``:
-    independent rooms), place property observations not in ``properties`` (None: all), object
-    observations (all, or those of the rooms in ``skip_objects_of``), human assertions.  ``category_prior``
-    ("ontology" / "uniform", default: as ``cmap``) and ``ontology`` (same categories, e.g. another
-    connectivity table) swap the room prior factor or the tables.  Not yet inferred."""
-    new = ConceptualMap(ontology if ontology is not None else cmap.ontology, max_count=cmap.max_count,
-                        change_threshold=cmap.change_threshold,
-                        placeholder_space_scale=cmap.placeholder_space_scale, objects=list(cmap.objects),
-                        bp_options=cmap.bp_options,
-                        category_prior=category_prior or getattr(cmap, "category_prior", "ontology"))
-    keep = None if properties is None else set(properties)
-    for r, room in cmap.rooms.items():
-        new.add_room(r, places=list(room.places))
-        for prop, vec in room.geometry.items():
-            if keep is None or prop in keep:
-                new.set_room_geometry(r, prop, vec)
-    for p, pl in cmap.places.items():
-        if p not in new.places:
-            new.add_place(p, pl.room)
-        for prop, vec in pl.properties.items():
-            if keep is None or prop in keep:
-                new.set_place_property(p, prop, vec, force=True)
-    if connectivity:
-        for c in sorted(cmap.connections, key=sorted):
-            new.connect_rooms(*sorted(c))
-    if objects:
-        skip = set(skip_objects_of)
-        for (room, obj), ob in cmap.object_observations.items():
-            if room not in skip:
-                new.observe_objects(room, obj, ob.detected)
-    if assertions:
-        for a in cmap.assertions.values():
-            if a.kind == "category":
-                new.assert_category(a.room, a.value)
-            elif a.kind == "object":
-                new.assert_objects(a.room, a.target, a.value)
-            else:
-                new.assert_property(a.room, a.target, a.value)
-    for ph in cmap.placeholders.values():
-        new.set_placeholder(ph.id, ph.room, ph.doorway, ph.associated_space)
-    return new
+    independent rooms), place property observations and room geometry not in ``properties`` (None:
+    all), object observations (all, or those of the rooms in ``skip_objects_of``), human assertions.
+    ``category_prior`` ("ontology" / "uniform", default: as ``cmap``) and ``ontology`` (same categories,
+    e.g. another connectivity table) swap the room prior factor or the tables.  Not yet inferred.
+
+    Built like a loaded map file: :meth:`~semgraph.conceptual.ConceptualMap.to_dict` with the switched-off
+    parts removed, then :func:`~semgraph.conceptual.map_from_dict` (one rebuilding route)."""
+    data = cmap.to_dict(beliefs=False, history=False)
+    if properties is not None:
+        keep = set(properties)
+        for place in data["places"]:
+            place["properties"] = {k: v for k, v in place.get("properties", {}).items() if k in keep}
+        for room in data["rooms"]:
+            if "geometry" in room:
+                room["geometry"] = {k: v for k, v in room["geometry"].items() if k in keep}
+    if not connectivity:
+        data["connections"] = []
+    skip = set(skip_objects_of)
+    data["objects"] = [o for o in data["objects"] if objects and o["room"] not in skip]
+    if not assertions:
+        data["assertions"] = []
+    if category_prior is not None:
+        data["settings"]["category_prior"] = category_prior
+    return map_from_dict(data, ontology=ontology if ontology is not None else cmap.ontology,
+                         bp_options=cmap.bp_options)
 
 
 def naive_bayes_proba(cmap, rooms: Sequence[str], *, use_detector: bool = True) -> np.ndarray:

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from semgraph.properties.object_detections import Detection
+from semgraph.properties.object_detections import Detection, bbox_area, bbox_centre
 
 #: Per-class spatial association thresholds (metres) from the navigation paper.
 DEFAULT_ALPHA = {"chair": 0.5, "sofa": 0.5, "bed": 1.0}
@@ -68,13 +68,11 @@ class Track:
 
     @property
     def centre(self) -> np.ndarray:
-        x0, y0, x1, y1 = self.bbox
-        return np.array([(x0 + x1) / 2.0, (y0 + y1) / 2.0])
+        return bbox_centre(self.bbox)
 
     @property
     def area(self) -> float:
-        x0, y0, x1, y1 = self.bbox
-        return (x1 - x0) * (y1 - y0)
+        return bbox_area(self.bbox)
 
 
 @dataclass

@@ -39,6 +39,18 @@ class DetectionError(ValueError):
     """A detection is malformed or lies outside the image."""
 
 
+
+def bbox_centre(bbox) -> np.ndarray:
+    """Centre ``(u, v)`` of an image box ``(x0, y0, x1, y1)`` (pixels)."""
+    x0, y0, x1, y1 = bbox
+    return np.array([(x0 + x1) / 2.0, (y0 + y1) / 2.0])
+
+
+def bbox_area(bbox) -> float:
+    """Area of an image box ``(x0, y0, x1, y1)`` in pixels^2."""
+    x0, y0, x1, y1 = bbox
+    return (x1 - x0) * (y1 - y0)
+
 @dataclass(frozen=True)
 class Detection:
     """One object detection.
@@ -75,14 +87,12 @@ class Detection:
     @property
     def centre(self) -> np.ndarray:
         """Box centre ``(u, v)`` in pixels."""
-        x0, y0, x1, y1 = self.bbox
-        return np.array([(x0 + x1) / 2.0, (y0 + y1) / 2.0])
+        return bbox_centre(self.bbox)
 
     @property
     def area(self) -> float:
         """Box area in pixels^2."""
-        x0, y0, x1, y1 = self.bbox
-        return (x1 - x0) * (y1 - y0)
+        return bbox_area(self.bbox)
 
     def check_inside(self, intrinsics: CameraIntrinsics) -> None:
         """Raise :class:`DetectionError` if the box is not inside the ``width x height`` image."""

@@ -54,9 +54,9 @@ from semgraph.chaingraph import (
 )
 from semgraph.chaingraph.bp_results import FlatMarginals
 from semgraph.chaingraph.compiled import edges_form_forest
+from semgraph.chaingraph.distribution import Distribution, QueryError, did_you_mean
 from semgraph.chaingraph.live_chain_graph import LiveChainGraph
 from semgraph.conceptual import mapfile
-from semgraph.conceptual.distribution import Distribution, QueryError, did_you_mean
 from semgraph.conceptual.history import BeliefHistory, HistoryEvent  # noqa: F401 - HistoryEvent re-exported (mapfile, users)
 from semgraph.conceptual.observation_models import (
     DEFAULT_MAX_COUNT,
@@ -769,7 +769,7 @@ class ConceptualMap:
         flat = np.concatenate(parts) if parts else np.zeros(0)
         marginals = FlatMarginals(flat, offset, {n: i for i, n in enumerate(names)})
         return InferenceResult(marginals, iterations=0, residual=0.0, converged=True, method="exact",
-                               seconds=time.perf_counter() - t0,
+                               seconds=time.perf_counter() - t0, states=self.graph.variables_by_name,
                                details={"bp": {"iterations": bp.iterations, "converged": bp.converged,
                                                "residual": bp.residual, "method": bp.method},
                                         "why": "loopy room graph with a small junction tree: exact on the room "
@@ -1209,10 +1209,12 @@ class _ConditionedMap(ConceptualMap):
      what_if, given) = (_read_only,) * 22
 
 
-def map_from_dict(data: dict, *, path=None, ontology=None) -> ConceptualMap:
+def map_from_dict(data: dict, *, path=None, ontology=None, bp_options=None) -> ConceptualMap:
     """A :class:`ConceptualMap` from the JSON data of a map file (errors name the key); see
-    :mod:`semgraph.conceptual.mapfile`."""
-    return mapfile.build_map(data, ConceptualMap, path=path, ontology=ontology)
+    :mod:`semgraph.conceptual.mapfile`. ``ontology`` overrides the file's; ``bp_options`` as for
+    :class:`ConceptualMap`. This is the one way a map is rebuilt from its content (loading, and the
+    evaluation's ablations, which filter :meth:`ConceptualMap.to_dict` first)."""
+    return mapfile.build_map(data, ConceptualMap, path=path, ontology=ontology, bp_options=bp_options)
 
 
 def load_map(path, *, ontology=None) -> ConceptualMap:

@@ -184,8 +184,8 @@ def extend_compiled(cg: CompiledGraph, graph: FactorGraph, *, leaf_compilation: 
     out.variables = cg.variables + new_vars
     var_index.update(index_of)  # shared: results of earlier runs only look at their first V0 names
     out._names = None if cg._names is None else cg._names + new_names
-    out.cards = np.concatenate([cg.cards, cards_new])
-    out.var_offset = np.concatenate([cg.var_offset, S0 + np.cumsum(cards_new)])
+    out.cards = _grown(out._grow, "cards", cg.cards, cards_new)
+    out.var_offset = _grown(out._grow, "var_offset", cg.var_offset, S0 + np.cumsum(cards_new))
     new_state_var = np.repeat(np.arange(V0, V1, dtype=np.int64), cards_new)
     out.state_var = _grown(out._grow, "state_var", cg.state_var, new_state_var)
     S1 = out.n_var_states
@@ -208,8 +208,10 @@ def extend_compiled(cg: CompiledGraph, graph: FactorGraph, *, leaf_compilation: 
     out._evidence_unary = _grown(out._grow, "evidence_unary", cg._evidence_unary, ev_new)
     unary_log = np.concatenate([cg.unary_log, ev_new])
     if unary:
-        out.unary_factor_ids = np.concatenate([cg.unary_factor_ids, np.array([f for f, _ in unary], dtype=np.int64)])
-        out.unary_factor_var = np.concatenate([cg.unary_factor_var, np.array([v for _, v in unary], dtype=np.int64)])
+        out.unary_factor_ids = _grown(out._grow, "unary_factor_ids", cg.unary_factor_ids,
+                                      np.array([f for f, _ in unary], dtype=np.int64))
+        out.unary_factor_var = _grown(out._grow, "unary_factor_var", cg.unary_factor_var,
+                                      np.array([v for _, v in unary], dtype=np.int64))
 
     # ---------------------------------------------------------------- leaf factors
     out.leaves = list(cg.leaves)
@@ -266,12 +268,14 @@ def extend_compiled(cg: CompiledGraph, graph: FactorGraph, *, leaf_compilation: 
         first = np.concatenate([[ES0], edge_offset[:-1]])
         within = np.arange(int(edge_cards.sum()), dtype=np.int64) - np.repeat(first - ES0, edge_cards)
         edge_state_var_state = out.var_offset[np.repeat(edge_var, edge_cards)] + within
-        out.factor_ids = np.concatenate([cg.factor_ids, np.array([f for f, _ in bp], dtype=np.int64)])
-        out.edge_var = np.concatenate([cg.edge_var, edge_var])
-        out.edge_factor = np.concatenate([cg.edge_factor, F0 + np.repeat(np.arange(len(bp), dtype=np.int64), arities)])
-        out.edge_offset = np.concatenate([cg.edge_offset, edge_offset])
-        out.edge_state_var_state = np.concatenate([cg.edge_state_var_state, edge_state_var_state])
-        out.edge_state_edge = np.concatenate([cg.edge_state_edge, edge_state_edge])
+        gr = out._grow  # appended arrays: spare capacity, so an edit copies only what it adds
+        out.factor_ids = _grown(gr, "factor_ids", cg.factor_ids, np.array([f for f, _ in bp], dtype=np.int64))
+        out.edge_var = _grown(gr, "edge_var", cg.edge_var, edge_var)
+        out.edge_factor = _grown(gr, "edge_factor", cg.edge_factor,
+                                 F0 + np.repeat(np.arange(len(bp), dtype=np.int64), arities))
+        out.edge_offset = _grown(gr, "edge_offset", cg.edge_offset, edge_offset)
+        out.edge_state_var_state = _grown(gr, "edge_state_var_state", cg.edge_state_var_state, edge_state_var_state)
+        out.edge_state_edge = _grown(gr, "edge_state_edge", cg.edge_state_edge, edge_state_edge)
         became_core = [v for v in np.unique(edge_var).tolist() if degree[v] == 0]
         degree += np.bincount(edge_var, minlength=V1)
         first_edge = E0 + np.concatenate([[0], np.cumsum(arities)[:-1]])
@@ -349,17 +353,19 @@ def _extend_core(self: CompiledGraph, old: CompiledGraph, became_core: list[int]
     nc = np.array(became_core, dtype=np.int64)
     cc = self.cards[nc]
     n0 = int(core.offset[-1])
-    offset = np.concatenate([core.offset, n0 + np.cumsum(cc)])
+    gr = self._grow
+    offset = _grown(gr, "core.offset", core.offset, n0 + np.cumsum(cc))
     within = np.arange(int(cc.sum()), dtype=np.int64) - np.repeat(np.cumsum(cc) - cc, cc)
-    states = np.concatenate([core.states, np.repeat(self.var_offset[nc], cc) + within])
-    state_var = np.concatenate([core.state_var, Vc0 + np.repeat(np.arange(nc.shape[0], dtype=np.int64), cc)])
+    states = _grown(gr, "core.states", core.states, np.repeat(self.var_offset[nc], cc) + within)
+    state_var = _grown(gr, "core.state_var", core.state_var,
+                       Vc0 + np.repeat(np.arange(nc.shape[0], dtype=np.int64), cc))
     f2c[nc] = Vc0 + np.arange(nc.shape[0], dtype=np.int64)
     E0 = int(core.edge_core_var.shape[0])
     new_edge_var = self.edge_var[E0:]
-    edge_core_var = np.concatenate([core.edge_core_var, f2c[new_edge_var]])
+    edge_core_var = _grown(gr, "core.edge_core_var", core.edge_core_var, f2c[new_edge_var])
     ev = self.edge_var[self.edge_state_edge[ES0:]]
     within_e = np.arange(ES0, self.n_edge_states) - self.edge_offset[self.edge_state_edge[ES0:]]
-    edge_state_core = np.concatenate([core.edge_state_core, offset[f2c[ev]] + within_e])
-    self._core = CoreLayout(vars=np.concatenate([core.vars, nc]), offset=offset, states=states, state_var=state_var,
+    edge_state_core = _grown(gr, "core.edge_state_core", core.edge_state_core, offset[f2c[ev]] + within_e)
+    self._core = CoreLayout(vars=_grown(gr, "core.vars", core.vars, nc), offset=offset, states=states, state_var=state_var,
                             edge_state_core=edge_state_core, edge_core_var=edge_core_var, full_to_core_var=f2c)
 

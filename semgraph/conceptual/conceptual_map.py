@@ -813,8 +813,18 @@ class ConceptualMap:
             seen_rows = rows if last is not None and seen[0] is last[0] else _row_map(seen[0], rooms)
             ok = seen_rows >= 0
             moved[ok] = (seen[1][seen_rows[ok]] != b_all[ok]).any(axis=1)
-        evidence_rooms = {r for r, _ in self.object_observations}
-        evidence_rooms |= {a.room for a in self.assertions.values() if a.kind != "category"}
+        moved_idx = np.nonzero(moved & ~candidates)[0]
+        obs = self.object_observations
+        asserted = {a.room for a in self.assertions.values() if a.kind != "category"}
+        if moved_idx.size * len(self.objects) < len(obs):
+            # few rooms moved (a warm update): look their evidence up instead of listing every room's
+            for i in moved_idx.tolist():
+                r = rooms[i]
+                if r in asserted or any((r, o) in obs for o in self.objects):
+                    candidates[i] = True
+            evidence_rooms: set[str] = set()
+        else:
+            evidence_rooms = {r for r, _ in obs} | asserted
         for group, need_move in ((self._history_dirty, False), (evidence_rooms, True)):
             if not group:
                 continue
@@ -852,17 +862,32 @@ class ConceptualMap:
         """``{room: row}`` for the rooms tuple (cached with the category indices)."""
         cached = self._room_pos
         if cached is None or cached[0] is not rooms and cached[0] != rooms:
-            cached = (rooms, {r: i for i, r in enumerate(rooms)})
+            n = 0 if cached is None else len(cached[0])
+            if n and rooms[:n] == cached[0]:  # rooms were added: extend a copy of the index
+                pos = dict(cached[1])
+                pos.update(zip(rooms[n:], range(n, len(rooms))))
+            else:
+                pos = {r: i for i, r in enumerate(rooms)}
+            cached = (rooms, pos)
             self._room_pos = cached
         return cached[1]
 
     def _category_indices(self, rooms: tuple[str, ...]) -> np.ndarray:
         """Positions of the rooms' category variables in the inference results (cached while the
         graph's structure is unchanged)."""
+        marg = self._result.marginals
         key = (self.graph.structure_version, len(rooms), self._result.method == "exact")  # two layouts
         cached = self._cat_index
         if cached is None or cached[0] != key:
-            cached = (key, self._result.marginals.indices([self.category_var(r) for r in rooms]))
+            index = getattr(marg, "_index", None)
+            if (cached is not None and index is not None and cached[2] is index and cached[0][2] == key[2]
+                    and rooms[:len(cached[3])] == cached[3]):
+                # an extended compilation appends variables to the same index: only the new rooms are looked up
+                n = len(cached[3])
+                idx = np.concatenate([cached[1], marg.indices([self.category_var(r) for r in rooms[n:]])])
+            else:
+                idx = marg.indices([self.category_var(r) for r in rooms])
+            cached = (key, idx, index, rooms)
             self._cat_index = cached
         return cached[1]
 
@@ -988,9 +1013,16 @@ class ConceptualMap:
             out["p:" + k] = b @ self._prop_tables[k]
         row = {r: i for i, r in enumerate(rooms)}
         by_object: dict[str, list[str]] = {}
-        for (r, o) in self.object_observations:
-            if r in row:
-                by_object.setdefault(o, []).append(r)
+        obs = self.object_observations
+        if R * len(self.objects) < len(obs):  # a few rooms (history updates): look their searches up
+            for r in rooms:
+                for o in self.objects:
+                    if (r, o) in obs:
+                        by_object.setdefault(o, []).append(r)
+        else:
+            for (r, o) in obs:
+                if r in row:
+                    by_object.setdefault(o, []).append(r)
         values = count_values(self.max_count)
         for o in self.objects:
             T = self._count_tables[o]
@@ -1011,7 +1043,12 @@ class ConceptualMap:
             if expected:
                 out["e:" + o] = mean
         # variables that are not plain leaves: asserted ones and (in what-if views) clamped ones
-        for var in {t for _, t in self._assert_factors.values()} | set(g.evidence):
+        special = {t for _, t in self._assert_factors.values()} | set(g.evidence)
+        if R * (len(self.properties) + len(self.objects)) < len(special):  # a few rooms: their variables
+            special = {v for r in rooms for v in (*(self.room_property_var(r, k) for k in self.properties),
+                                                  *(self.count_var(r, o) for o in self.objects))
+                       if v in special}
+        for var in special:
             for sep, kind in ((".property.", "p:"), (".count.", "o:")):
                 room, _, name = var.rpartition(sep)
                 if room in row and (kind + name) in out:

@@ -127,6 +127,37 @@ def test_extended_arrays_match_a_fresh_compile():
     assert sorted(core.vars.tolist()) == fcore.vars.tolist()
 
 
+def test_growth_reuses_capacity_and_keeps_earlier_compilations_intact():
+    """Appended arrays live in buffers with spare capacity (an edit copies only what it adds); the
+    arrays of every earlier compilation -- which results of earlier runs still read -- never change."""
+    rng = np.random.default_rng(11)
+    g = FactorGraph()
+    for step in range(5):
+        _grow(g, rng, step)
+    cg = compile_graph(g)
+    cg.core_layout()
+    names = ("cards", "var_offset", "state_var", "factor_ids", "edge_var", "edge_factor", "edge_offset",
+             "edge_state_var_state", "edge_state_edge", "unary_log", "degree", "is_leaf")
+    history = []
+    for step in range(5, 30):
+        history.append((cg, {n: getattr(cg, n).copy() for n in names},
+                        {n: getattr(cg.core_layout(), n).copy() for n in ("vars", "offset", "states", "state_var",
+                                                                          "edge_state_core", "edge_core_var")}))
+        _grow(g, rng, step)
+        cg = extend_compiled(cg, g)
+        assert cg is not None
+    for old, arrays, core in history:
+        for n, a in arrays.items():
+            np.testing.assert_array_equal(getattr(old, n), a, err_msg=n)
+        for n, a in core.items():
+            np.testing.assert_array_equal(getattr(old.core_layout(), n), a, err_msg="core." + n)
+    assert np.shares_memory(cg.edge_var, history[-1][0].edge_var)  # appended in place, not copied
+    assert np.shares_memory(cg.var_offset, history[-1][0].var_offset)
+    fresh = compile_graph(g)
+    np.testing.assert_array_equal(cg.var_offset, fresh.var_offset)
+    np.testing.assert_allclose(cg.unary_log, fresh.unary_log, rtol=1e-12, atol=1e-12)
+
+
 def test_removal_or_a_new_factor_on_a_leaf_recompiles():
     g = FactorGraph()
     a = g.add_variable("a", 2)

@@ -94,3 +94,36 @@ def test_tree_map_built_room_by_room_equals_exact_inference():
     cmap.connect_rooms("late", "t0")
     with pytest.raises(QueryError):
         view.query("P(t0)")
+
+
+def test_belief_arrays_of_a_few_rooms_equal_the_rows_of_all_rooms():
+    """The history reads the beliefs of the few rooms a warm update moved by looking their
+    observations and assertions up (instead of scanning every observation); same numbers as the
+    all-rooms computation, and the recorded history stays within tolerance of the beliefs."""
+    cmap = ConceptualMap("office")
+    cmap.exact_max_rooms = 0
+    rooms = [f"r{i}" for i in range(24)]
+    for i, r in enumerate(rooms):
+        add_observed_room(cmap, r, [f"{r}p"], appearance=("office", "kitchen", "lab")[i % 3])
+        if i:
+            cmap.connect_rooms(rooms[i - 1], r)
+        for j, o in enumerate(cmap.objects):
+            cmap.observe_objects(r, o, (i + j) % 3)
+    cmap.assert_property("r3", "size", "large")
+    cmap.assert_objects("r5", cmap.objects[0], 2)
+    cmap.infer()
+    assert len(cmap.object_observations) > 4 * len(cmap.objects)  # the look-up path is taken below
+    full = cmap._belief_arrays(rooms)
+    for few in (["r3"], ["r5", "r0"], ["r7", "r3", "r5", "r11"]):
+        part = cmap._belief_arrays(few)
+        rows = [rooms.index(r) for r in few]
+        assert part.keys() == full.keys()
+        for k in full:
+            np.testing.assert_allclose(part[k], full[k][rows], rtol=0, atol=1e-15, err_msg=k)
+    for step in range(6):
+        cmap.set_place_property(f"r{4 * step}p", "appearance", ("bathroom", "office")[step % 2])
+        cmap.infer()
+        now = cmap.snapshot()
+        for r, b in cmap.history[-1].rooms.items():
+            assert b["category"] == pytest.approx(now[r]["category"], abs=cmap.history_tolerance)
+            assert b["objects"] == pytest.approx(now[r]["objects"], abs=cmap.history_tolerance)

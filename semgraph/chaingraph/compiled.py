@@ -253,8 +253,8 @@ class CompiledGraph:
         return True
 
     def _unary_of_vars(self, graph: FactorGraph, vars_: np.ndarray) -> None:
-        """Recompute static_unary_log for ``vars_`` from their unary factors."""
-        self._own("static_unary_log")
+        """Recompute static_unary_log for ``vars_`` from their unary factors (written, and copied
+        first when shared, only where it changed: an evidence edit leaves it as it is)."""
         for v in vars_:
             sl = self.var_slice(int(v))
             acc = np.zeros(int(self.cards[v]))
@@ -262,7 +262,8 @@ class CompiledGraph:
                 f = graph.factor(fid)
                 if len(f.scope) == 1:
                     acc = acc + _safe_log(f.table)
-            self.static_unary_log[sl] = acc
+            if not np.array_equal(self.static_unary_log[sl], acc):
+                self._own("static_unary_log")[sl] = acc
 
     def _evidence_log_vec(self, graph: FactorGraph, v: int) -> np.ndarray:
         name = self.variables[v].name

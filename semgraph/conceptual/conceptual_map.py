@@ -880,7 +880,8 @@ class ConceptualMap:
         cached = self._cat_index
         if cached is None or cached[0] != key:
             index = getattr(marg, "_index", None)
-            if (cached is not None and index is not None and cached[2] is index and cached[0][2] == key[2]
+            if (cached is not None and len(cached) == 4 and index is not None and cached[2] is index
+                    and cached[0][2] == key[2]
                     and rooms[:len(cached[3])] == cached[3]):
                 # an extended compilation appends variables to the same index: only the new rooms are looked up
                 n = len(cached[3])

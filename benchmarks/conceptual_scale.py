@@ -16,7 +16,9 @@ assertions in 5 % of the rooms; seeded). Measured in one process, medians over r
 * **warm property update**: one place's appearance changes significantly, then ``infer()`` with the
   default (compact) history recording; side by side: recording a full snapshot of every room per
   event (the version-1 history scheme) and no recording;
-* **save** after ``--events`` property-update events: ``save_map`` time and file size; the size a
+* **save** after ``--events`` property-update events: ``save_map`` time (the map's first save) and
+  file size, and the median time of the next saves, each after one more event (unchanged places and
+  recorded events reuse their text from the previous save); the size a
   version-1 file would have had (one full snapshot per event) is computed from the JSON length of one
   snapshot times the number of events (labelled *computed*, not written).
 
@@ -149,14 +151,33 @@ def measure(n_rooms: int, repeats: int, events: int, seed: int, onto) -> dict:
         path = Path(tmp) / "map.json"
         t_save, _ = _timed(lambda: save_map(cmap, path))
         size = path.stat().st_size
+        # the next save after one more event: unchanged places and recorded events reuse their text
+        resaves = []
+        for i in range(repeats):
+            room = sc.rooms[rng.integers(n_rooms)]
+            place = sc.places[room][i % PLACES_PER_ROOM]
+            cmap.set_place_property(place, "appearance", _new_appearance(cmap, place, rng, n_app))
+            cmap.infer()
+            resaves.append(_timed(lambda: save_map(cmap, path))[0])
+        t_resave = statistics.median(resaves)
         t_nohist, _ = _timed(lambda: save_map(cmap, path, history=False))
         size_nohist = path.stat().st_size
     n_events = len(cmap.history)
     out.update({"history_events": n_events, "history_room_records": cmap.history.stored_rooms,
-                "save_s": t_save, "file_bytes": size, "save_no_history_s": t_nohist,
+                "save_s": t_save, "resave_after_event_s": t_resave, "file_bytes": size,
+                "save_no_history_s": t_nohist,
                 "file_no_history_bytes": size_nohist,
                 "v1_history_bytes_computed": n_events * out["snapshot_json_bytes"]})
     return out
+
+
+TARGETS = (("add room + infer", "add_room_infer_s", 0.050), ("what-if", "what_if_warm_s", 0.100),
+           ("update + history", "update_compact_history_s", 0.010), ("save", "save_s", 2.0))
+
+
+def _targets(row: dict) -> str:
+    return ", ".join(f"{name} <= {lim * 1e3:g} ms: {'met' if row[key] <= lim else 'NOT met'} ({row[key] * 1e3:.0f} ms)"
+                     for name, key, lim in TARGETS)
 
 
 def markdown(rows: list[dict], meta: dict) -> str:
@@ -168,9 +189,9 @@ def markdown(rows: list[dict], meta: dict) -> str:
         "vary by 2x or more between runs -- compare the columns of one row.",
         "",
         "| rooms | variables | add room + infer | what-if (warm view) | what-if (copy + cold BP) | "
-        "update + compact history | update + full snapshot | update, no history | save | file | "
+        "update + compact history | update + full snapshot | update, no history | first save | next save | file | "
         "file without history | v1-style history (computed) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
@@ -178,7 +199,8 @@ def markdown(rows: list[dict], meta: dict) -> str:
             f"(compile {r['add_room_compile_s'] * 1e3:.0f} ms) | {r['what_if_warm_s'] * 1e3:.1f} ms | "
             f"{r['what_if_copy_cold_s'] * 1e3:.0f} ms | {r['update_compact_history_s'] * 1e3:.1f} ms | "
             f"{r['update_full_snapshot_s'] * 1e3:.1f} ms | {r['update_no_history_s'] * 1e3:.1f} ms | "
-            f"{r['save_s']:.2f} s | {r['file_bytes'] / 1e6:.1f} MB | {r['file_no_history_bytes'] / 1e6:.1f} MB | "
+            f"{r['save_s']:.2f} s | {r['resave_after_event_s']:.2f} s | {r['file_bytes'] / 1e6:.1f} MB | "
+            f"{r['file_no_history_bytes'] / 1e6:.1f} MB | "
             f"{r['v1_history_bytes_computed'] / 1e6:.0f} MB |")
     lines += [
         "",
@@ -195,6 +217,8 @@ def markdown(rows: list[dict], meta: dict) -> str:
                     f"recompiled, at {r['rooms']} rooms)" for r in rows)
         + "; the BP run is a warm residual queue from the appended factors, then a verification of every "
         "factor whose inputs changed since the last fully verified run.",
+        "* targets of issue 12 at 10 000 rooms: "
+        + "; ".join(_targets(r) for r in rows if r["rooms"] == 10000) + " (first save; next save in its column).",
         f"* load average (1, 5, 15 min) at the start and end of the run: {meta.get('load_start')} and "
         f"{meta.get('load_end')} -- the machine is shared; compare columns of one row.",
     ]

@@ -73,6 +73,10 @@ class MapperConfig:
     room_geometry: bool = False
     room_geometry_confidence: float = 0.6
     laser_models: Mapping[str, Any] = field(default_factory=dict)
+    #: feed the laser models' outputs to the map as likelihoods (``predict_likelihood``: the posterior
+    #: with the models' training state frequencies divided out, so the training prior is not applied
+    #: again at every place); False: the posteriors as they are (the former behaviour)
+    property_likelihoods: bool = True
     #: a fitted doorway classifier on scan features (e.g. :class:`semgraph.properties.DoorwayModel`)
     #: used instead of the hand-designed laser template of :func:`semgraph.topology.detect_doorway`
     doorway_model: Any = None
@@ -253,7 +257,10 @@ class SemanticMapper:
             feats = self._scan_features(ranges, angles, msg.max_range)
             if feats is not None:
                 for prop, model in self.config.laser_models.items():
-                    proba = np.asarray(model.predict_proba(feats))[0]
+                    if self.config.property_likelihoods and hasattr(model, "predict_likelihood"):
+                        proba = np.asarray(model.predict_likelihood(feats))[0]
+                    else:
+                        proba = np.asarray(model.predict_proba(feats))[0]
                     dist = dict(zip([str(c) for c in model.classes_], proba))
                     self._accumulate(prop, pid, dist, pose[2])
         self.scans += 1

@@ -52,9 +52,13 @@ def register(subparsers) -> None:
                    "--per-map per map); writes eval_<train>_to_<test>.{json,md}")
     p.add_argument("--per-map", type=int, default=2,
                    help="with --test: sequences per ground-truth map (0: all; default: %(default)s)")
-    p.add_argument("--size-classes", choices=("paper", "learned"), default="paper",
-                   help="size classes of the laser size model and the ontology: the paper's 3 m / 5 m rule (default) or "
-                   "learned from the training rooms' areas")
+    p.add_argument("--size-classes", choices=("selected", "paper", "learned"), default="selected",
+                   help="size classes of the laser size model and the ontology: boundaries chosen by leave-one-floor-out "
+                   "on the training floors (default), the paper's 3 m / 5 m rule, or natural breaks of the training "
+                   "rooms' areas")
+    p.add_argument("--shape-classes", choices=("selected", "paper"), default="selected",
+                   help="shape classes: side-ratio boundaries chosen by leave-one-floor-out on the training floors "
+                   "(default) or the paper's 0.4 / 0.8 rule")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--history-note", default=None, metavar="TEXT",
                    help="why the figures of the results file being replaced changed (kept in its history section)")
@@ -88,7 +92,7 @@ def run(args) -> int:
                                        ontology_source=args.ontology_source, figures=not args.no_figures,
                                        progress=not args.quiet, train_building=args.train,
                                        train_floors=args.train_floors, test_buildings=args.test,
-                                       per_map=args.per_map or None, size_classes=args.size_classes,
+                                       per_map=args.per_map or None, size_classes=args.size_classes, shape_classes=args.shape_classes,
                                        history_note=args.history_note)
     except ProtocolError as exc:
         raise CLIError(str(exc)) from None

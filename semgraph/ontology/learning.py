@@ -16,7 +16,7 @@ What is learned (``alpha`` = Laplace pseudo-count, default 1):
   ``J[a, b] / (m[a] m[b])`` of the smoothed joint ``J = (N + alpha_c) / sum(N + alpha_c)`` (``alpha_c``
   = ``connectivity_alpha``, default 0.1, choose it with :func:`select_connectivity_alpha` by
   leave-one-floor-out): a normalised association that does not re-apply the category prior, with
-  hallway-hallway (``neutral_pairs``) not penalised (:func:`connectivity_table`).  ``"joint"`` keeps
+  same-category pairs (``neutral_pairs``, default every category: a room mapped in pieces) not penalised (:func:`connectivity_table`).  ``"joint"`` keeps
   the former table ``J`` itself.
 * **shape**, **size** -- from the room outline with the paper's rectangle rules (:func:`shape_of`,
   :func:`size_of`, on ``cv2.minAreaRect``); **doorway** -- per room category, doorway places adjacent to the
@@ -393,6 +393,26 @@ def _row_dict(values: Sequence[str], probs: np.ndarray) -> dict[str, float]:
 CONNECTIVITY_MODELS = ("pmi", "joint")
 
 
+#: ``neutral_pairs`` value: every same-category pair (a room mapped in pieces -- a corridor, an office cut by a
+#: false door -- links pieces of one category, which must not push each other apart)
+SAME_CATEGORY = "same-category"
+
+
+def _neutral_indices(neutral_pairs, categories: Sequence[str]) -> list[int]:
+    cats = list(categories)
+    if isinstance(neutral_pairs, str):
+        if neutral_pairs != SAME_CATEGORY:
+            raise ValueError(f"neutral_pairs must be pairs of categories or {SAME_CATEGORY!r}, got {neutral_pairs!r}")
+        return list(range(len(cats)))
+    return sorted({cats.index(a) for a, b in neutral_pairs if a == b and a in cats})
+
+
+def _neutral_text(neutral_pairs) -> str:
+    if isinstance(neutral_pairs, str):
+        return "every same-category pair"
+    return ", ".join("-".join(p) for p in neutral_pairs) or "none"
+
+
 def connectivity_table(counts: np.ndarray, *, model: str = "pmi", alpha: float = 0.1,
                        neutral: Sequence[int] = ()) -> np.ndarray:
     """``(n, n)`` symmetric phi_rc from symmetric adjacency counts ``N`` (both orientations).
@@ -426,11 +446,11 @@ def connectivity_table(counts: np.ndarray, *, model: str = "pmi", alpha: float =
 
 
 def learn_connectivity(counts: CooccurrenceCounts, *, model: str = "pmi", alpha: float = 0.1,
-                       neutral_pairs: Sequence[tuple[str, str]] = (("hallway", "hallway"),)) -> Connectivity:
+                       neutral_pairs: Sequence[tuple[str, str]] | str = SAME_CATEGORY) -> Connectivity:
     """The ontology's :class:`~semgraph.ontology.schema.Connectivity` from co-occurrence counts
     (:func:`connectivity_table`; every pair listed explicitly, ``default`` = the smallest entry)."""
     cats = counts.categories
-    neutral = sorted({cats.index(a) for a, b in neutral_pairs if a == b and a in cats})
+    neutral = _neutral_indices(neutral_pairs, cats)
     phi = connectivity_table(counts.connectivity, model=model, alpha=alpha, neutral=neutral)
     given_c: dict[str, dict[str, float]] = {}
     for i, a in enumerate(cats):
@@ -438,7 +458,7 @@ def learn_connectivity(counts: CooccurrenceCounts, *, model: str = "pmi", alpha:
             given_c.setdefault(a, {})[cats[j]] = _round(phi[i, j])
     what = ("exp(PMI) of the categories at the two ends of a room-adjacency edge, J(a,b) / (m(a) m(b)) with "
             f"J = (count + {alpha:g}) / total; unseen categories 1; neutral pairs "
-            f"{', '.join('-'.join(p) for p in neutral_pairs) or 'none'} at least 1") if model == "pmi" else (
+            f"{_neutral_text(neutral_pairs)} at least 1") if model == "pmi" else (
         f"joint distribution of the categories at the two ends of a room-adjacency edge: (count + {alpha:g}) / total")
     return Connectivity(default=_round(float(phi.min())), given_category=given_c, description=what)
 
@@ -465,7 +485,7 @@ def select_connectivity_alpha(
     *,
     model: str = "pmi",
     grid: Sequence[float] = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0),
-    neutral_pairs: Sequence[tuple[str, str]] = (("hallway", "hallway"),),
+    neutral_pairs: Sequence[tuple[str, str]] | str = SAME_CATEGORY,
 ) -> tuple[float, dict[float, float]]:
     """Pseudo-count of the connectivity chosen by leave-one-map-out (e.g. leave-one-floor-out) held-out
     log-likelihood (:func:`connectivity_heldout_loglik`); returns ``(best alpha, {alpha: mean score})``.
@@ -478,7 +498,7 @@ def select_connectivity_alpha(
     for k in range(len(maps)):
         train = count_cooccurrences([m for i, m in enumerate(maps) if i != k], category_map, categories, ())
         test = count_cooccurrences([maps[k]], category_map, categories, ())
-        neutral = sorted({train.categories.index(a) for a, b in neutral_pairs if a == b and a in train.categories})
+        neutral = _neutral_indices(neutral_pairs, train.categories)
         prior = (train.rooms + 1.0) / (train.rooms + 1.0).sum()
         for a in scores:
             v = connectivity_heldout_loglik(train, test, prior, model=model, alpha=a, neutral=neutral)
@@ -501,7 +521,7 @@ def learn_ontology(
     description: str | None = None,
     connectivity_model: str = "pmi",
     connectivity_alpha: float = 0.1,
-    neutral_pairs: Sequence[tuple[str, str]] = (("hallway", "hallway"),),
+    neutral_pairs: Sequence[tuple[str, str]] | str = SAME_CATEGORY,
 ) -> Ontology:
     """Learn an ontology from annotated maps (see the module docstring for the exact counting rules).
 
@@ -572,7 +592,7 @@ def learn_ontology(
         "rooms_per_category": {c: int(k) for c, k in zip(cats, counts.rooms)},
         "adjacent_pairs": int(counts.connectivity.sum() // 2),
         "connectivity": {"model": connectivity_model, "alpha": connectivity_alpha,
-                         "neutral_pairs": [list(p) for p in neutral_pairs]},
+                         "neutral_pairs": _neutral_text(neutral_pairs)},
         "outlines_skipped": counts.n_skipped_polygons,
     }
     if base is not None:

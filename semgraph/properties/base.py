@@ -119,6 +119,24 @@ class PropertyModel(ClassifierMixin, BaseEstimator):
         """``(n_samples, len(classes_))`` probabilities; column ``j`` is ``classes_[j]``."""
         raise NotImplementedError(f"{type(self).__name__}.predict_proba is not implemented")
 
+    def predict_likelihood(self, X) -> np.ndarray:
+        """``(n_samples, len(classes_))`` likelihoods ``p(x | state)`` up to a per-row constant, for use as
+        a factor on a property variable (rows normalised to sum 1).
+
+        :meth:`predict_proba` is a posterior ``p(state | x)`` under the state frequencies the model was
+        trained on (``class_prior_``, set by :meth:`fit` where the model has one); a posterior used as a
+        likelihood would apply that training prior once more at every place.  Dividing it out
+        (Bayes' rule: ``p(x | s) ∝ p(s | x) / p(s)``) leaves the evidence of ``x`` alone; the map's own
+        prior over states is ``P(state | category)``.  Models without ``class_prior_`` return
+        :meth:`predict_proba` (a flat training prior).
+        """
+        p = np.asarray(self.predict_proba(X), dtype=float)
+        prior = getattr(self, "class_prior_", None)
+        if prior is None:
+            return p
+        lik = p / np.maximum(np.asarray(prior, dtype=float), 1e-12)[None, :]
+        return lik / lik.sum(axis=1, keepdims=True)
+
     def predict(self, X) -> np.ndarray:
         """Most probable state name per sample, ``(n_samples,)`` array of ``str``."""
         proba = self.predict_proba(X)

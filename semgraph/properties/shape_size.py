@@ -155,6 +155,9 @@ class LaserPropertyModel(PropertyModel):
         order = [s for s in self.states if s in fitted] if self.states else sorted(fitted)
         self._columns_ = np.array([fitted.index(s) for s in order])
         self.classes_ = np.array(order)
+        lab = np.asarray(labels)
+        #: state frequencies of the training labels, in ``classes_`` order (see :meth:`predict_likelihood`)
+        self.class_prior_ = np.array([np.mean(lab == s) for s in order], dtype=float)
         self.n_features_in_ = x.shape[1]
         return self
 

@@ -3,8 +3,9 @@
 **Rooms.**  A place is a *doorway candidate* when its doorway probability is at least ``threshold``
 (default 0.5); with ``separating=True`` only the candidates of door chains that separate two regions
 are *doorway places* (:func:`separating_doorways`, the paper's rule), the others are ordinary places.
-A *door* is a connected chain of doorway places (:func:`door_chains`); it joins the rooms it touches
-(:meth:`RoomMap.connected_pairs`).  Removing the doorway places from the place graph, each connected component of the
+A *door* is a connected chain of doorway places (:func:`door_chains`); it joins the two rooms it touches
+(:meth:`RoomMap.connected_pairs`; a chain touching more rooms is several doors run together, read as
+the spanning tree of :func:`door_links`).  Removing the doorway places from the place graph, each connected component of the
 remaining places is a room (:func:`form_rooms`).  Doorway places belong to **no** room (the
 conceptual map of Pronobis & Jensfelt leaves them out as transition areas); instead each doorway
 place is *attached* to the rooms of its non-doorway neighbours (:attr:`RoomMap.doorway_rooms`), and
@@ -134,11 +135,18 @@ class RoomMap:
     doorway_rooms: dict[int, frozenset[int]] = field(default_factory=dict)
     #: doors: connected chains of doorway places -> ids of the rooms the chain touches
     doors: dict[frozenset[int], frozenset[int]] = field(default_factory=dict)
+    #: door chain -> the room pairs it joins (:func:`door_links`); chains missing here join every pair
+    door_pairs: dict[frozenset[int], frozenset[frozenset[int]]] = field(default_factory=dict)
 
     def connected_pairs(self) -> set[frozenset[int]]:
-        """Pairs of room ids joined by a door (a chain of doorway places touching both), each once."""
+        """Pairs of room ids joined by a door, each once: a chain touching two rooms joins them; a
+        chain touching more is several doors run together and joins the rooms along its spanning tree
+        (:func:`door_links`)."""
         out: set[frozenset[int]] = set()
-        for rids in self.doors.values():
+        for chain, rids in self.doors.items():
+            if chain in self.door_pairs:
+                out.update(self.door_pairs[chain])
+                continue
             r = sorted(rids)
             out.update(frozenset((r[i], r[j])) for i in range(len(r)) for j in range(i + 1, len(r)))
         return out
@@ -195,6 +203,43 @@ def separating_doorways(graph: nx.Graph, doorways: Iterable[int]) -> frozenset[i
                               if node_of.get(a, a) != node_of.get(b, b))
     cut = set(nx.articulation_points(contracted))
     return frozenset(d for k, chain in enumerate(chains) if ("door", k) in cut for d in chain)
+
+
+def door_links(graph: nx.Graph, chain: Iterable[int], rooms_of: Mapping[int, Iterable[int]]) -> frozenset[frozenset[int]]:
+    """The room pairs one door chain joins.
+
+    ``rooms_of``: doorway place -> ids of the rooms next to it.  A chain next to two rooms joins them.
+    A chain next to ``k > 2`` rooms is several doors whose doorway places run together (doors less
+    than a place spacing apart); a door joins two rooms, so the chain is read as the ``k - 1`` doors
+    that join all its rooms with the shortest walks along the chain: the minimum spanning tree of
+    the rooms, two rooms apart by the fewest chain steps between places next to each (ties: lower
+    room ids).  This replaces linking every pair of the ``k`` rooms, which made e.g. all the rooms
+    around a small lobby neighbours of each other.
+
+    >>> g = nx.path_graph(5)   # doorway places 0-1-2-3-4 in a row
+    >>> sorted(sorted(p) for p in door_links(g, range(5), {0: [10], 2: [11], 4: [12]}))
+    [[10, 11], [11, 12]]
+    """
+    chain = list(chain)
+    attach: dict[int, list[int]] = {}
+    for d in chain:
+        for r in rooms_of.get(d, ()):
+            attach.setdefault(r, []).append(d)
+    rooms = sorted(attach)
+    if len(rooms) <= 2:
+        return frozenset({frozenset(rooms)}) if len(rooms) == 2 else frozenset()
+    sub = graph.subgraph(chain)
+    hops = {d: nx.single_source_shortest_path_length(sub, d) for d in chain}
+    # Kruskal on (chain steps, room ids): a deterministic minimum spanning tree
+    candidates = sorted((min(hops[u].get(v, len(chain)) for u in attach[a] for v in attach[b]), a, b)
+                        for i, a in enumerate(rooms) for b in rooms[i + 1:])
+    forest = nx.utils.UnionFind(rooms)
+    links = set()
+    for _dist, a, b in candidates:
+        if forest[a] != forest[b]:
+            forest.union(a, b)
+            links.add(frozenset((a, b)))
+    return frozenset(links)
 
 
 def room_components(graph: nx.Graph, doorways: Iterable[int]) -> list[frozenset[int]]:
@@ -286,9 +331,11 @@ def _build_map(graph: nx.Graph, doorways: frozenset[int], rooms: Mapping[int, fr
     for d, rs in doorway_rooms.items():
         for r in rs:
             room_doors[r].add(d)
-    doors = {chain: frozenset().union(*(doorway_rooms[d] for d in chain)) for chain in door_chains(graph, doorways)}
+    chains = door_chains(graph, doorways)
+    doors = {chain: frozenset().union(*(doorway_rooms[d] for d in chain)) for chain in chains}
+    pairs = {chain: door_links(graph, chain, doorway_rooms) for chain in chains}
     return RoomMap({rid: Room(rid, ps, frozenset(room_doors[rid])) for rid, ps in sorted(rooms.items())},
-                   frozenset(doorways), doorway_rooms, doors)
+                   frozenset(doorways), doorway_rooms, doors, pairs)
 
 
 def match_components(previous: Mapping[int, frozenset[int]], components: list[frozenset[int]]) -> dict[int, int]:

@@ -153,7 +153,8 @@ def test_real_cold_stockholm(data_path, tmp_path):
     # exp(PMI): corridors are the hub, so offices are favoured next to a corridor and not next to
     # each other; the pair is not a probability (no prior inside)
     office = learned.category_names.index("one_person_office")
-    assert phi[corridor, office] > 1.0 > phi[office, office]
+    # office-office was never seen adjacent, but same-category pairs are neutral (rooms mapped in pieces)
+    assert phi[corridor, office] > 1.0 == phi[office, office]
     assert learned.provenance["connectivity"]["model"] == "pmi"
 
 
@@ -248,7 +249,7 @@ def test_pmi_connectivity_against_a_direct_computation():
 def test_learned_pmi_written_with_provenance_and_alpha_selected_leave_one_out():
     o = L.learn_ontology([tiny_map()], CMAP, name="tiny", connectivity_alpha=0.3)
     prov = o.provenance["connectivity"]
-    assert prov == {"model": "pmi", "alpha": 0.3, "neutral_pairs": [["hallway", "hallway"]]}
+    assert prov == {"model": "pmi", "alpha": 0.3, "neutral_pairs": "every same-category pair"}
     c = L.count_cooccurrences([tiny_map()], CMAP)
     np.testing.assert_allclose(o.connectivity_matrix(),
                                L.connectivity_table(c.connectivity, alpha=0.3, neutral=[0]), rtol=1e-5)

@@ -291,3 +291,21 @@ def test_cold_floor6_protocol_subsample(data_path):
     d = DoorwayModel().fit(Xtr, tr.doorway)
     # DW places are ~8 % of the test places: a random ranking has average precision ~0.08
     assert average_precision_score(te.doorway, d.p_doorway(Xte)) > 0.3
+
+
+def test_predict_likelihood_divides_out_the_training_state_frequencies():
+    rng = np.random.default_rng(0)
+    R, a, shape, _size = _synthetic_rooms(rng)
+    keep = (shape != "square") | (rng.random(shape.size) < 0.3)    # squares rare in training
+    sm = ShapeModel(max_range=8.0).fit_scans(R[keep], a, shape[keep])
+    freq = np.array([np.mean(shape[keep] == s) for s in sm.classes_])
+    np.testing.assert_allclose(sm.class_prior_, freq)
+    X = sm.features(R[:20], a)
+    post, lik = sm.predict_proba(X), sm.predict_likelihood(X)
+    np.testing.assert_allclose(lik.sum(axis=1), 1.0)
+    # Bayes' rule with the training prior gives the posterior back
+    back = lik * freq[None, :]
+    np.testing.assert_allclose(back / back.sum(axis=1, keepdims=True), post, atol=1e-12)
+    # the rare state gains against the common ones
+    k = list(sm.classes_).index("square")
+    assert np.all(lik[:, k] / lik.max(axis=1) >= post[:, k] / post.max(axis=1) - 1e-12)

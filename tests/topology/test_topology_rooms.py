@@ -241,3 +241,21 @@ def test_mapper_links_rooms_across_a_multi_place_door():
     mapper._update_rooms()
     assert len(mapper.cmap.rooms) == 2
     assert mapper.cmap.connections == {frozenset(mapper.cmap.rooms)}
+
+
+def test_a_chain_of_doorway_places_between_two_rooms_links_them_once():
+    # room A: 0-1, door chain 2-3-4, room B: 5-6
+    g = nx.path_graph(7)
+    rm = form_rooms(g, {2: 0.9, 3: 0.9, 4: 0.9})
+    assert len(rm.rooms) == 2 and len(rm.connected_pairs()) == 1
+
+
+def test_doors_run_together_join_rooms_along_the_chain_not_every_pair():
+    """A lobby chain 10-11-12-13-14 of doorway places with rooms hanging off 10, 12 and 14 (three
+    doors whose places run together): the rooms at the two ends are not neighbours of each other."""
+    g = nx.path_graph([10, 11, 12, 13, 14])
+    g.add_edges_from([(10, 0), (0, 1), (12, 20), (20, 21), (14, 30), (30, 31)])
+    rm = form_rooms(g, {d: 0.9 for d in (10, 11, 12, 13, 14)})
+    room_of = rm.assignment()
+    a, b, c = room_of[0], room_of[20], room_of[30]
+    assert rm.connected_pairs() == {frozenset((a, b)), frozenset((b, c))}

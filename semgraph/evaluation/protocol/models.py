@@ -8,7 +8,7 @@ import hashlib
 import json
 import os
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +28,13 @@ from semgraph.evaluation.protocol.settings import (
 )
 from semgraph.evaluation.protocol.worlds import _train_sequences, training_world_rooms
 from semgraph.ontology import load_ontology, ontology_from_dict, ontology_to_dict, validate_ontology
+from semgraph.ontology.geometry_classes import (
+    PAPER_CLASSES,
+    SIZE_NAMES,
+    GeometryClasses,
+    geometry_table,
+    select_geometry_classes,
+)
 from semgraph.ontology.learning import (
     COLD_TO_OFFICE,
     UnmappedCategoryError,
@@ -47,6 +54,7 @@ from semgraph.properties.model_io import (
     read_model_file,
     write_model_file,
 )
+from semgraph.properties.room_geometry import RoomGeometryError
 from semgraph.properties.shape_size import ShapeModel, SizeModel
 from semgraph.simulation.world_model import load_world_model
 
@@ -63,7 +71,8 @@ def train_protocol_models(
     seed: int = 0,
     world: str = "independent",
     world_model: str = DEFAULT_WORLD_MODEL,
-    size_classes: str = "paper",
+    size_classes: str = "selected",
+    shape_classes: str = "selected",
     doorway_model: bool = True,
     progress: bool = False,
 ) -> ProtocolModels:
@@ -79,6 +88,12 @@ def train_protocol_models(
     ``world_model`` makes them (:func:`training_world_rooms`; with ``ontology_source="learned"``), so the
     ontology under test knows the world only through its training floors; ``"matched"`` keeps the base
     ontology's appearance and object tables (the world is then drawn from them at test time).
+    ``shape_classes`` / ``size_classes``: how room outlines are discretised into the shape / size states
+    the ontology's tables and the laser models' training labels use -- ``"paper"`` (the paper's fixed
+    rectangle rules), ``"selected"`` (default: boundaries chosen by leave-one-floor-out on the training
+    floors among the paper's rule and a grid, :func:`~semgraph.ontology.geometry_classes.select_geometry_classes`)
+    or, for size, ``"learned"`` (natural breaks of the training room areas).  Needs ``ontology_source="learned"``
+    (otherwise the paper's rules).
     ``doorway_model``: also fit the learned doorway classifier (:class:`~semgraph.properties.DoorwayModel`,
     on all places with the COLD ``DW`` label) that the mapper then uses as its door detector.  The
     connectivity pseudo-count is chosen by leave-one-floor-out over the training floors
@@ -131,20 +146,23 @@ def train_protocol_models(
                                  max_places_per_sequence=max_places_per_sequence, rng=seed, progress=progress)
     X = scan_features(samples.ranges, samples.angles, samples.max_range)
     mask = samples.has_room_label
-    size_labels = samples.size
-    size_info = {"rule": "paper", "description": "longest edge of the fitted rectangle: small < 3 m <= medium < 5 m <= large"}
-    if size_classes not in ("paper", "learned"):
-        raise ProtocolError(f"size_classes must be 'paper' or 'learned', got {size_classes!r}")
-    if size_classes == "learned" and ontology_source == "learned":
-        sc, areas = _learned_size_classes(building, floors)
-        size_labels = np.array([sc.label(areas[(f, r)]) if lab else "" for f, r, lab in
-                                zip(samples.floor, samples.room, samples.size)])
-        onto = _with_size_table(onto, maps, sc)
-        size_info = {"rule": "learned", "thresholds_m2": list(sc.thresholds), "description": sc.source}
+    classes = _geometry_classes(building, floors, maps if ontology_source == "learned" else None,
+                                shape=shape_classes, size=size_classes, categories=office.category_names)
+    labels = {"shape": samples.shape, "size": samples.size}
+    if ontology_source == "learned":
+        onto = _with_geometry_tables(onto, maps, classes)
+        joint = _with_geometry_tables(joint, maps, classes)
+        by_room = _room_labels(building, floors, classes)
+        for prop in ("shape", "size"):
+            if classes[prop] is not PAPER_CLASSES[prop]:
+                labels[prop] = np.array([by_room[prop].get((f, r), "") if lab else ""
+                                         for f, r, lab in zip(samples.floor, samples.room, mask)])
+        mask = mask & (labels["shape"] != "") & (labels["size"] != "")
+    geometry_info = {p: {**c.to_dict(), "description": c.describe()} for p, c in classes.items()}
     models: dict[str, Any] = {}
     with threadpool_limits(1):
         for prop, cls in (("shape", ShapeModel), ("size", SizeModel)):
-            y = (size_labels if prop == "size" else samples.shape)[mask]
+            y = labels[prop][mask]
             models[prop] = cls(classifier=classifier, cv=3, random_state=seed).fit(X[mask], y, groups=samples.room[mask])
         door = None
         if doorway_model:
@@ -166,53 +184,77 @@ def train_protocol_models(
         "max_range_m": max_range,
         "world": world,
         "world_model": world_model if world == "independent" else None,
-        "size_classes": size_info,
+        "geometry_classes": geometry_info,
         "seconds": {"ontology": t_onto, "total": time.perf_counter() - t0},
     }
     return ProtocolModels(onto, models, info, doorway_model=door, joint_connectivity=joint)
 
 
 #: bump when what :func:`train_protocol_models` produces changes (old cache entries are then not used)
-_MODELS_VERSION = 2
+_MODELS_VERSION = 4
 
 
-def _learned_size_classes(building: str, floors: Sequence[str]):
-    """``(SizeClasses, {(map key, room id): area m²})`` from the training maps' room outlines."""
-    areas = {}
+def _geometry_classes(building: str, floors: Sequence[str], maps, *, shape: str, size: str,
+                      categories: Sequence[str]) -> dict[str, GeometryClasses]:
+    """The shape and size discretisations of the run (see :func:`train_protocol_models`)."""
+    for prop, how, allowed in (("shape", shape, ("paper", "selected")), ("size", size, ("paper", "selected", "learned"))):
+        if how not in allowed:
+            raise ProtocolError(f"{prop}_classes must be one of {allowed}, got {how!r}")
+    out = dict(PAPER_CLASSES)
+    if maps is None:
+        return out
+    for prop, how in (("shape", shape), ("size", size)):
+        if how == "selected":
+            out[prop], _scores = select_geometry_classes(maps, prop, COLD_TO_OFFICE, categories)
+        elif how == "learned":
+            areas = [r.area for f in floors
+                     for r in cold.load_groundtruth(building, cold.groundtruth_key(building, f), load_image=False).rooms.values()
+                     if r.id.split("-")[1] not in ("DW", "UN")]
+            sc = SizeClasses.learn(areas, source=f"natural breaks of the room areas of COLD {building} {', '.join(floors)}")
+            out[prop] = GeometryClasses("size", "area", sc.thresholds, SIZE_NAMES, sc.source)
+    return out
+
+
+def _room_labels(building: str, floors: Sequence[str], classes: Mapping[str, GeometryClasses]) -> dict[str, dict]:
+    """``{prop: {(map key, room id): state}}`` of the training floors' annotated rooms."""
+    out: dict[str, dict] = {p: {} for p in classes}
     for f in floors:
         key = cold.groundtruth_key(building, f)
         for r in cold.load_groundtruth(building, key, load_image=False).rooms.values():
-            areas[(key, r.id)] = r.area
-    sc = SizeClasses.learn([a for (k, rid), a in areas.items() if rid.split("-")[1] not in ("DW", "UN")],
-                           source=f"natural breaks of the room areas of COLD {building} {', '.join(floors)}")
-    return sc, areas
+            for prop, c in classes.items():
+                try:
+                    out[prop][(key, r.id)] = c.label(r.polygon)
+                except (RoomGeometryError, ValueError):
+                    continue
+    return out
 
 
-def _with_size_table(onto, maps, sc, alpha: float = 1.0):
-    """``onto`` with P(size | category) recounted from the annotated rooms with the classes ``sc``
-    (``(count + alpha) / (n + 3 alpha)`` per category; default row from the pooled counts)."""
+def _named_row(values: Sequence[str], p: np.ndarray) -> dict[str, float]:
+    return {v: round(float(q), 6) for v, q in zip(values, p)}
 
-    vals = list(onto.property_values("size"))
-    counts: dict[str, np.ndarray] = {}
-    for m in maps:
-        for r in m.rooms.values():
-            cat = cold_category(r.category)
-            if cat is None or r.polygon is None or len(r.polygon) < 3:
-                continue
-            x, y = np.asarray(r.polygon, dtype=float).T
-            area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
-            counts.setdefault(cat, np.zeros(len(vals)))[vals.index(sc.label(area))] += 1
 
-    def row(c):
-        p = (c + alpha) / (c.sum() + alpha * len(vals))
-        return {v: round(float(q), 6) for v, q in zip(vals, p)}
-
+def _with_geometry_tables(onto, maps, classes: Mapping[str, GeometryClasses], alpha: float = 1.0):
+    """``onto`` with P(shape | category) and P(size | category) recounted from the annotated rooms with
+    ``classes`` (``(count + alpha) / (n + 3 alpha)`` per category; default row from the pooled counts)
+    wherever they are not the paper's rules (whose tables the ontology learner already counted)."""
+    if onto is None or all(classes[p] is PAPER_CLASSES[p] for p in classes):
+        return onto
     out = copy.deepcopy(onto)
-    pooled = sum(counts.values()) if counts else np.zeros(len(vals))
-    out.properties["size"] = PropertySpec("size", vals, row(pooled), {c: row(v) for c, v in counts.items()},
-                                          description=f"learned size classes (floor area < {sc.thresholds[0]:.1f} m² "
-                                                      f"small, < {sc.thresholds[1]:.1f} m² medium, else large; "
-                                                      f"{sc.source}); (count + {alpha:g}) / row total")
+    cats = list(out.category_names)
+    for prop, c in classes.items():
+        if c is PAPER_CLASSES[prop]:
+            continue
+        vals = list(out.property_values(prop))
+        if sorted(vals) != sorted(c.names):
+            raise ProtocolError(f"ontology property {prop!r} has values {vals}, the classes give {list(c.names)}")
+        table, counts = geometry_table(maps, c, COLD_TO_OFFICE, cats, alpha=alpha)
+        order = [c.names.index(v) for v in vals]
+        pooled = counts.sum(axis=0)
+        default = (pooled + alpha) / (pooled.sum() + alpha * len(vals))
+        rows = {cat: _named_row(vals, table[i][order]) for i, cat in enumerate(cats) if counts[i].sum() > 0}
+        out.properties[prop] = PropertySpec(prop, vals, _named_row(vals, default[order]), rows,
+                                            description=f"{prop} classes {c.describe()}; (count + {alpha:g}) / row total "
+                                                        "over the annotated training rooms")
     out.clear_cache()
     return validate_ontology(out)
 

@@ -47,6 +47,10 @@ def report_markdown(report: Mapping[str, Any]) -> str:
                   f"from COLD {m.get('building')} {', '.join(m.get('floors', []))} on top of `office`), laser shape/size "
                   f"`{m.get('classifier')}` models on {m.get('train_scans')} simulated scans of {m.get('train_sequences')} "
                   f"training sequences ({m.get('n_beams')} beams, {m.get('max_range_m')} m).", ""]
+        geo = m.get("geometry_classes") or {}
+        if geo:
+            lines += ["Shape / size states of room outlines: " + "; ".join(
+                f"{p} by {g.get('description', '')}" for p, g in geo.items()) + ".", ""]
     lines.append(f"Paper (floor 6): {PAPER_FLOOR6}.")
     lines += ["", "How rooms are scored: a *mapped room* (the pipeline's own segmentation, so the corridor comes out in "
               "several pieces) gets the category of the true room most of its places lie in; *true rooms* are judged "

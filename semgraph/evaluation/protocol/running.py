@@ -15,6 +15,7 @@ from semgraph.evaluation.protocol.settings import DEFAULT_WORLD_MODEL, ProtocolM
 from semgraph.evaluation.protocol.worlds import protocol_robot
 from semgraph.evaluation.runs import grid_bounds_for, run_mapper
 from semgraph.mapper import MapperConfig
+from semgraph.ontology.geometry_classes import GeometryClasses
 from semgraph.simulation.geometry import between, compose
 
 
@@ -34,6 +35,8 @@ class SequenceRun:
     joint_ontology: Any = None
     #: how the world's rooms got their appearance ("typical" / "sampled"), for the Bayes ceiling
     world_appearance: str = "typical"
+    #: the shape / size classes of the models (prop -> GeometryClasses), for the Bayes ceiling (None: the paper's)
+    geometry_classes: Any = None
 
 
 def _probe_placeholder(mapper, robot, k_next: int, probe_distance: float, max_distance: float) -> dict | None:
@@ -122,7 +125,9 @@ def run_robot(robot, models: ProtocolModels, *, probe_placeholders: bool = True,
     cfg = MapperConfig(ontology=models.ontology, laser_models=dict(models.laser_models),
                        grid_bounds=grid_bounds_for(robot), doorway_model=getattr(models, "doorway_model", None),
                        room_geometry=False)
-    out = SequenceRun(None, building, sequence, joint_ontology=getattr(models, "joint_connectivity", None))
+    out = SequenceRun(None, building, sequence, joint_ontology=getattr(models, "joint_connectivity", None),
+                      geometry_classes={p: GeometryClasses.from_dict(d)
+                                        for p, d in models.info.get("geometry_classes", {}).items()})
     visited: set[str] = set()
     t_probe = 0.0
 

@@ -26,18 +26,20 @@ from semgraph.evaluation.protocol.models import load_protocol_models
 from semgraph.evaluation.protocol.running import SequenceRun, run_sequence
 from semgraph.evaluation.protocol.settings import DEFAULT_WORLD_MODEL, ProtocolError
 from semgraph.evaluation.runs import room_ground_truth, write_figures
-from semgraph.ontology.learning import shape_of, size_of
+from semgraph.ontology.geometry_classes import PAPER_CLASSES, GeometryClasses
 
 
-def ceiling_posteriors(world, ontology, true_rooms: Sequence[str], *, appearance: str = "typical") -> np.ndarray:
+def ceiling_posteriors(world, ontology, true_rooms: Sequence[str], *, appearance: str = "typical",
+                       geometry_classes: Mapping[str, GeometryClasses] | None = None) -> np.ndarray:
     """``(n, n_categories)`` Bayes posteriors of the categories of ``true_rooms`` given everything the
     protocol's world generated for them, observed perfectly, under the ontology's model: the room's
     true object counts (Poisson rates), its appearance value (``"typical"`` world: the category's most
     probable value, i.e. an indicator; ``"sampled"``: P(value | category)) and its outline's shape /
-    size (rectangle rules, the ontology's tables).  Its accuracy is the protocol's Bayes ceiling: no
+    size (``geometry_classes``, default the paper's rectangle rules; the ontology's tables).  Its accuracy is the protocol's Bayes ceiling: no
     classifier of the simulated evidence can do better on average when the world is drawn from this
     model; with an independent world it is the ontology's own reference, not a bound."""
 
+    classes = {**PAPER_CLASSES, **dict(geometry_classes or {})}
     cats = ontology.category_names
     prior = np.asarray(ontology.category_prior(), dtype=float)
     props = ontology.property_names
@@ -56,11 +58,11 @@ def ceiling_posteriors(world, ontology, true_rooms: Sequence[str], *, appearance
                 L[i] += np.where(np.argmax(table, axis=1) == k, 0.0, -np.inf)
             else:
                 L[i] += np.log(np.maximum(table[:, k], 1e-300))
-        for prop, rule in (("shape", shape_of), ("size", size_of)):
+        for prop in ("shape", "size"):
             if prop not in props:
                 continue
             try:
-                value = rule(room.polygon)
+                value = classes[prop].label(room.polygon)
             except ValueError:
                 continue
             table = np.asarray(ontology.property_table(prop), dtype=float)
@@ -69,7 +71,7 @@ def ceiling_posteriors(world, ontology, true_rooms: Sequence[str], *, appearance
 
 
 def _room_level_scores(run, rows: list[dict], P_full: np.ndarray, rooms: Sequence[str], *,
-                       appearance: str = "typical") -> dict:
+                       appearance: str = "typical", geometry_classes=None) -> dict:
     """Place-level accuracy, every visited true room (judged by the mapped room holding most of its
     places; not mapped = wrong), segmentation counts and the Bayes ceiling (module docstring, point 3)."""
     cmap, world, m = run.cmap, run.world, run.mapper
@@ -93,7 +95,8 @@ def _room_level_scores(run, rows: list[dict], P_full: np.ndarray, rooms: Sequenc
         overlap[r] = cnt
     visited = sorted({v[0] for v in run.truth_by_step.values() if v[0] is not None
                       and world.rooms[v[0]].category is not None and world.rooms[v[0]].category in cats})
-    ceil = ceiling_posteriors(world, cmap.ontology, visited, appearance=appearance) if visited else np.zeros((0, len(cats)))
+    ceil = ceiling_posteriors(world, cmap.ontology, visited, appearance=appearance,
+                              geometry_classes=geometry_classes) if visited else np.zeros((0, len(cats)))
     vrows = []
     for i, tr in enumerate(visited):
         holders = [(cnt.get(tr, 0), r) for r, cnt in overlap.items() if cnt.get(tr, 0) > 0]
@@ -103,7 +106,8 @@ def _room_level_scores(run, rows: list[dict], P_full: np.ndarray, rooms: Sequenc
                       "correct": r is not None and pred[r] == cat,
                       "ceiling_map": cats[int(np.argmax(ceil[i]))], "ceiling_p_true": float(ceil[i, cats.index(cat)])})
     scored_true = {row["true_room"] for row in rows}
-    ceil_mapped = ceiling_posteriors(world, cmap.ontology, sorted(scored_true), appearance=appearance) if scored_true else None
+    ceil_mapped = ceiling_posteriors(world, cmap.ontology, sorted(scored_true), appearance=appearance,
+                                     geometry_classes=geometry_classes) if scored_true else None
     ceil_of = {} if ceil_mapped is None else {tr: cats[int(np.argmax(ceil_mapped[k]))] for k, tr in enumerate(sorted(scored_true))}
     return {"places_scored": n_places, "places_correct": n_places_ok,
             "visited_true_rooms": vrows,
@@ -149,7 +153,8 @@ def score_sequence(srun: SequenceRun, *, object_holdout: bool = True) -> dict:
         p = probs["full"][rooms.index(r)]
         true_room_rows.append({"true_room": tr, "true_category": truth[r], "mapped_room": r,
                                "map": cmap.categories[int(np.argmax(p))], "p_true": float(p[cmap.categories.index(truth[r])])})
-    extra = _room_level_scores(run, rows, probs["full"], rooms, appearance=srun.world_appearance)
+    extra = _room_level_scores(run, rows, probs["full"], rooms, appearance=srun.world_appearance,
+                               geometry_classes=srun.geometry_classes)
     curve = accuracy_over_time(cmap.history, truth, cmap.categories, atol=1e-3) if cmap.history and truth else None
     presence = []
     t_obj = 0.0

@@ -90,7 +90,8 @@ def run_evaluation(
     train_floors: Sequence[str] | None = None,
     test_buildings: Sequence[str] | None = None,
     per_map: int | None = 2,
-    size_classes: str = "paper",
+    size_classes: str = "selected",
+    shape_classes: str = "selected",
     history_note: str | None = None,
 ) -> tuple[dict, dict[str, Path | None]]:
     """The whole protocol: models, batch of test sequences (:func:`semgraph.evaluation.run_batch`),
@@ -127,7 +128,7 @@ def run_evaluation(
     train_places = 8 if quick else 40
     models = load_or_train_models(building=train_b, floors=tuple(floors), ontology_source=ontology_source,
                                   max_places_per_sequence=train_places, world="independent", world_model=world_model,
-                                  size_classes=size_classes, progress=progress)
+                                  size_classes=size_classes, shape_classes=shape_classes, progress=progress)
     t_models = time.perf_counter() - t0
     indep = {"world": "independent", "world_model": world_model}
     if custom:

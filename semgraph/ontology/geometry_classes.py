@@ -1,0 +1,225 @@
+"""Room shape and size classes, and choosing their boundaries by leave-one-floor-out.
+
+The ontology models a room's *shape* (elongated / rectangular / square) and *size* (small / medium /
+large) as discrete properties.  The paper's rules discretise the minimum-area rectangle of the room
+outline with fixed boundaries: side ratio short / long <= 0.4 elongated, < 0.8 rectangular, else
+square; longest edge < 3 m small, < 5 m medium, else large (:data:`PAPER_CLASSES`).  Fixed boundaries
+can fall right through a building's room types -- on COLD Stockholm every office is 4.8-5.1 m long
+(size is a coin flip at 5 m), and two-person offices measure ratios 0.69-0.82, on both sides of 0.8.
+
+:class:`GeometryClasses` is one discretisation: a geometric ``feature`` of the outline (``ratio``,
+``long_edge`` in m or ``area`` in m²), two increasing ``thresholds`` and the three state names.
+:func:`select_geometry_classes` picks, among the paper's rule and a grid of candidate boundaries
+(:func:`candidate_classes`), the discretisation whose classes best predict the room category on a
+held-out annotated floor (mean held-out log P(category | class), leave one map out, tables with
+``alpha`` pseudo-counts).  Ties keep the paper's rule.  Only the training maps are used, so the
+choice is made without the test floor; the property tables of the ontology and the labels the laser
+models are trained on must then use the same classes (:func:`geometry_table`).
+
+>>> c = GeometryClasses("shape", "ratio", (0.4, 0.65))
+>>> c.label_value(0.7), c.label_value(0.5), c.label_value(0.3)
+('square', 'rectangular', 'elongated')
+>>> PAPER_CLASSES["shape"].label_value(0.7)
+'rectangular'
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from semgraph.properties.room_geometry import (
+    ELONGATED_MAX,
+    MEDIUM_MAX,
+    SMALL_MAX,
+    SQUARE_MIN,
+    RoomGeometryError,
+    fit_room_rectangle,
+)
+
+SHAPE_NAMES = ("elongated", "rectangular", "square")
+SIZE_NAMES = ("small", "medium", "large")
+FEATURES = ("ratio", "long_edge", "area")
+_UNITS = {"ratio": "", "long_edge": " m", "area": " m²"}
+
+
+@dataclass(frozen=True)
+class GeometryClasses:
+    """Three classes of a room-outline ``feature`` split at ``thresholds`` ``(t1, t2)``, ``t1 < t2``:
+    ``names[0]`` below ``t1``, ``names[1]`` below ``t2``, ``names[2]`` from ``t2`` on (with
+    ``closed_low``, ``t1`` itself is still ``names[0]``: the paper's elongated rule ``ratio <= 0.4``).
+    ``feature``: ``"ratio"`` (short / long side of the minimum-area rectangle, in (0, 1]),
+    ``"long_edge"`` (m) or ``"area"`` (polygon area, m²)."""
+
+    prop: str
+    feature: str
+    thresholds: tuple[float, float]
+    names: tuple[str, str, str] = SHAPE_NAMES
+    source: str = ""
+    closed_low: bool = False
+
+    def __post_init__(self) -> None:
+        if self.feature not in FEATURES:
+            raise ValueError(f"geometry feature must be one of {FEATURES}, got {self.feature!r}")
+        t1, t2 = (float(t) for t in self.thresholds)
+        if not (np.isfinite(t1) and np.isfinite(t2) and 0 < t1 < t2):
+            raise ValueError(f"{self.prop} class thresholds must satisfy 0 < t1 < t2, got {self.thresholds}")
+        object.__setattr__(self, "thresholds", (t1, t2))
+        if self.names == SHAPE_NAMES and self.prop == "size":
+            object.__setattr__(self, "names", SIZE_NAMES)
+
+    @property
+    def name(self) -> str:
+        """Short identifier, e.g. ``ratio 0.40/0.65``."""
+        t1, t2 = self.thresholds
+        return f"{self.feature} {t1:g}/{t2:g}{_UNITS[self.feature]}"
+
+    def value(self, polygon) -> float:
+        """The feature of an ``(N, 2)`` outline in metres (raises ``RoomGeometryError`` if degenerate)."""
+        g = fit_room_rectangle(polygon)
+        return {"ratio": min(1.0, g.short / g.long), "long_edge": g.long, "area": g.area}[self.feature]
+
+    def label_value(self, v: float) -> str:
+        t1, t2 = self.thresholds
+        if v < t1 or (self.closed_low and v == t1):
+            return self.names[0]
+        return self.names[1] if v < t2 else self.names[2]
+
+    def label(self, polygon) -> str:
+        return self.label_value(self.value(polygon))
+
+    def describe(self) -> str:
+        t1, t2 = self.thresholds
+        u = _UNITS[self.feature]
+        return (f"{self.feature.replace('_', ' ')}: {self.names[0]} < {t1:g}{u} <= {self.names[1]} < {t2:g}{u} "
+                f"<= {self.names[2]}" + (f" ({self.source})" if self.source else ""))
+
+    def to_dict(self) -> dict:
+        return {"prop": self.prop, "feature": self.feature, "thresholds": list(self.thresholds),
+                "names": list(self.names), "source": self.source, "closed_low": self.closed_low}
+
+    @classmethod
+    def from_dict(cls, d: Mapping) -> GeometryClasses:
+        return cls(str(d["prop"]), str(d["feature"]), tuple(d["thresholds"]), tuple(d["names"]),
+                   str(d.get("source", "")), bool(d.get("closed_low", False)))
+
+
+#: The paper's rectangle rules (:mod:`semgraph.properties.room_geometry`).
+PAPER_CLASSES: dict[str, GeometryClasses] = {
+    "shape": GeometryClasses("shape", "ratio", (ELONGATED_MAX, SQUARE_MIN), SHAPE_NAMES,
+                             "the paper's rule", closed_low=True),
+    "size": GeometryClasses("size", "long_edge", (SMALL_MAX, MEDIUM_MAX), SIZE_NAMES, "the paper's rule"),
+}
+
+
+def candidate_classes(prop: str) -> list[GeometryClasses]:
+    """The paper's rule first, then a grid of boundaries: shape on the side ratio (t1 in 0.3 .. 0.5,
+    t2 in 0.55 .. 0.9), size on the floor area (t1 in 4 .. 12 m², t2 in 12 .. 30 m²)."""
+    if prop not in PAPER_CLASSES:
+        raise ValueError(f"geometry classes exist for 'shape' and 'size', not {prop!r}")
+    out = [PAPER_CLASSES[prop]]
+    if prop == "shape":
+        grid = itertools.product((0.3, 0.35, 0.4, 0.45, 0.5), np.round(np.arange(0.55, 0.91, 0.05), 2))
+        feature = "ratio"
+    else:
+        grid = itertools.product((4.0, 6.0, 8.0, 10.0, 12.0), (12.0, 14.0, 16.0, 18.0, 20.0, 24.0, 30.0))
+        feature = "area"
+    out += [GeometryClasses(prop, feature, (float(a), float(b))) for a, b in grid if a < b]
+    return out
+
+
+def _room_rows(maps, category_map: Mapping[str, str | None], categories: Sequence[str]):
+    """Per map, ``(category index, outline)`` of its categorised rooms with a usable outline."""
+    from semgraph.ontology.learning import cold_category
+
+    rows = []
+    for m in maps:
+        r_m = []
+        for r in m.rooms.values():
+            cat = cold_category(r.category, category_map=category_map) if category_map is not None else r.category
+            if cat is None or cat not in categories or r.polygon is None or len(r.polygon) < 3:
+                continue
+            try:
+                fit_room_rectangle(r.polygon)
+            except RoomGeometryError:
+                continue
+            r_m.append((list(categories).index(cat), r.polygon))
+        rows.append(r_m)
+    return rows
+
+
+def _counts(rows, classes: GeometryClasses, n_cat: int) -> np.ndarray:
+    N = np.zeros((n_cat, 3))
+    for c, poly in rows:
+        N[c, classes.names.index(classes.label(poly))] += 1
+    return N
+
+
+def class_table(counts: np.ndarray, alpha: float = 1.0) -> np.ndarray:
+    """``(n_categories, 3)`` P(class | category) = (count + alpha) / (row total + 3 alpha)."""
+    N = np.asarray(counts, dtype=float)
+    return (N + alpha) / (N.sum(axis=1, keepdims=True) + alpha * N.shape[1])
+
+
+def heldout_score(maps, classes: GeometryClasses, category_map, categories: Sequence[str], *,
+                  alpha: float = 1.0) -> float:
+    """Mean over the rooms of every held-out map (leave one map out) of log P(category | class), with
+    P(class | category) (:func:`class_table`) and the category frequencies (``+ alpha``) of the other
+    maps.  ``nan`` with fewer than two maps."""
+    rows = _room_rows(maps, category_map, categories)
+    if len(rows) < 2:
+        return float("nan")
+    n_cat = len(categories)
+    per_map = [_counts(r, classes, n_cat) for r in rows]
+    total, n = 0.0, 0
+    for k, held in enumerate(rows):
+        if not held:
+            continue
+        train = sum(per_map[j] for j in range(len(rows)) if j != k)
+        table = class_table(train, alpha)
+        prior = (train.sum(axis=1) + alpha) / (train.sum() + alpha * n_cat)
+        joint = np.log(table) + np.log(prior)[:, None]                   # (n_cat, 3)
+        post = joint - np.logaddexp.reduce(joint, axis=0, keepdims=True)  # log P(category | class)
+        for c, poly in held:
+            total += float(post[c, classes.names.index(classes.label(poly))])
+            n += 1
+    return total / n if n else float("nan")
+
+
+def select_geometry_classes(maps, prop: str, category_map, categories: Sequence[str], *, alpha: float = 1.0,
+                            candidates: Sequence[GeometryClasses] | None = None
+                            ) -> tuple[GeometryClasses, dict[str, float]]:
+    """The candidate (default :func:`candidate_classes`) with the best :func:`heldout_score` on the
+    annotated ``maps`` (leave one map out); ties keep the earlier candidate (the paper's rule first).
+    Returns ``(classes, {candidate name: score})``; with fewer than two maps, the paper's rule."""
+    cands = list(candidates) if candidates is not None else candidate_classes(prop)
+    scores = {c.name: heldout_score(maps, c, category_map, categories, alpha=alpha) for c in cands}
+    valid = [c for c in cands if np.isfinite(scores[c.name])]
+    if not valid:
+        return PAPER_CLASSES[prop], scores
+    top = max(scores[c.name] for c in valid)
+    tied = [c for c in valid if scores[c.name] >= top - 1e-9]
+    if PAPER_CLASSES[prop] in tied or tied[0].name == PAPER_CLASSES[prop].name:
+        return PAPER_CLASSES[prop], scores
+    # a plateau of equally good boundaries (the rooms fall in the same classes): take its middle,
+    # as far from the training rooms on either side as the grid allows
+    same = [c for c in tied if c.feature == tied[0].feature]
+    t = (float(np.mean([c.thresholds[0] for c in same])), float(np.mean([c.thresholds[1] for c in same])))
+    mid = GeometryClasses(prop, same[0].feature, (round(t[0], 4), round(t[1], 4)), same[0].names)
+    if abs(heldout_score(maps, mid, category_map, categories, alpha=alpha) - top) > 1e-9:
+        mid = same[0]
+    best = GeometryClasses(prop, mid.feature, mid.thresholds, mid.names,
+                           f"chosen by leave-one-map-out held-out log P(category | {prop}) over "
+                           f"{len(cands)} candidates on {len(maps)} annotated maps (middle of {len(same)} tied)")
+    return best, scores
+
+
+def geometry_table(maps, classes: GeometryClasses, category_map, categories: Sequence[str], *,
+                   alpha: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """``(P(class | category) (n_categories, 3), counts)`` over all ``maps`` with ``classes``."""
+    rows = [r for m in _room_rows(maps, category_map, categories) for r in m]
+    N = _counts(rows, classes, len(categories))
+    return class_table(N, alpha), N

@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing as mp
+import os
 import re
 import statistics
 import subprocess
@@ -335,6 +336,14 @@ def markdown(uai: dict, concept: list[dict], meta: dict) -> str:
            "`../shared/anchors/README.md` (first table), not run here; PGMax ran a fixed 200 iterations. "
            "Speed-ups against them are ratios to a recorded figure (times on this machine vary by up to 1.8x "
            "between days).", ""]
+    if meta.get("uai_from"):
+        out += [f"The UAI 2014 section below is not re-run here (`--no-uai`): it is kept from the run of "
+                f"{meta['uai_from']}.", ""]
+    if meta.get("load_start") is not None:
+        out += [f"Load average (1, 5, 15 min) at the start and end of this run: {meta['load_start']} and "
+                f"{meta.get('load_end')} on {meta['machine']} -- at a load above the core count every measured "
+                "time is inflated, and ratios to the recorded anchors are then not comparable."
+                + (f" ({meta['load_note']})" if meta.get("load_note") else ""), ""]
     out += ["## Conceptual-map graphs (`gen_conceptual.py`, tol 1e-9, no damping)", "",
             "| R | vars | factors | plain BP | iters | plain, no frontier | leaf-compiled BP | iters | "
             "leaf vs plain max diff | incremental (warm) | libDAI PARALL (recorded) | libDAI SEQRND (recorded) | PGMax CPU (recorded, 200 it) | "
@@ -399,7 +408,8 @@ def main(argv=None) -> int:
     import platform
 
     meta = {"machine": f"{platform.processor() or platform.machine()}, {mp.cpu_count()} cores",
-            "date": time.strftime("%Y-%m-%d %H:%M"), "repeats": args.repeats}
+            "date": time.strftime("%Y-%m-%d %H:%M"), "repeats": args.repeats,
+            "load_start": [round(x, 2) for x in os.getloadavg()]}
     workdir = args.workdir or Path(tempfile.mkdtemp(prefix="semgraph-bp-"))
     workdir.mkdir(parents=True, exist_ok=True)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -415,6 +425,9 @@ def main(argv=None) -> int:
         (args.out / "bp_speed.json").write_text(json.dumps({"meta": meta, "conceptual": concept,
                                                             "uai": previous.get("uai", {})}, indent=1, default=float))
     uai = previous.get("uai", {"skipped": "--no-uai"}) if args.no_uai else bench_uai(args.repeats)
+    if args.no_uai and "uai" in previous:
+        meta["uai_from"] = previous.get("meta", {}).get("uai_from") or previous.get("meta", {}).get("date")
+    meta["load_end"] = [round(x, 2) for x in os.getloadavg()]
     (args.out / "bp_speed.json").write_text(json.dumps({"meta": meta, "conceptual": concept, "uai": uai},
                                                        indent=1, default=float))
     (args.out / "bp_speed.md").write_text(markdown(uai, concept, meta))

@@ -245,12 +245,29 @@ class PoseGraph:
         guess = src.atPose2(i).compose(gtsam.Pose2(*z))
         self.add_pose(j, [guess.x(), guess.y(), guess.theta()])
 
-    def add_odometry(self, i: int, j: int, measurement, information=None, covariance=None, sigmas=None) -> None:
-        """Odometry ``BetweenFactorPose2`` ``i -> j`` (Gaussian).  A missing pose ``j`` is initialised
-        by composing the best current estimate of ``i`` with the measurement."""
+    def add_odometry(self, i: int, j: int, measurement, information=None, covariance=None, sigmas=None,
+                     robust: str = "none") -> None:
+        """Odometry ``BetweenFactorPose2`` ``i -> j`` (Gaussian unless ``robust``).  A missing pose ``j``
+        is initialised by composing the best current estimate of ``i`` with the measurement."""
         info = _information_arg(information, covariance, sigmas)
         self._guess_from(self._key(i), self._key(j), _as_pose_array(measurement))
-        self._between("odometry", i, j, measurement, info, "none")
+        self._between("odometry", i, j, measurement, info, self._check_robust(robust))
+
+    def is_pending(self, key: int) -> bool:
+        """``key`` has a value that the next :meth:`update` hands to iSAM2 for the first time."""
+        return bool(self._pending_values.exists(self._key(key)))
+
+    def set_initial(self, key: int, pose) -> None:
+        """Replace the initial value of a pose not yet handed to iSAM2 (e.g. by a scan-matched one);
+        error if the solver already holds it."""
+        import gtsam
+
+        k = self._key(key)
+        if not self._pending_values.exists(k):
+            raise ValueError(f"pose {k} is not pending (unknown or already in iSAM2)")
+        p = gtsam.Pose2(*_as_pose_array(pose))
+        self._pending_values.update(k, p)
+        self.initial.update(k, p)
 
     def add_loop_closure(
         self, i: int, j: int, measurement, information=None, covariance=None, sigmas=None, robust: str | None = None

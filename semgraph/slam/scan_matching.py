@@ -196,3 +196,91 @@ def match_scan(points: np.ndarray, target: PointMap, initial_pose, *, max_iterat
     cov = 0.5 * (cov + cov.T)
     return ScanMatch(pose, cov, float(inl.sum() / len(src)), float(np.sqrt(np.mean(r[inl] ** 2))), it,
                      converged, len(src))
+
+
+@dataclass
+class CorrelativeResult:
+    """Best pose of :func:`correlative_search` and its ``score`` (mean likelihood of the scan's points
+    on the target's likelihood field, in ``[0, 1]``; the odometry prior is not included)."""
+
+    pose: np.ndarray
+    score: float
+
+
+def likelihood_field(points: np.ndarray, lo: np.ndarray, shape: tuple[int, int], resolution: float,
+                     sigma: float) -> np.ndarray:
+    """``shape`` grid (cells of ``resolution`` m, cell ``(0, 0)`` with lower corner ``lo``) of
+    ``exp(-d^2 / (2 sigma^2))``, ``d`` the distance (m) from the cell centre to the nearest of ``points``."""
+    import cv2
+
+    free = np.full(shape, 255, dtype=np.uint8)
+    ij = np.floor((np.asarray(points, dtype=np.float64) - lo) / resolution).astype(np.int64)
+    ok = (ij[:, 0] >= 0) & (ij[:, 0] < shape[0]) & (ij[:, 1] >= 0) & (ij[:, 1] < shape[1])
+    if not ok.any():
+        return np.zeros(shape, dtype=np.float32)
+    free[ij[ok, 0], ij[ok, 1]] = 0
+    d = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * np.float32(resolution)
+    return np.exp(np.float32(-0.5 / sigma**2) * d * d)
+
+
+def correlative_search(points: np.ndarray, target: PointMap, initial_pose, *, linear_window: float = 0.5,
+                       angular_window: float = 0.5, linear_step: float = 0.1, angular_step: float = 0.025,
+                       resolution: float = 0.05, sigma: float = 0.1, max_points: int = 200,
+                       max_reach: float = 10.0, prior_sigmas: tuple[float, float] | None = None) -> CorrelativeResult | None:
+    """Exhaustive (correlative) search for the pose of robot-frame ``points`` on ``target``.
+
+    Every pose ``initial_pose + (dx, dy, dtheta)`` with ``|dx|, |dy| <= linear_window`` (metres, on a
+    ``linear_step`` lattice) and ``|dtheta| <= angular_window`` (radians, ``angular_step`` apart) is
+    scored by the mean of a likelihood field of the target points (:func:`likelihood_field`, ``sigma``
+    metres, cells of ``resolution`` metres, max-filtered over half a lattice step so that the coarse
+    lattice does not miss a peak) at the scan's points within ``max_reach`` metres of the robot (at most
+    ``max_points``, evenly subsampled).
+    ``prior_sigmas = (sigma_xy, sigma_theta)`` multiplies the score by a Gaussian prior around
+    ``initial_pose`` (ties in corridors go to the prediction).  The result is meant as the start of
+    :func:`match_scan`, which refines it to sub-lattice accuracy (Olson 2009, "Real-time correlative
+    scan matching", without the multi-resolution bound).  ``None`` when the scan (within
+    ``max_reach``) or the target near the scan has fewer than 10 points.
+    """
+    import cv2
+
+    src = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(src) < 10 or len(target) < 10:
+        return None
+    src = src[np.hypot(src[:, 0], src[:, 1]) <= max_reach]
+    if len(src) < 10:
+        return None
+    if len(src) > max_points:
+        src = src[np.linspace(0, len(src) - 1, max_points).astype(np.int64)]
+    pose0 = np.asarray(initial_pose, dtype=np.float64).reshape(3)
+    reach = float(np.hypot(src[:, 0], src[:, 1]).max()) + linear_window + 2 * sigma
+    lo = pose0[:2] - reach
+    n = int(np.ceil(2 * reach / resolution)) + 1
+    near = target.points[np.all(np.abs(target.points - pose0[:2]) <= reach, axis=1)]
+    if len(near) < 10:
+        return None
+    field_ = likelihood_field(near, lo, (n, n), resolution, sigma)
+    cells = max(1, int(round(linear_step / resolution)))
+    if cells > 1:  # grey dilation = max filter over a cells x cells window
+        field_ = cv2.dilate(field_, np.ones((cells, cells), np.uint8))
+    flat = field_.ravel()
+    offs = np.arange(-int(round(linear_window / resolution)), int(round(linear_window / resolution)) + 1, cells)
+    dthetas = np.arange(-angular_window, angular_window + 1e-12, angular_step)
+    # every rotation at once: (r, m) cell indices of the rotated points, then (r, k, k) mean scores
+    th = pose0[2] + dthetas
+    c, sn = np.cos(th)[:, None], np.sin(th)[:, None]
+    qx = c * src[None, :, 0] - sn * src[None, :, 1] + pose0[0]
+    qy = sn * src[None, :, 0] + c * src[None, :, 1] + pose0[1]
+    ix = np.floor((qx - lo[0]) / resolution).astype(np.int64)
+    iy = np.floor((qy - lo[1]) / resolution).astype(np.int64)
+    lin = (ix * n + iy)[:, :, None, None] + (offs[:, None] * n + offs[None, :])[None, None]  # (r, m, k, k)
+    raw = flat[np.clip(lin, 0, n * n - 1)].mean(axis=1, dtype=np.float64)  # (r, k, k)
+    score = raw
+    if prior_sigmas is not None:
+        txy = offs * resolution
+        prior_t = np.exp(-0.5 * (txy[:, None] ** 2 + txy[None, :] ** 2) / prior_sigmas[0] ** 2)
+        score = raw * prior_t[None] * np.exp(-0.5 * (dthetas / prior_sigmas[1]) ** 2)[:, None, None]
+    r, a, b = np.unravel_index(int(np.argmax(score)), score.shape)
+    best_raw = float(raw[r, a, b])
+    best = np.array([pose0[0] + offs[a] * resolution, pose0[1] + offs[b] * resolution, pose0[2] + dthetas[r]])
+    best[2] = (best[2] + np.pi) % (2 * np.pi) - np.pi
+    return CorrelativeResult(best, best_raw)

@@ -40,6 +40,7 @@ from semgraph.slam.pose_graph import PoseGraph
 from semgraph.slam.scan_matching import (
     PointMap,
     ScanMatch,
+    correlative_search,
     match_scan,
     scan_to_points,
     world_to_body_covariance,
@@ -90,12 +91,35 @@ class ScanSLAMConfig:
     loop_max_rms: float = 0.05
     loop_max_std: float = 0.1
     loop_iterations: int = 2
+    #: a closure may turn the current estimate by at most this (radians): ICP started within 0.1 rad
+    #: that ends far away has slid into a symmetric look-alike
+    loop_max_rotation: float = 0.5
     robust: str = "cauchy"
     #: kernel of the sequential scan-matching factors ("none": Gaussian)
-    scan_robust: str = "cauchy"
+    scan_robust: str = "none"
     #: reject a sequential match whose squared Mahalanobis distance from the odometry prediction
-    #: (odometry + match covariance) exceeds this (chi^2, 3 dof; None: no gate)
+    #: (odometry + match covariance) exceeds this (chi^2, 3 dof; None: no gate) -- unless the match
+    #: passes the loop-closure verification (``loop_min_inliers``, ``loop_max_rms``, ``loop_max_std``):
+    #: a match good enough to close a loop overrules the odometry (wheels slip; a configured motion
+    #: model's covariance does not know when)
     odometry_gate: float | None = 16.27  # chi^2 (3 dof) 99.9 % quantile
+    #: correlative search window around the odometry prediction before ICP (metres, radians; 0: ICP
+    #: from the prediction only)
+    search_linear: float = 0.5
+    search_angular: float = 0.5
+    #: a verified closure enters the graph only with a second verified closure found within this many
+    #: keyframes that agrees with it (:meth:`ScanSLAM._consistent`); 0: every verified closure enters
+    loop_pair_window: int = 8
+    #: ... found at least this far apart along the path (metres)
+    loop_pair_min_travel: float = 1.0
+    #: cycle tolerance of two agreeing closures: metres, metres per metre of the estimate legs, radians
+    loop_pair_tolerance: tuple[float, float, float] = (0.2, 0.05, 0.05)
+    #: a closure's sub-map match must agree with the match against its centre keyframe alone within
+    #: (metres, radians)
+    loop_centre_check: bool = True
+    loop_centre_tolerance: tuple[float, float] = (0.1, 0.03)
+    #: kernel of the odometry factors ("none": Gaussian)
+    odometry_robust: str = "cauchy"
 
 
 @dataclass
@@ -120,7 +144,8 @@ class Keyframe:
 
 @dataclass
 class LoopClosure:
-    """An accepted loop closure ``key_from -> key_to`` (``correction``: metres the match moved the estimate)."""
+    """An accepted loop closure ``key_from -> key_to`` (``correction`` / ``rotation``: metres / radians the
+    match moved the estimate)."""
 
     key_from: int
     key_to: int
@@ -128,6 +153,24 @@ class LoopClosure:
     inlier_fraction: float
     rms: float
     correction: float
+    rotation: float = 0.0
+
+
+@dataclass
+class _Candidate:
+    """A geometrically verified loop closure waiting for a consistent second one (see
+    ``ScanSLAMConfig.loop_pair_window``); ``keyframe_index``: keyframes when it was found."""
+
+    key_from: int
+    key_to: int
+    measurement: np.ndarray
+    covariance: np.ndarray
+    inlier_fraction: float
+    rms: float
+    correction: float
+    rotation: float
+    keyframe_index: int
+    travelled: float = 0.0
 
 
 @dataclass
@@ -164,6 +207,11 @@ class ScanSLAM:
         self.last_is_keyframe = False
         self._odometry_cov: np.ndarray | None = None
         self.n_gated = 0
+        self.match_log: list[tuple] = []
+        self._pending: list[_Candidate] = []
+        self.n_unconfirmed = 0
+        self.n_centre_rejected = 0
+        self.offered: list[_Candidate] = []  # every verified closure (accepted or not), for diagnosis
 
     # ------------------------------------------------------------------ inputs
     def add_odometry(self, delta, covariance=None) -> int:
@@ -174,7 +222,7 @@ class ScanSLAM:
             cov = np.diag(np.square(self.odometry_sigmas))
         prev = self.key
         self.key += 1
-        self.pose_graph.add_odometry(prev, self.key, delta, covariance=cov)
+        self.pose_graph.add_odometry(prev, self.key, delta, covariance=cov, robust=self.config.odometry_robust)
         self._odometry_cov = cov if self._odometry_cov is None or self.scan_keys and self.scan_keys[-1] == prev \
             else self._odometry_cov + cov  # since the last scan (first-order sum)
         self.poses[self.key] = compose(self.poses[prev], delta)
@@ -196,12 +244,19 @@ class ScanSLAM:
         closed = False
         if cfg.scan_matching and self._last_scan_key is not None and self.keyframes:
             local = self._local_map()
-            match = match_scan(pts, local, self.poses[key], inflation=cfg.match_inflation)
-            if match is not None and cfg.odometry_gate is not None and self._odometry_cov is not None:
+            start = self.poses[key]
+            if cfg.search_linear > 0 or cfg.search_angular > 0:
+                found = correlative_search(pts, local, start, linear_window=cfg.search_linear,
+                                           angular_window=cfg.search_angular)
+                if found is not None:
+                    start = found.pose
+            match = match_scan(pts, local, start, inflation=cfg.match_inflation)
+            if match is not None and self._odometry_cov is not None:
                 # Mahalanobis distance of the match from the odometry prediction (body frame of the prediction)
                 r = between(self.poses[key], match.pose)
                 m2 = float(r @ np.linalg.solve(self._odometry_cov + world_to_body_covariance(match.pose, match.covariance), r))
-                if m2 > cfg.odometry_gate:
+                self.match_log.append((self._last_scan_key, key, match.inlier_fraction, match.rms, m2, match.max_std()))
+                if cfg.odometry_gate is not None and m2 > cfg.odometry_gate and not self._verified(match):
                     self.n_gated += 1
                     match = None
             if match is not None and match.inlier_fraction >= cfg.min_inliers and np.all(np.isfinite(match.pose)):
@@ -209,6 +264,8 @@ class ScanSLAM:
                 z = between(self.poses[i], match.pose)
                 cov = world_to_body_covariance(match.pose, match.covariance)
                 self.pose_graph.add_scan_match(i, key, z, covariance=cov, robust=cfg.scan_robust)
+                if self.pose_graph.is_pending(key):  # linearise at the match, not at the odometry guess
+                    self.pose_graph.set_initial(key, compose(self.pose_graph.pose(i), z))
                 self.poses[key] = match.pose.copy()
                 self.n_scan_factors += 1
             else:
@@ -281,17 +338,72 @@ class ScanSLAM:
                     best = m
                 if best is not None and (self._verified(best) or best.inlier_fraction < 0.25):
                     break  # verified, or nothing of this sub-map in view
-            if best is None or not self._verified(best):
+            if best is None or not self._verified(best) or abs(_wrap(best.pose[2] - here[2])) > cfg.loop_max_rotation:
                 continue
             c = self.keyframes[idx].key
-            z = between(self.poses[c], best.pose)
-            cov = world_to_body_covariance(best.pose, best.covariance)
-            self.pose_graph.add_loop_closure(c, key, z, covariance=cov)
-            self.loop_closures.append(LoopClosure(c, key, z, best.inlier_fraction, best.rms,
-                                                  float(np.hypot(*(best.pose[:2] - here[:2])))))
-            self._keyframes_since_loop = -cfg.loop_cooldown  # the area is anchored: wait longer
-            return True
+            if cfg.loop_centre_check:
+                # the sub-map's keyframes sit at their estimates; if those disagree (a sequential match
+                # failed inside the sub-map) the measurement relative to its centre is off: the match
+                # against the centre keyframe alone must land where the sub-map match did
+                own = self._submap([self.keyframes[idx]])
+                centre = match_scan(pts, own, best.pose, inflation=cfg.match_inflation, max_distance=0.5)
+                if centre is None or centre.rms > cfg.loop_max_rms or centre.inlier_fraction < 0.5 * cfg.loop_min_inliers:
+                    continue
+                d = between(best.pose, centre.pose)
+                if np.hypot(d[0], d[1]) > cfg.loop_centre_tolerance[0] or abs(d[2]) > cfg.loop_centre_tolerance[1]:
+                    self.n_centre_rejected += 1
+                    continue
+            cand = _Candidate(c, key, between(self.poses[c], best.pose),
+                              world_to_body_covariance(best.pose, best.covariance), best.inlier_fraction, best.rms,
+                              float(np.hypot(*(best.pose[:2] - here[:2]))), _wrap(best.pose[2] - here[2]),
+                              len(self.keyframes), self._travelled)
+            return self._offer(cand)
         return False
+
+    def _offer(self, cand: _Candidate) -> bool:
+        """A verified closure: into the graph together with an earlier pending one it agrees with
+        (both), else pending (the next keyframe looks again); True when closures were added."""
+        cfg = self.config
+        self.offered.append(cand)
+        if cfg.loop_pair_window <= 0:
+            self._accept(cand)
+            return True
+        self._pending = [p for p in self._pending if cand.keyframe_index - p.keyframe_index <= cfg.loop_pair_window]
+        partner = next((p for p in reversed(self._pending) if self._consistent(p, cand)), None)
+        if partner is not None:
+            self._accept(partner)
+            self._accept(cand)
+            self._pending.clear()
+            return True
+        self.n_unconfirmed += 1
+        self._pending.append(cand)
+        self._keyframes_since_loop = cfg.loop_every - 1  # look again at the next keyframe
+        return False
+
+    def _accept(self, cand: _Candidate) -> None:
+        self.pose_graph.add_loop_closure(cand.key_from, cand.key_to, cand.measurement, covariance=cand.covariance)
+        self.loop_closures.append(LoopClosure(cand.key_from, cand.key_to, cand.measurement, cand.inlier_fraction,
+                                              cand.rms, cand.correction, cand.rotation))
+        self._keyframes_since_loop = -self.config.loop_cooldown  # the area is anchored: wait longer
+
+    def _consistent(self, a: _Candidate, b: _Candidate) -> bool:
+        """Two verified closures agree (and are two pieces of evidence: found ``loop_pair_min_travel``
+        apart along the path): the cycle ``a.key_from -(a)-> a.key_to -(estimate)-> b.key_to
+        -(b^-1)-> b.key_from -(estimate)-> a.key_from`` is the identity within ``loop_pair_tolerance``
+        (metres + metres per metre of the two estimate legs, radians)."""
+        cfg = self.config
+        if b.keyframe_index - a.keyframe_index > cfg.loop_pair_window:
+            return False
+        if abs(b.travelled - a.travelled) < cfg.loop_pair_min_travel:
+            return False  # the same view matched twice is one piece of evidence, not two
+        leg_new = between(self.poses[a.key_to], self.poses[b.key_to])
+        leg_old = between(self.poses[a.key_from], self.poses[b.key_from])
+        via_a = compose(a.measurement, leg_new)  # b.key_to in the frame of a.key_from, through a
+        via_b = compose(leg_old, b.measurement)  # ... through b
+        err = between(via_a, via_b)
+        tol_t, per_m, tol_r = cfg.loop_pair_tolerance
+        length = float(np.hypot(*leg_new[:2]) + np.hypot(*leg_old[:2]))
+        return bool(np.hypot(err[0], err[1]) <= tol_t + per_m * length and abs(err[2]) <= tol_r)
 
     @staticmethod
     def _starts(pose: np.ndarray) -> list[np.ndarray]:
@@ -335,6 +447,7 @@ class ScanSLAM:
     def summary(self) -> dict:
         sec = np.array(self.cpu_seconds) if self.cpu_seconds else np.zeros(1)
         return {"poses": self.key + 1, "odometry_factors": self.n_odometry, "scan_factors": self.n_scan_factors,
-                "loop_closures": len(self.loop_closures), "loop_attempts": self.n_loop_attempts, "gated_matches": self.n_gated,
+                "loop_closures": len(self.loop_closures), "loop_attempts": self.n_loop_attempts, "gated_matches": self.n_gated, "unconfirmed_closures": self.n_unconfirmed,
+                "centre_rejected_closures": self.n_centre_rejected,
                 "keyframes": len(self.keyframes), "scan_cpu_ms_p50": float(1e3 * np.percentile(sec, 50)),
                 "scan_cpu_ms_p99": float(1e3 * np.percentile(sec, 99)), "scan_cpu_ms_max": float(1e3 * sec.max())}

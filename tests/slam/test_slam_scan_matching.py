@@ -138,3 +138,114 @@ def test_compose_between_inverse():
         a, b = rng.normal(size=3), rng.normal(size=3)
         np.testing.assert_allclose(between(a, compose(a, b)), np.r_[b[:2], (b[2] + np.pi) % (2 * np.pi) - np.pi],
                                    atol=1e-12)
+
+
+def test_correlative_search_finds_a_large_start_error():
+    """A 0.35 m / 0.35 rad start error (a wheel slip while turning): the exhaustive search lands within
+    one lattice step of the analytic truth and ICP from there within millimetres."""
+    from semgraph.slam.scan_matching import correlative_search
+
+    seg = _room_segments()
+    truth = np.array([3.0, 2.0, 0.4])
+    target = _map_from(seg, [np.array([3.4, 2.2, 0.1]), np.array([4.5, 2.8, 0.6])])
+    pts = scan_to_points(cast(seg, truth), ANGLES, MAX_RANGE)
+    start = truth + np.array([0.35, -0.25, 0.35])
+    found = correlative_search(pts, target, start, linear_window=0.5, angular_window=0.5)
+    assert found is not None and 0.5 < found.score <= 1.0
+    # the lattice result is within one lattice step of the truth
+    assert np.hypot(*(found.pose[:2] - truth[:2])) <= 0.1 and abs(found.pose[2] - truth[2]) <= 0.025
+    m = match_scan(pts, target, found.pose)
+    assert np.hypot(*(m.pose[:2] - truth[:2])) < 0.01 and abs(m.pose[2] - truth[2]) < 0.003
+    # outside the window the search cannot reach the truth: it reports a lower score
+    outside = correlative_search(pts, target, truth + np.array([1.5, 1.5, 0.0]), linear_window=0.3, angular_window=0.1)
+    assert outside is not None and outside.score < found.score
+
+
+def test_correlative_search_without_overlap_or_points():
+    from semgraph.slam.scan_matching import correlative_search
+
+    target = _map_from(_room_segments(), [np.array([4.0, 2.2, 0.0])])
+    assert correlative_search(np.zeros((3, 2)), target, np.zeros(3)) is None
+    far = np.array([[80.0, 80.0]]) + np.random.default_rng(0).normal(0, 1, (40, 2))
+    assert correlative_search(far, target, np.array([70.0, 70.0, 0.0])) is None
+
+
+def test_heavy_tailed_odometry_slips_do_not_break_the_trajectory():
+    """Odometry that is right most of the time but slips 0.3-0.45 rad on a few steps (as the Intel
+    log's wheels do) while its covariance claims a few hundredths: the scan matches win (robust
+    odometry factors, correlative search) and the trajectory stays within centimetres."""
+    truth = _loop_tour()[:40]
+    rng = np.random.default_rng(5)
+    slips = {7: 0.4, 15: -0.3, 22: 0.45, 31: -0.35}
+    slam = ScanSLAM(ScanSLAMConfig(loop_closures=False))
+    seg = _room_segments()
+    for k in range(len(truth)):
+        if k:
+            d = between(truth[k - 1], truth[k])
+            noisy = d + np.array([rng.normal(0, 0.01), rng.normal(0, 0.01), slips.get(k, rng.normal(0, 0.01))])
+            slam.add_odometry(noisy, np.diag([1e-4, 1e-4, 1e-4]))
+        slam.add_scan(cast(seg, truth[k], noise=0.01, rng=rng), ANGLES, MAX_RANGE)
+    assert _ate(slam, truth) < 0.05
+    assert all(f.robust == "cauchy" for f in slam.pose_graph.factors if f.kind == "odometry")
+
+
+def _candidate(key_from, key_to, measurement, index, travelled=None):
+    from semgraph.slam.scan_slam import _Candidate
+
+    return _Candidate(key_from, key_to, np.asarray(measurement, dtype=float), np.eye(3) * 1e-4, 0.9, 0.01, 0.0, 0.0,
+                      index, 1.5 * index if travelled is None else travelled)
+
+
+def test_closure_pairs_must_close_a_consistent_cycle():
+    """Two closures agree when the cycle old -> new (closure a), new -> new' (estimate), new' -> old'
+    (closure b reversed), old' -> old (estimate) is the identity; checked against poses built here."""
+    slam = ScanSLAM()
+    rng = np.random.default_rng(2)
+    # keys 1, 2 (seen long ago) about a metre apart; 10, 11 (now) likewise
+    poses = {1: np.array([2.0, 1.0, 0.3]), 10: np.array([1.5, 1.8, -0.4])}
+    poses[2] = compose(poses[1], np.r_[rng.uniform(0.5, 1.0), rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3)])
+    poses[11] = compose(poses[10], np.r_[rng.uniform(0.5, 1.0), rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3)])
+    slam.poses.update(poses)
+    drift = np.array([0.8, -0.5, 0.2])  # the new keys' estimate is off by one rigid drift
+    truth = {10: compose(drift, poses[10]), 11: compose(drift, poses[11])}  # where 10, 11 really are
+    a = _candidate(1, 10, between(poses[1], truth[10]), 5)
+    b = _candidate(2, 11, between(poses[2], truth[11]), 7)
+    assert slam._consistent(a, b)
+    wrong = _candidate(2, 11, compose(between(poses[2], truth[11]), np.array([0.5, 0.0, 0.0])), 7)
+    assert not slam._consistent(a, wrong)
+    turned = _candidate(2, 11, compose(between(poses[2], truth[11]), np.array([0.0, 0.0, 0.2])), 7)
+    assert not slam._consistent(a, turned)
+    late = _candidate(2, 11, b.measurement, 5 + slam.config.loop_pair_window + 1)
+    assert not slam._consistent(a, late)
+    # two closures found a few centimetres apart are one piece of evidence
+    assert not slam._consistent(a, _candidate(2, 11, b.measurement, 7, travelled=a.travelled + 0.2))
+
+
+def test_an_isolated_false_closure_never_enters_the_graph():
+    """Verified closures enter only in agreeing pairs: a false one (a look-alike 2 m off), then two true
+    ones -- the graph gets exactly the two true ones; a lone true one stays pending."""
+    slam = ScanSLAM()
+    truth = {1: np.zeros(3), 2: np.array([0.5, 0.0, 0.0]), 3: np.array([1.0, 0, 0]),
+             10: np.array([0.0, 0.05, 0.0]), 11: np.array([0.5, 0.05, 0.0]), 12: np.array([1.0, 0.05, 0])}
+    for k in range(1, 13):
+        slam.add_odometry(np.array([0.1, 0.0, 0.0]))
+    slam.poses.update(truth)
+    false = _candidate(1, 10, np.array([2.0, 0.0, 0.0]), 1)
+    true1 = _candidate(2, 11, between(truth[2], truth[11]), 2)
+    true2 = _candidate(3, 12, between(truth[3], truth[12]), 3)
+    assert not slam._offer(false) and not slam._offer(true1)  # neither agrees with the other: both wait
+    assert slam.n_unconfirmed == 2
+    assert slam._offer(true2)
+    closures = [f.keys for f in slam.pose_graph.factors if f.kind == "loop_closure"]
+    assert sorted(closures) == [(2, 11), (3, 12)]
+    assert [(lc.key_from, lc.key_to) for lc in slam.loop_closures] == [(2, 11), (3, 12)]
+    lone = ScanSLAM()
+    for k in range(1, 13):
+        lone.add_odometry(np.array([0.1, 0.0, 0.0]))
+    lone.poses.update(truth)
+    assert not lone._offer(_candidate(2, 11, between(truth[2], truth[11]), 2)) and not lone.loop_closures
+    # ... unless pairing is switched off
+    single = ScanSLAM(ScanSLAMConfig(loop_pair_window=0))
+    for k in range(1, 13):
+        single.add_odometry(np.array([0.1, 0.0, 0.0]))
+    assert single._offer(_candidate(2, 11, between(truth[2], truth[11]), 2)) and len(single.loop_closures) == 1

@@ -3,25 +3,35 @@
 :class:`ScanSLAM` owns a :class:`~semgraph.slam.pose_graph.PoseGraph` whose keys are consecutive
 integers (key 0 = the start pose, the origin of the map frame).  Per input:
 
-* :meth:`ScanSLAM.add_odometry` -- a new key with an odometry ``BetweenFactorPose2`` (Gaussian);
-* :meth:`ScanSLAM.add_scan` -- the scan taken at the current key is registered (point-to-line ICP,
-  :mod:`~semgraph.slam.scan_matching`) against the **local map** (the points of the last
-  ``local_keyframes`` keyframes at their current estimates), starting from the odometry prediction;
-  a good match (consistent with the odometry prediction: squared Mahalanobis distance under
-  odometry + match covariance below ``odometry_gate``) enters the graph as a ``BetweenFactorPose2``
-  from the previous scan's key with the match covariance (body frame) and a Cauchy kernel
-  (``scan_robust``), so a wrong match that slipped through cannot outweigh the odometry.  A scan becomes a keyframe after ``keyframe_distance`` metres or
-  ``keyframe_angle`` radians of motion.
+* :meth:`ScanSLAM.add_odometry` -- a new key with an odometry ``BetweenFactorPose2`` with a Cauchy kernel
+  (``odometry_robust``): wheels slip, and a configured motion model's covariance does not know when (on
+  the Intel log the odometry increments are off by up to 0.5 rad while the model claims a few hundredths);
+* :meth:`ScanSLAM.add_scan` -- the scan taken at the current key is registered against the **local
+  map** (the points of the last ``local_keyframes`` keyframes at their current estimates): an exhaustive
+  correlative search (:func:`~semgraph.slam.scan_matching.correlative_search`, ``search_linear`` metres x
+  ``search_angular`` radians around the odometry prediction) and point-to-line ICP
+  (:mod:`~semgraph.slam.scan_matching`) from its best pose.  The match enters the graph as a Gaussian
+  ``BetweenFactorPose2`` from the previous scan's key with the match covariance (body frame), and the new
+  pose is linearised at the match; a match that disagrees with the odometry prediction (squared
+  Mahalanobis distance under odometry + match covariance above ``odometry_gate``) is dropped unless it
+  passes the loop-closure verification below (a match good enough to close a loop overrules the
+  odometry).  A scan becomes a keyframe after ``keyframe_distance`` metres or ``keyframe_angle`` radians.
 * **Loop closures** (keyframes only, every ``loop_every``-th): older keyframes (outside the local
   window and more than ``loop_min_travel`` metres of travel ago) within ``loop_radius`` metres of the
-  current estimate are candidates, nearest first (after an accepted closure the next attempt waits
-  ``loop_cooldown`` more keyframes); the scan is registered against the candidate's
+  current estimate are candidates, nearest first; the scan is registered against the candidate's
   sub-map (keyframes ``c - loop_submap .. c + loop_submap``) from the current estimate and from a few
-  perturbed starts; the match is accepted when it is *geometrically verified*: inlier fraction
-  ``>= loop_min_inliers``, RMS residual ``<= loop_max_rms`` metres and well constrained in every
-  direction (largest translational std ``<= loop_max_std`` metres).  Accepted closures are robust
-  factors (``robust``, Cauchy by default) and iSAM2 relinearises with ``loop_iterations`` extra
-  updates.
+  perturbed starts.  A match is *geometrically verified* when its inlier fraction is
+  ``>= loop_min_inliers``, its RMS residual ``<= loop_max_rms`` metres, it is well constrained in every
+  direction (largest translational std ``<= loop_max_std`` metres), it turns the estimate by at most
+  ``loop_max_rotation`` and (``loop_centre_check``) the match against the centre keyframe alone lands
+  within ``loop_centre_tolerance`` of the sub-map match (a sequential failure inside the sub-map puts
+  its keyframes at inconsistent poses).  Geometry alone cannot tell a look-alike place: a verified
+  closure waits (``loop_pair_window`` keyframes) for a **second verified closure found at least
+  ``loop_pair_min_travel`` metres further on that agrees with it** (the cycle through both closures and
+  the two estimate legs is the identity within ``loop_pair_tolerance``, :meth:`ScanSLAM._consistent`);
+  only agreeing pairs enter the graph, as robust factors (``robust``, Cauchy by default), and iSAM2
+  relinearises with ``loop_iterations`` extra updates; after that the next attempt waits
+  ``loop_cooldown`` keyframes.
 
 After every scan iSAM2 updates; :attr:`ScanSLAM.poses` (``{key: (x, y, theta)}``, metres / radians)
 is refreshed **in place**, so anything holding that dict (places anchored to keys) reads the optimised

@@ -255,3 +255,32 @@ def test_cold_map_server_yaml(data_path, tmp_path):
     np.testing.assert_array_equal(back.occupied_mask(), grid.occupied_mask())
     np.testing.assert_array_equal(back.free_mask(), grid.free_mask())
     assert back.origin == grid.origin and back.resolution == grid.resolution
+
+
+@pytest.mark.slow
+def test_scan_slam_on_the_freiburg_101_log_finds_true_closures_only(data_path):
+    """The SLAM front end alone on Freiburg 101's laser + odometry (the corrected poses only score it):
+    it closes loops by itself, every accepted closure agrees with the corrected relative pose, and the
+    trajectory is within 0.15 m RMS of the corrected one (measured 0.054 m, 22 closures; before the
+    correlative search / closure pairs: 0.300 m)."""
+    from semgraph.robot_logs import read_log
+    from semgraph.slam.alignment import align_2d
+    from semgraph.slam.scan_slam import ScanSLAM, between
+
+    log = read_log(data_path("carmen", "freiburg-101-corrected.log.gz"))
+    slam = ScanSLAM()
+    for m in log.messages:
+        if m.kind == "odometry":
+            slam.add_odometry(np.array([m.dx, m.dy, m.dtheta]), np.asarray(m.covariance))
+        else:
+            slam.add_scan(np.asarray(m.ranges), np.asarray(m.angles), m.max_range, m.min_range)
+    slam.pose_graph.update(compute_error=False)
+    slam.refresh()
+    est = np.array([slam.poses[k] for k in range(log.n_scans)])
+    ref = log.reference_poses
+    err = np.hypot(*(align_2d(est, ref, "lsq")[:, :2] - ref[:, :2]).T)
+    assert np.sqrt(np.mean(err**2)) < 0.15
+    assert len(slam.loop_closures) >= 10
+    for lc in slam.loop_closures:
+        d = between(ref[lc.key_from], ref[lc.key_to]) - lc.measurement
+        assert np.hypot(d[0], d[1]) < 0.2, (lc.key_from, lc.key_to, d)

@@ -227,7 +227,7 @@ def test_an_isolated_false_closure_never_enters_the_graph():
     slam = ScanSLAM()
     truth = {1: np.zeros(3), 2: np.array([0.5, 0.0, 0.0]), 3: np.array([1.0, 0, 0]),
              10: np.array([0.0, 0.05, 0.0]), 11: np.array([0.5, 0.05, 0.0]), 12: np.array([1.0, 0.05, 0])}
-    for k in range(1, 13):
+    for _k in range(1, 13):
         slam.add_odometry(np.array([0.1, 0.0, 0.0]))
     slam.poses.update(truth)
     false = _candidate(1, 10, np.array([2.0, 0.0, 0.0]), 1)
@@ -240,12 +240,12 @@ def test_an_isolated_false_closure_never_enters_the_graph():
     assert sorted(closures) == [(2, 11), (3, 12)]
     assert [(lc.key_from, lc.key_to) for lc in slam.loop_closures] == [(2, 11), (3, 12)]
     lone = ScanSLAM()
-    for k in range(1, 13):
+    for _k in range(1, 13):
         lone.add_odometry(np.array([0.1, 0.0, 0.0]))
     lone.poses.update(truth)
     assert not lone._offer(_candidate(2, 11, between(truth[2], truth[11]), 2)) and not lone.loop_closures
     # ... unless pairing is switched off
     single = ScanSLAM(ScanSLAMConfig(loop_pair_window=0))
-    for k in range(1, 13):
+    for _k in range(1, 13):
         single.add_odometry(np.array([0.1, 0.0, 0.0]))
     assert single._offer(_candidate(2, 11, between(truth[2], truth[11]), 2)) and len(single.loop_closures) == 1

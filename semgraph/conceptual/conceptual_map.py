@@ -54,9 +54,9 @@ from semgraph.chaingraph import (
 )
 from semgraph.chaingraph.bp_results import FlatMarginals
 from semgraph.chaingraph.compiled import edges_form_forest
+from semgraph.chaingraph.distribution import Distribution, QueryError, did_you_mean
 from semgraph.chaingraph.live_chain_graph import LiveChainGraph
 from semgraph.conceptual import mapfile
-from semgraph.conceptual.distribution import Distribution, QueryError, did_you_mean
 from semgraph.conceptual.history import BeliefHistory, HistoryEvent  # noqa: F401 - HistoryEvent re-exported (mapfile, users)
 from semgraph.conceptual.observation_models import (
     DEFAULT_MAX_COUNT,
@@ -588,7 +588,7 @@ class ConceptualMap:
             vec = np.full(len(values), 0.1 / max(1, len(values) - 1))
             vec[i] = 0.9
         else:
-            vec = np.asarray(distribution, dtype=float).reshape(-1)
+            vec = np.array(distribution, dtype=float).reshape(-1)  # a copy: the map's own, read-only below
             if vec.shape[0] != len(values):
                 raise QueryError(f"property {prop!r} has {len(values)} values {values}, got {vec.shape[0]} numbers")
         if not np.all(np.isfinite(vec)) or np.any(vec < 0) or not vec.sum() > 0:
@@ -596,7 +596,9 @@ class ConceptualMap:
         total = vec.sum()
         # already normalised (e.g. read back from a saved map): keep the numbers as given so that a
         # save -> load -> save round trip is bit-identical (re-dividing drifts the last digits)
-        return vec if abs(total - 1.0) <= 1e-12 else vec / total
+        out = vec if abs(total - 1.0) <= 1e-12 else vec / total
+        out.setflags(write=False)  # stored observations never change in place (the map file caches their text)
+        return out
 
     def observe_objects(self, room: str, obj: str, detected: int) -> None:
         """The room was searched for ``obj`` and ``detected`` distinct instances were found
@@ -767,7 +769,7 @@ class ConceptualMap:
         flat = np.concatenate(parts) if parts else np.zeros(0)
         marginals = FlatMarginals(flat, offset, {n: i for i, n in enumerate(names)})
         return InferenceResult(marginals, iterations=0, residual=0.0, converged=True, method="exact",
-                               seconds=time.perf_counter() - t0,
+                               seconds=time.perf_counter() - t0, states=self.graph.variables_by_name,
                                details={"bp": {"iterations": bp.iterations, "converged": bp.converged,
                                                "residual": bp.residual, "method": bp.method},
                                         "why": "loopy room graph with a small junction tree: exact on the room "
@@ -1207,10 +1209,12 @@ class _ConditionedMap(ConceptualMap):
      what_if, given) = (_read_only,) * 22
 
 
-def map_from_dict(data: dict, *, path=None, ontology=None) -> ConceptualMap:
+def map_from_dict(data: dict, *, path=None, ontology=None, bp_options=None) -> ConceptualMap:
     """A :class:`ConceptualMap` from the JSON data of a map file (errors name the key); see
-    :mod:`semgraph.conceptual.mapfile`."""
-    return mapfile.build_map(data, ConceptualMap, path=path, ontology=ontology)
+    :mod:`semgraph.conceptual.mapfile`. ``ontology`` overrides the file's; ``bp_options`` as for
+    :class:`ConceptualMap`. This is the one way a map is rebuilt from its content (loading, and the
+    evaluation's ablations, which filter :meth:`ConceptualMap.to_dict` first)."""
+    return mapfile.build_map(data, ConceptualMap, path=path, ontology=ontology, bp_options=bp_options)
 
 
 def load_map(path, *, ontology=None) -> ConceptualMap:

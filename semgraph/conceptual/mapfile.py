@@ -32,6 +32,7 @@ The full specification is docs/semantic_map_format.md.
 from __future__ import annotations
 
 import dataclasses
+import gc
 import json
 from pathlib import Path
 from typing import Any
@@ -53,18 +54,18 @@ def _err(path, key: str, msg: str) -> MapFormatError:
     return MapFormatError(f"{where}{key}: {msg}")
 
 
-def map_to_dict(cmap, *, beliefs: bool = True, history: bool = True) -> dict:
+def map_to_dict(cmap, *, beliefs: bool = True, history: bool = True, places: bool = True) -> dict:
+    """The map as the JSON data of its file (``places=False``: without the ``places`` key)."""
     onto = cmap.ontology
     source = onto.provenance.get("source_file") if isinstance(onto.provenance, dict) else None
     data: dict[str, Any] = {
         "format": FORMAT,
         "version": VERSION,
         "ontology": getattr(cmap, "ontology_ref", None) or source or onto.name,
-        "settings": {"max_count": cmap.max_count, "change_threshold": cmap.change_threshold,
-                     "placeholder_space_scale": cmap.placeholder_space_scale},
+        "settings": _settings_entry(cmap),
         "rooms": [_room_entry(r, cmap) for r in cmap.rooms.values()],
         "connections": sorted(sorted(c) for c in cmap.connections),
-        "places": [_place_entry(cmap, p) for p in cmap.places.values()],
+        **({"places": [_place_entry(cmap, p) for p in cmap.places.values()]} if places else {}),
         "objects": [{"room": o.room, "class": o.object, "detected": o.detected}
                     for o in cmap.object_observations.values()],
         "assertions": [],
@@ -100,6 +101,18 @@ def map_to_dict(cmap, *, beliefs: bool = True, history: bool = True) -> dict:
         h = cmap.history
         data["history"] = [_history_entry(h, i) for i in range(len(h))]
     return data
+
+
+def _settings_entry(cmap) -> dict:
+    """Model settings; ``category_prior`` and ``object_classes`` only when they differ from the defaults
+    (the ontology's prior, every object class of the ontology), so default maps stay as before."""
+    settings: dict[str, Any] = {"max_count": cmap.max_count, "change_threshold": cmap.change_threshold,
+                                "placeholder_space_scale": cmap.placeholder_space_scale}
+    if getattr(cmap, "category_prior", "ontology") != "ontology":
+        settings["category_prior"] = cmap.category_prior
+    if list(cmap.objects) != list(cmap.ontology.object_names):
+        settings["object_classes"] = list(cmap.objects)
+    return settings
 
 
 def _history_entry(history, i: int) -> dict:
@@ -161,13 +174,147 @@ def dumps_map(data: dict) -> str:
 def save_map(cmap, path, *, beliefs: bool = True, history: bool = True) -> None:
     """Write the map to a JSON file (versioned; see the module docstring).
 
+    The text is the JSON of :func:`map_to_dict` (one line per list entry, per room of
+    ``beliefs.rooms`` and per history event), written without building the large sections as
+    Python objects: a place's line and a history event's line are formatted once and reused by later
+    saves while the place's observations are unchanged (events never change), so saving again costs
+    time in what changed since; the posterior ``beliefs`` (recomputed on load) are formatted from
+    the belief arrays with 10 significant digits (BP's tolerance is 1e-9). Observations and history
+    keep every digit (shortest round-trip repr).
+
     The write is atomic (:func:`semgraph.atomicio.atomic_write_text`: temporary file in the same
     folder, fsync, rename): a crash, a kill or a full disk during the save leaves the previous file
     intact and loadable.
     """
     from semgraph.atomicio import atomic_write_text
 
-    atomic_write_text(path, dumps_map(map_to_dict(cmap, beliefs=beliefs, history=history)))
+    paused = gc.isenabled()
+    gc.disable()  # the text is built from ~10^6 short-lived objects: no collector passes over the map meanwhile
+    try:
+        text = dumps_map_fast(cmap, beliefs=beliefs, history=history)
+    finally:
+        if paused:
+            gc.enable()
+    atomic_write_text(path, text)
+
+
+def dumps_map_fast(cmap, *, beliefs: bool = True, history: bool = True) -> str:
+    """The text :func:`save_map` writes: ``json.loads`` of it equals :func:`map_to_dict` (up to the
+    10-digit rounding of ``beliefs``), see :func:`save_map`."""
+    data = map_to_dict(cmap, beliefs=False, history=False, places=False)
+    keys = list(data)
+    out = ["{"]
+    body: list[tuple[str, list[str] | None, str | None]] = []  # (key, lines of a list/object, or one value)
+    for key in keys:
+        if key == "objects":
+            body.append(("places", _place_lines(cmap), None) if cmap.places else ("places", None, "[]"))
+        value = data[key]
+        if isinstance(value, list) and value:
+            body.append((key, list(map(_ENC.encode, value)), None))
+        else:
+            body.append((key, None, _ENC.encode(value)))
+    if beliefs and cmap.rooms:
+        body.append(("beliefs", _belief_lines(cmap), "{"))
+    if history:
+        lines = _history_lines(cmap.history)
+        body.append(("history", lines, None) if lines else ("history", None, "[]"))
+    for n, (key, lines, one) in enumerate(body):
+        end = "," if n < len(body) - 1 else ""
+        head = json.dumps(key) + ": "
+        if lines is None:
+            out.append(head + one + end)
+        elif one == "{":  # an object whose lines are given whole (beliefs)
+            out.append(head + "{")
+            out.extend(lines)
+            out.append("}" + end)
+        else:
+            out.append(head + "[")
+            out.extend(" " + line + "," for line in lines[:-1])
+            out.append(" " + lines[-1])
+            out.append("]" + end)
+    out.append("}")
+    return "\n".join(out) + "\n"
+
+
+#: one encoder for the many short entries of a save (json.dumps with options builds one per call)
+_ENC = json.JSONEncoder(allow_nan=False)
+
+
+def _place_lines(cmap) -> list[str]:
+    """JSON of every place entry (:func:`_place_entry`), each reused from the last save while the
+    place's position and observation arrays are the same objects (observations are read-only; the
+    cache keeps the arrays, so their ids are not reused)."""
+    cache = cmap.__dict__.setdefault("_place_json", {})
+    lines = []
+    for p in cmap.places.values():
+        props = p.properties
+        key = (p.position, tuple(props), tuple(map(id, props.values())))
+        hit = cache.get(p.id)
+        if hit is None or hit[0] != key:
+            hit = (key, _ENC.encode(_place_entry(cmap, p)), tuple(props.values()))
+            cache[p.id] = hit
+        lines.append(hit[1])
+    if len(cache) > 2 * len(cmap.places) + 64:  # forget removed places
+        for k in [k for k in cache if k not in cmap.places]:
+            del cache[k]
+    return lines
+
+
+def _history_lines(h) -> list[str]:
+    """JSON of every history event (:func:`_history_entry`), formatted once per event."""
+    cache = h._json_lines
+    if len(cache) > len(h):
+        cache.clear()
+    for i in range(len(cache), len(h)):
+        cache.append(_ENC.encode(_history_entry(h, i)))
+    return cache
+
+
+def _template(parts: list[tuple[str, list[str]]]) -> str:
+    """A ``%``-template of nested JSON objects ``{"a": {"x": %.10g, ...}, ...}`` (``parts``: key and
+    its value names; an empty name list means one number)."""
+    def esc(x: str) -> str:
+        return json.dumps(x).replace("%", "%%")
+
+    items = []
+    for key, names in parts:
+        if names:
+            items.append(esc(key) + ": {" + ", ".join(esc(n) + ": %.10g" for n in names) + "}")
+        else:
+            items.append(esc(key) + ": %.10g")
+    return ", ".join(items)
+
+
+def _belief_lines(cmap) -> list[str]:
+    """Lines of the ``beliefs`` object (see the format documentation): one per room of ``rooms`` and
+    ``expected_counts``, formatted from the belief arrays (10 significant digits)."""
+    cmap.infer()
+    rooms = list(cmap.rooms)
+    arrays = cmap._belief_arrays(rooms, expected=True)
+    props, objs = list(cmap.properties), list(cmap.objects)
+    M = np.concatenate([arrays["category"]] + [arrays["p:" + k] for k in props]
+                       + [arrays["o:" + o][:, None] for o in objs], axis=1)
+    E = np.stack([arrays["e:" + o] for o in objs], axis=1) if objs else np.zeros((len(rooms), 0))
+    if not (np.isfinite(M).all() and np.isfinite(E).all()):
+        raise ValueError("the map's beliefs are not finite numbers; cannot write them")
+    t_room = ("{" + _template([("category", list(cmap.categories))]) + ', "properties": {'
+              + _template([(k, list(cmap._prop_values[k])) for k in props]) + '}, "objects": {'
+              + _template([(o, []) for o in objs]) + "}}")
+    t_exp = "{" + _template([(o, []) for o in objs]) + "}"
+    keys = [json.dumps(r).replace("%", "%%") for r in rooms]
+    rows_m, rows_e = M.tolist(), E.tolist()
+    lines = [' "rooms": {']
+    lines.extend(("  " + keys[i] + ": " + t_room) % tuple(rows_m[i]) + ("," if i < len(rooms) - 1 else "")
+                 for i in range(len(rooms)))
+    lines.append(" },")
+    lines.append(' "expected_counts": {')
+    lines.extend(("  " + keys[i] + ": " + t_exp) % tuple(rows_e[i]) + ("," if i < len(rooms) - 1 else "")
+                 for i in range(len(rooms)))
+    lines.append(" },")
+    ph = {h: {"p_room": cmap.placeholder_room_probability(h), "leads_to": cmap.placeholder_categories(h)}
+          for h in cmap.placeholders}
+    lines.append(' "placeholders": ' + json.dumps(ph, allow_nan=False))
+    return lines
 
 
 def _as_list(value, path, key) -> list:
@@ -191,10 +338,11 @@ def _as_obj(value, path, key, required: tuple[str, ...] = (), allowed: tuple[str
     return value
 
 
-def build_map(data: dict, cls, *, path=None, ontology=None):
+def build_map(data: dict, cls, *, path=None, ontology=None, bp_options=None):
     """Build a map of class ``cls`` (:class:`~semgraph.conceptual.ConceptualMap`; passed in, so that this
     module does not import the class that imports it) from the JSON data (errors name the key).  Users
-    call :func:`semgraph.conceptual.map_from_dict`."""
+    call :func:`semgraph.conceptual.map_from_dict`.  ``ontology`` replaces the file's ontology (same
+    categories, e.g. other tables); ``bp_options`` are the new map's BP options (not stored in files)."""
 
     data = _as_obj(data, path, "<top>", required=("rooms",),
                    allowed=("format", "version", "ontology", "settings", "rooms", "connections", "places",
@@ -207,8 +355,20 @@ def build_map(data: dict, cls, *, path=None, ontology=None):
         raise _err(path, "version", f"expected a positive integer, got {version!r}")
     if version > VERSION:
         raise _err(path, "version", f"file version {version} is newer than this semgraph ({VERSION})")
-    settings = _as_obj(data.get("settings", {}), path, "settings",
-                       allowed=("max_count", "change_threshold", "placeholder_space_scale"))
+    settings = dict(_as_obj(data.get("settings", {}), path, "settings",
+                            allowed=("max_count", "change_threshold", "placeholder_space_scale", "category_prior",
+                                     "object_classes")))
+    model_options: dict[str, Any] = {}
+    if "category_prior" in settings:
+        prior = settings.pop("category_prior")
+        if prior not in ("ontology", "uniform"):
+            raise _err(path, "settings.category_prior", f"expected 'ontology' or 'uniform', got {prior!r}")
+        model_options["category_prior"] = prior
+    if "object_classes" in settings:
+        classes = settings.pop("object_classes")
+        if not isinstance(classes, list) or not all(isinstance(c, str) for c in classes):
+            raise _err(path, "settings.object_classes", f"expected a list of object class names, got {classes!r}")
+        model_options["objects"] = classes
     for k, v in settings.items():
         if isinstance(v, bool) or not isinstance(v, (int, float)) or (k == "max_count" and not isinstance(v, int)):
             raise _err(path, f"settings.{k}", f"expected a number, got {v!r}")
@@ -224,10 +384,11 @@ def build_map(data: dict, cls, *, path=None, ontology=None):
         candidate = Path(path).parent / onto_ref
         onto_ref = str(candidate) if candidate.exists() else onto_ref
     try:
-        cmap = cls(onto_ref, change_threshold=0.0, **{k: v for k, v in settings.items()
-                                                                   if k != "change_threshold"})
+        cmap = cls(onto_ref, change_threshold=0.0, bp_options=bp_options,
+                   **{k: v for k, v in settings.items() if k != "change_threshold"}, **model_options)
     except (ValueError, KeyError, OSError) as exc:
-        raise _err(path, "ontology", str(exc)) from exc
+        key = "settings.object_classes" if "objects" in model_options and "object" in str(exc) else "ontology"
+        raise _err(path, key, str(exc)) from exc
     cmap.ontology_ref = data.get("ontology", "office") if ontology is None else None
     try:
         place_entries = _as_list(data.get("places"), path, "places")

@@ -1,5 +1,8 @@
 """The semantic-map JSON file: read, write, and export to a Spark-DSG (Hydra) scene graph.
 
+(Length: one module for the one file format on purpose -- the reader's key-by-key checks, the writer's
+fast paths for large maps and the Spark-DSG export share the format's layout and helpers.)
+
 Format (``"format": "semgraph-map"``, ``"version": 2``; version 1 files are read too); every section but ``rooms`` is optional, so
 a problem can be written by hand::
 

@@ -94,8 +94,9 @@ def test_gap_filling_removes_isolated_max_range_beams_from_the_area():
 
 
 def test_protocol_size_table_is_recounted_with_the_learned_classes():
-    from semgraph.evaluation.protocol.models import _with_size_table
+    from semgraph.evaluation.protocol.models import _with_geometry_tables
     from semgraph.ontology import load_ontology
+    from semgraph.ontology.geometry_classes import PAPER_CLASSES, SIZE_NAMES, GeometryClasses
     from semgraph.ontology.learning import AnnotatedMap, AnnotatedRoom
 
     def box(w, h):
@@ -105,10 +106,11 @@ def test_protocol_size_table_is_recounted_with_the_learned_classes():
              "1-1PO-2": AnnotatedRoom("1-1PO-2", "1PO", box(2.5, 5.1)), "1-KT-1": AnnotatedRoom("1-KT-1", "KT", box(5, 6)),
              "1-PT-1": AnnotatedRoom("1-PT-1", "PT", box(4, 4))}
     sc = SizeClasses((9.0, 22.0))
-    onto = _with_size_table(load_ontology("office"), [AnnotatedMap("m", rooms)], sc)
+    classes = {"shape": PAPER_CLASSES["shape"], "size": GeometryClasses("size", "area", sc.thresholds, SIZE_NAMES)}
+    onto = _with_geometry_tables(load_ontology("office"), [AnnotatedMap("m", rooms)], classes)
     vals = onto.property_values("size")
     row = onto.property_table("size")[onto.category_index("single_office")]
     # two single offices of 12 / 12.75 m²: both medium, (2 + 1) / (2 + 3)
     assert row[vals.index("medium")] == pytest.approx(3 / 5, abs=1e-5)
     assert onto.property_table("size")[onto.category_index("kitchen")][vals.index("large")] == pytest.approx(2 / 4, abs=1e-5)
-    assert "9.0 m²" in onto.properties["size"].description
+    assert "9 m²" in onto.properties["size"].description

@@ -31,11 +31,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from semgraph.ontology.learning import cold_category
 from semgraph.properties.room_geometry import (
     ELONGATED_MAX,
     MEDIUM_MAX,
     SMALL_MAX,
     SQUARE_MIN,
+    RoomGeometry,
     RoomGeometryError,
     fit_room_rectangle,
 )
@@ -79,8 +81,7 @@ class GeometryClasses:
 
     def value(self, polygon) -> float:
         """The feature of an ``(N, 2)`` outline in metres (raises ``RoomGeometryError`` if degenerate)."""
-        g = fit_room_rectangle(polygon)
-        return {"ratio": min(1.0, g.short / g.long), "long_edge": g.long, "area": g.area}[self.feature]
+        return _feature(fit_room_rectangle(polygon), self.feature)
 
     def label_value(self, v: float) -> str:
         t1, t2 = self.thresholds
@@ -131,10 +132,9 @@ def candidate_classes(prop: str) -> list[GeometryClasses]:
     return out
 
 
-def _room_rows(maps, category_map: Mapping[str, str | None], categories: Sequence[str]):
-    """Per map, ``(category index, outline)`` of its categorised rooms with a usable outline."""
-    from semgraph.ontology.learning import cold_category
-
+def _room_rows(maps, category_map: Mapping[str, str | None] | None, categories: Sequence[str]):
+    """Per map, ``(category index, fitted rectangle)`` of its categorised rooms with a usable outline
+    (rectangles fitted once; every candidate discretisation reads its feature from them)."""
     rows = []
     for m in maps:
         r_m = []
@@ -143,18 +143,21 @@ def _room_rows(maps, category_map: Mapping[str, str | None], categories: Sequenc
             if cat is None or cat not in categories or r.polygon is None or len(r.polygon) < 3:
                 continue
             try:
-                fit_room_rectangle(r.polygon)
+                r_m.append((list(categories).index(cat), fit_room_rectangle(r.polygon)))
             except RoomGeometryError:
                 continue
-            r_m.append((list(categories).index(cat), r.polygon))
         rows.append(r_m)
     return rows
 
 
+def _feature(g: RoomGeometry, feature: str) -> float:
+    return {"ratio": min(1.0, g.short / g.long), "long_edge": g.long, "area": g.area}[feature]
+
+
 def _counts(rows, classes: GeometryClasses, n_cat: int) -> np.ndarray:
     N = np.zeros((n_cat, 3))
-    for c, poly in rows:
-        N[c, classes.names.index(classes.label(poly))] += 1
+    for c, g in rows:
+        N[c, classes.names.index(classes.label_value(_feature(g, classes.feature)))] += 1
     return N
 
 
@@ -164,15 +167,9 @@ def class_table(counts: np.ndarray, alpha: float = 1.0) -> np.ndarray:
     return (N + alpha) / (N.sum(axis=1, keepdims=True) + alpha * N.shape[1])
 
 
-def heldout_score(maps, classes: GeometryClasses, category_map, categories: Sequence[str], *,
-                  alpha: float = 1.0) -> float:
-    """Mean over the rooms of every held-out map (leave one map out) of log P(category | class), with
-    P(class | category) (:func:`class_table`) and the category frequencies (``+ alpha``) of the other
-    maps.  ``nan`` with fewer than two maps."""
-    rows = _room_rows(maps, category_map, categories)
+def _heldout(rows, classes: GeometryClasses, n_cat: int, alpha: float) -> float:
     if len(rows) < 2:
         return float("nan")
-    n_cat = len(categories)
     per_map = [_counts(r, classes, n_cat) for r in rows]
     total, n = 0.0, 0
     for k, held in enumerate(rows):
@@ -183,10 +180,17 @@ def heldout_score(maps, classes: GeometryClasses, category_map, categories: Sequ
         prior = (train.sum(axis=1) + alpha) / (train.sum() + alpha * n_cat)
         joint = np.log(table) + np.log(prior)[:, None]                   # (n_cat, 3)
         post = joint - np.logaddexp.reduce(joint, axis=0, keepdims=True)  # log P(category | class)
-        for c, poly in held:
-            total += float(post[c, classes.names.index(classes.label(poly))])
-            n += 1
+        total += float(np.sum(per_map[k] * post))
+        n += len(held)
     return total / n if n else float("nan")
+
+
+def heldout_score(maps, classes: GeometryClasses, category_map, categories: Sequence[str], *,
+                  alpha: float = 1.0) -> float:
+    """Mean over the rooms of every held-out map (leave one map out) of log P(category | class), with
+    P(class | category) (:func:`class_table`) and the category frequencies (``+ alpha``) of the other
+    maps.  ``nan`` with fewer than two maps."""
+    return _heldout(_room_rows(maps, category_map, categories), classes, len(categories), alpha)
 
 
 def select_geometry_classes(maps, prop: str, category_map, categories: Sequence[str], *, alpha: float = 1.0,
@@ -196,20 +200,22 @@ def select_geometry_classes(maps, prop: str, category_map, categories: Sequence[
     annotated ``maps`` (leave one map out); ties keep the earlier candidate (the paper's rule first).
     Returns ``(classes, {candidate name: score})``; with fewer than two maps, the paper's rule."""
     cands = list(candidates) if candidates is not None else candidate_classes(prop)
-    scores = {c.name: heldout_score(maps, c, category_map, categories, alpha=alpha) for c in cands}
+    rows = _room_rows(maps, category_map, categories)
+    n_cat = len(categories)
+    scores = {c.name: _heldout(rows, c, n_cat, alpha) for c in cands}
     valid = [c for c in cands if np.isfinite(scores[c.name])]
     if not valid:
         return PAPER_CLASSES[prop], scores
     top = max(scores[c.name] for c in valid)
     tied = [c for c in valid if scores[c.name] >= top - 1e-9]
-    if PAPER_CLASSES[prop] in tied or tied[0].name == PAPER_CLASSES[prop].name:
+    if PAPER_CLASSES[prop] in tied:
         return PAPER_CLASSES[prop], scores
     # a plateau of equally good boundaries (the rooms fall in the same classes): take its middle,
     # as far from the training rooms on either side as the grid allows
     same = [c for c in tied if c.feature == tied[0].feature]
     t = (float(np.mean([c.thresholds[0] for c in same])), float(np.mean([c.thresholds[1] for c in same])))
     mid = GeometryClasses(prop, same[0].feature, (round(t[0], 4), round(t[1], 4)), same[0].names)
-    if abs(heldout_score(maps, mid, category_map, categories, alpha=alpha) - top) > 1e-9:
+    if abs(_heldout(rows, mid, n_cat, alpha) - top) > 1e-9:
         mid = same[0]
     best = GeometryClasses(prop, mid.feature, mid.thresholds, mid.names,
                            f"chosen by leave-one-map-out held-out log P(category | {prop}) over "
@@ -220,6 +226,6 @@ def select_geometry_classes(maps, prop: str, category_map, categories: Sequence[
 def geometry_table(maps, classes: GeometryClasses, category_map, categories: Sequence[str], *,
                    alpha: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """``(P(class | category) (n_categories, 3), counts)`` over all ``maps`` with ``classes``."""
-    rows = [r for m in _room_rows(maps, category_map, categories) for r in m]
-    N = _counts(rows, classes, len(categories))
+    N = sum((_counts(r, classes, len(categories)) for r in _room_rows(maps, category_map, categories)),
+            np.zeros((len(categories), 3)))
     return class_table(N, alpha), N

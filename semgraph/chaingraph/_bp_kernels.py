@@ -433,3 +433,276 @@ def verify(
                 if change[i] > worst:
                     worst = change[i]
     return out, worst, zero_edge
+
+
+#: The linear-domain flooding kernel (:func:`parallel_linear`) gives up -- and the caller goes on in
+#: the log domain -- when a belief entry is positive but below ``TINY`` times its maximum, or a
+#: product of a table entry and inputs could be positive but below ``BOUND`` (smallest positive
+#: table entry times the smallest positive entry of each input): then doubles could lose precision
+#: or underflow to a false zero.
+BOUND = 1e-290
+
+#: :func:`parallel_linear` status codes
+RUNNING, CONVERGED, GAVE_UP = 0, 1, 2
+
+
+@nb.njit(cache=True, nogil=True)
+def _linear_beliefs(v, var_off, v_ptr, v_edges, edge_off, U, L, P, Z, Zv):
+    """Belief of variable ``v`` in the linear domain: ``P`` the product of its unary and messages
+    leaving out exact zeros, rescaled to max 1 on the way (states ``var_off[v]:var_off[v+1]``), ``Z``
+    the number of exact zeros per state, ``Zv[v]`` their total. Returns False when a positive entry
+    fell below ``TINY``."""
+    o = var_off[v]
+    c = var_off[v + 1] - o
+    for x in range(c):
+        u = U[o + x]
+        if u > 0.0:
+            P[o + x] = u
+            Z[o + x] = 0
+        else:
+            P[o + x] = 1.0
+            Z[o + x] = 1
+    for k in range(v_ptr[v], v_ptr[v + 1]):
+        eo = edge_off[v_edges[k]]
+        mx = 0.0
+        for x in range(c):
+            m = L[eo + x]
+            if m > 0.0:
+                P[o + x] *= m
+            else:
+                Z[o + x] += 1
+            if P[o + x] > mx:
+                mx = P[o + x]
+        if mx < 1e-100:
+            for x in range(c):
+                P[o + x] /= mx
+    mx = 0.0
+    nz = 0
+    for x in range(c):
+        mx = max(mx, P[o + x])
+        nz += Z[o + x]
+    Zv[v] = nz
+    inv = 1.0 / mx
+    small = False
+    for x in range(c):
+        P[o + x] *= inv
+        small = small or P[o + x] < TINY
+    return not small
+
+
+@nb.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def _linear_factor(f, max_mode, relative, f_edge_ptr, edge_var, edge_off, var_off, tab_ptr, lin_tab, tmin, L, P, Z,
+                   Zv, ein, out, Lnew, change):
+    """New messages of factor ``f`` in the linear domain (max 1) from the current messages ``L`` and
+    beliefs ``P``/``Z``/``Zv`` (:func:`_linear_beliefs`), written to ``Lnew``; ``change[e]`` per edge of ``f`` (the measure of
+    :func:`update_factor`). ``tmin[f]``: the smallest positive entry of the factor's table. Returns
+    False when the linear domain is not safe for this update (a product of a table entry and inputs
+    could fall below ``BOUND``) or a new message is all zero: the caller gives up."""
+    e0 = f_edge_ptr[f]
+    a = f_edge_ptr[f + 1] - e0
+    bound = tmin[f]
+    for i in range(a):
+        e = e0 + i
+        vo = var_off[edge_var[e]]
+        eo = edge_off[e]
+        c = edge_off[e + 1] - eo
+        mx = 0.0
+        if Zv[edge_var[e]] == 0:
+            # no zero among the variable's unary and messages: every state's input is P / L
+            for x in range(c):
+                val = P[vo + x] / L[eo + x]
+                ein[i, x] = val
+                mx = max(mx, val)
+        else:
+            for x in range(c):
+                m = L[eo + x]
+                # the other factors' zeros: all of the variable's, less this message's own
+                others = Z[vo + x] - (1 if m <= 0.0 else 0)
+                val = P[vo + x] / (m if m > 0.0 else 1.0) if others == 0 else 0.0
+                ein[i, x] = val
+                mx = max(mx, val)
+        if mx == 0.0:
+            return False
+        inv = 1.0 / mx
+        mn = 1.0
+        for x in range(c):
+            val = ein[i, x] * inv
+            ein[i, x] = val
+            out[i, x] = 0.0
+            if 0.0 < val < mn:
+                mn = val
+        bound *= mn
+    if bound < BOUND:
+        return False  # some product could underflow: every positive product is >= bound
+    t0 = tab_ptr[f]
+    if a == 2:
+        c0 = edge_off[e0 + 1] - edge_off[e0]
+        c1 = edge_off[e0 + 2] - edge_off[e0 + 1]
+        if max_mode:
+            for x0 in range(c0):
+                e_0 = ein[0, x0]
+                s0 = 0.0
+                row = t0 + x0 * c1
+                for x1 in range(c1):
+                    t = lin_tab[row + x1]
+                    s0 = max(s0, t * ein[1, x1])
+                    out[1, x1] = max(out[1, x1], t * e_0)
+                out[0, x0] = s0
+        else:
+            for x0 in range(c0):
+                e_0 = ein[0, x0]
+                s0 = 0.0
+                row = t0 + x0 * c1
+                for x1 in range(c1):
+                    t = lin_tab[row + x1]
+                    s0 += t * ein[1, x1]
+                    out[1, x1] += t * e_0
+                out[0, x0] = s0
+    else:
+        idx = np.zeros(a, dtype=np.int64)
+        n_conf = tab_ptr[f + 1] - t0
+        for conf in range(n_conf):
+            lv = lin_tab[t0 + conf]
+            if lv > 0.0:
+                for i in range(a):
+                    q = lv
+                    for j in range(a):
+                        if j != i:
+                            q *= ein[j, idx[j]]
+                    xi = idx[i]
+                    if max_mode:
+                        if q > out[i, xi]:
+                            out[i, xi] = q
+                    else:
+                        out[i, xi] += q
+            j = a - 1
+            while j >= 0:
+                idx[j] += 1
+                if idx[j] < edge_off[e0 + j + 1] - edge_off[e0 + j]:
+                    break
+                idx[j] = 0
+                j -= 1
+    for i in range(a):
+        e = e0 + i
+        eo = edge_off[e]
+        c = edge_off[e + 1] - eo
+        mx = 0.0
+        for x in range(c):
+            if out[i, x] > mx:
+                mx = out[i, x]
+        if mx == 0.0:
+            return False
+        inv = 1.0 / mx
+        ch = 0.0
+        if relative:
+            for x in range(c):
+                val = out[i, x] * inv
+                if 0.0 < val < TINY:
+                    return False
+                old = L[eo + x]
+                av = max(np.log(val), LOG_FLOOR) if val > 0.0 else LOG_FLOOR
+                bv = max(np.log(old), LOG_FLOOR) if old > 0.0 else LOG_FLOOR
+                ch = max(ch, abs(av - bv))
+                Lnew[eo + x] = val
+        else:
+            for x in range(c):
+                val = out[i, x] * inv
+                ch = max(ch, abs(val - L[eo + x]))
+                Lnew[eo + x] = val
+        change[e] = ch
+    return True
+
+
+@nb.njit(cache=True, nogil=True)
+def parallel_linear(n_sweeps, tol, eps, max_mode, frontier, g, tmin, U, L, active, relative):
+    """Flooding sweeps (the ``parallel`` schedule without damping) in the linear domain, on
+    messages ``L`` scaled to max 1 (exact zeros allowed) and unary ``U`` scaled to max 1 per
+    variable, both updated in place; ``tmin``: per factor the smallest positive entry of its
+    table. ``active`` (bool per factor, in/out): the factors the next
+    sweep updates. With ``frontier``, a sweep updates only factors next to a variable one of whose
+    messages changed by more than ``eps`` in the sweep before. When a sweep changes no message by
+    ``tol``, a verification pass computes every factor's update from the current messages without
+    applying it: converged if none changes by ``tol``, else the factors with a stale message are
+    updated next. Returns (sweeps done, residual, status): status CONVERGED, RUNNING (``n_sweeps``
+    done) or GAVE_UP -- the linear domain is not safe here (tiny entries that doubles could lose)
+    or a message became all zero; ``L`` then holds the messages of the last complete sweep and
+    the caller goes on in the log domain."""
+    f_edge_ptr, edge_var, edge_factor, edge_off, var_off, v_ptr, v_edges, tab_ptr, log_tab, lin_tab = g
+    F = f_edge_ptr.shape[0] - 1
+    E = edge_off.shape[0] - 1
+    V = var_off.shape[0] - 1
+    maxc = 1
+    max_arity = 1
+    for e in range(E):
+        maxc = max(maxc, edge_off[e + 1] - edge_off[e])
+    for f in range(F):
+        max_arity = max(max_arity, f_edge_ptr[f + 1] - f_edge_ptr[f])
+    ein = np.empty((max_arity, maxc))
+    out = np.empty((max_arity, maxc))
+    P = np.empty(U.shape[0])
+    Z = np.zeros(U.shape[0], dtype=np.int64)
+    Zv = np.zeros(V, dtype=np.int64)
+    Lnew = L.copy()
+    change = np.zeros(E)
+    stamp = np.full(V, -1, dtype=np.int64)
+    moved = np.zeros(V, dtype=np.bool_)
+    done = 0
+    residual = np.inf
+    verifying = False
+    sweep_id = 0
+    while True:
+        if not verifying and done >= n_sweeps:
+            return done, residual, RUNNING
+        sweep_id += 1
+        for f in range(F):
+            if not (verifying or active[f]):
+                continue
+            for e in range(f_edge_ptr[f], f_edge_ptr[f + 1]):
+                v = edge_var[e]
+                if stamp[v] != sweep_id:
+                    stamp[v] = sweep_id
+                    if not _linear_beliefs(v, var_off, v_ptr, v_edges, edge_off, U, L, P, Z, Zv):
+                        return done, residual, GAVE_UP
+            if not _linear_factor(f, max_mode, relative, f_edge_ptr, edge_var, edge_off, var_off, tab_ptr, lin_tab,
+                                  tmin, L, P, Z, Zv, ein, out, Lnew, change):
+                return done, residual, GAVE_UP
+        worst = 0.0
+        if verifying:
+            # measured, not applied: converged, or update the factors whose messages are stale
+            for f in range(F):
+                stale = False
+                for e in range(f_edge_ptr[f], f_edge_ptr[f + 1]):
+                    worst = max(worst, change[e])
+                    stale = stale or change[e] >= tol
+                active[f] = stale
+            residual = worst
+            if worst < tol:
+                return done, residual, CONVERGED
+            verifying = False
+            continue
+        for v in range(V):
+            moved[v] = False
+        for f in range(F):
+            if not active[f]:
+                continue
+            for e in range(f_edge_ptr[f], f_edge_ptr[f + 1]):
+                ch = change[e]
+                worst = max(worst, ch)
+                if ch > eps:
+                    moved[edge_var[e]] = True
+                for k in range(edge_off[e], edge_off[e + 1]):
+                    L[k] = Lnew[k]
+        done += 1
+        residual = worst
+        if worst < tol:
+            verifying = True  # the returned messages must satisfy the BP equations, not only have stopped moving
+            continue
+        if frontier:
+            for f in range(F):
+                hit = False
+                for e in range(f_edge_ptr[f], f_edge_ptr[f + 1]):
+                    hit = hit or moved[edge_var[e]]
+                active[f] = hit
+        else:
+            for f in range(F):
+                active[f] = True

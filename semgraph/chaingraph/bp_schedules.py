@@ -24,9 +24,20 @@ def run_parallel(st: MessageState, opts, active: np.ndarray | None, eps: float, 
     """Flooding sweeps. With the frontier, a sweep updates only factors next to a variable that
     received a message changed by more than ``eps``; a frontier sweep that changes nothing by
     ``tol`` is followed by a verification pass over every factor, and only a full pass whose
-    largest message change is below ``tol`` ends the run as converged."""
+    largest message change is below ``tol`` ends the run as converged.
+
+    Without damping the sweeps run in the compiled linear-domain kernel
+    (:func:`run_parallel_linear`) as long as that is safe; where it is not (entries too small for
+    doubles, an all-zero message) the run goes on here, in the log domain, from the kernel's last
+    complete sweep."""
     cg = st.cg
     iterations, residual = 0, np.inf
+    if opts.damping <= 0.0 and _sequential_kernel.available():
+        out = run_parallel_linear(st, opts, active, eps, deadline)
+        if out[3] != "gave up":
+            return out
+        iterations, active = out[0], None
+        st.recompute_beliefs()
     while iterations < opts.max_iter:
         change, zero = _sweep_parallel(st, opts, active)
         iterations += 1
@@ -49,6 +60,78 @@ def run_parallel(st: MessageState, opts, active: np.ndarray | None, eps: float, 
         if deadline is not None and time.perf_counter() > deadline:
             return iterations, residual, False, "time_limit"
     return iterations, residual, False, "max_iter"
+
+
+#: log of the smallest entry (relative to its row's maximum) the linear-domain kernel accepts
+LOG_TINY = float(np.log(1e-280))
+
+
+def run_parallel_linear(st: MessageState, opts, active: np.ndarray | None, eps: float, deadline: float | None):
+    """The ``parallel`` schedule without damping in the compiled linear-domain kernel
+    (:func:`semgraph.chaingraph._bp_kernels.parallel_linear`): same sweeps, frontier, change
+    measure and final verification pass as :func:`run_parallel`, with no exp/log per message
+    entry. Returns ``(iterations, residual, converged, stop reason)``; the reason ``"gave up"``
+    means the linear domain is not safe for this graph's messages (an entry below 1e-280 of its
+    row's maximum, a product that could underflow, or an all-zero message): ``st.M`` then holds
+    the messages of the last complete sweep and the caller goes on in the log domain."""
+    from semgraph.chaingraph._bp_kernels import CONVERGED, GAVE_UP, parallel_linear
+
+    cg = st.cg
+    M = st.M
+    u = cg.unary_log
+    starts = cg.var_offset[:-1]
+    with np.errstate(invalid="ignore"):
+        mx = np.maximum.reduceat(u, starts) if u.size else u
+        mx = np.where(np.isfinite(mx), mx, 0.0)
+        d = u - np.repeat(mx, np.diff(cg.var_offset))
+        dc = d[st.core_states]
+        if np.any((dc < LOG_TINY) & (dc > -np.inf)) or np.any((M < LOG_TINY) & (M > -np.inf)):
+            return 0, np.inf, False, "gave up"
+    U = np.exp(d)
+    L = np.exp(M)
+    kg = kernel_graph(cg)
+    tmin = _table_min_positive(st, kg)
+    F = cg.factor_ids.shape[0]
+    act = np.ones(F, dtype=np.bool_) if active is None else np.ascontiguousarray(active, dtype=np.bool_).copy()
+    iterations, residual, converged, reason = 0, np.inf, False, "max_iter"
+    chunk = 8
+    while iterations < opts.max_iter:
+        n = min(chunk, opts.max_iter - iterations)
+        t0 = time.perf_counter()
+        done, resid, status = parallel_linear(n, opts.tol, eps, opts.mode == "max", bool(opts.frontier), kg, tmin,
+                                              U, L, act, cg.core_is_forest())
+        iterations += int(done)
+        residual = float(resid)
+        if status == CONVERGED:
+            converged, reason = True, "converged"
+            break
+        if status == GAVE_UP:
+            reason = "gave up"
+            break
+        if deadline is not None and time.perf_counter() > deadline:
+            reason = "time_limit"
+            break
+        spent = time.perf_counter() - t0
+        chunk = int(min(4096, max(1, chunk * (2 if spent < 0.05 else 0.5))))
+    with np.errstate(divide="ignore"):
+        st.M = np.log(L)
+    return iterations, residual, converged, reason
+
+
+def _table_min_positive(st: MessageState, kg: KernelGraph) -> np.ndarray:
+    """Per BP factor the smallest positive entry of its (max-1) table, cached on ``st`` for the
+    kernel's table array (a new array after any table change)."""
+    cached = getattr(st, "_table_min", None)
+    if cached is not None and cached[0] is kg.lin_tab:
+        return cached[1]
+    lin = kg.lin_tab
+    if lin.size:
+        tmin = np.minimum.reduceat(np.where(lin > 0.0, lin, np.inf), kg.tab_ptr[:-1])
+    else:
+        tmin = np.ones(kg.tab_ptr.shape[0] - 1)
+    tmin = np.ascontiguousarray(np.where(np.isfinite(tmin), tmin, 1.0))
+    st._table_min = (lin, tmin)
+    return tmin
 
 
 def verification_pass(st: MessageState, opts) -> tuple[np.ndarray, float]:

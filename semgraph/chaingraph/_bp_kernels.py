@@ -490,7 +490,7 @@ def _linear_beliefs(v, var_off, v_ptr, v_edges, edge_off, U, L, P, Z, Zv):
     return not small
 
 
-@nb.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+@nb.njit(cache=True, nogil=True)
 def _linear_factor(f, max_mode, relative, f_edge_ptr, edge_var, edge_off, var_off, tab_ptr, lin_tab, tmin, L, P, Z,
                    Zv, ein, out, Lnew, change):
     """New messages of factor ``f`` in the linear domain (max 1) from the current messages ``L`` and
@@ -503,24 +503,75 @@ def _linear_factor(f, max_mode, relative, f_edge_ptr, edge_var, edge_off, var_of
     bound = tmin[f]
     for i in range(a):
         e = e0 + i
-        vo = var_off[edge_var[e]]
+        v = edge_var[e]
+        vo = var_off[v]
         eo = edge_off[e]
         c = edge_off[e + 1] - eo
+        # slices, not offsets: numba vectorises the loops over them
+        p = P[vo:vo + c]
+        m = L[eo:eo + c]
+        x_in = ein[i]
         mx = 0.0
-        if Zv[edge_var[e]] == 0:
+        if Zv[v] == 0:
             # no zero among the variable's unary and messages: every state's input is P / L
             for x in range(c):
-                val = P[vo + x] / L[eo + x]
-                ein[i, x] = val
+                val = p[x] / m[x]
+                x_in[x] = val
                 mx = max(mx, val)
         else:
+            z = Z[vo:vo + c]
             for x in range(c):
-                m = L[eo + x]
                 # the other factors' zeros: all of the variable's, less this message's own
-                others = Z[vo + x] - (1 if m <= 0.0 else 0)
-                val = P[vo + x] / (m if m > 0.0 else 1.0) if others == 0 else 0.0
-                ein[i, x] = val
+                others = z[x] - (1 if m[x] <= 0.0 else 0)
+                val = p[x] / (m[x] if m[x] > 0.0 else 1.0) if others == 0 else 0.0
+                x_in[x] = val
                 mx = max(mx, val)
+        if mx == 0.0:
+            return False
+        inv = 1.0 / mx
+        mn = 1.0
+        for x in range(c):
+            val = x_in[x] * inv
+            x_in[x] = val
+            if 0.0 < val < mn:
+                mn = val
+        bound *= mn
+    if bound < BOUND:
+        return False  # some product could underflow: every positive product is >= bound
+    return _linear_output(f, max_mode, relative, f_edge_ptr, edge_off, tab_ptr, lin_tab, L, ein, out, Lnew, change)
+
+
+@nb.njit(cache=True, nogil=True)
+def _linear_inputs_explicit(f, f_edge_ptr, edge_var, edge_off, var_off, v_ptr, v_edges, tmin, U, L, ein):
+    """Inputs of factor ``f`` (variable -> factor messages, max 1) as explicit products of the
+    unary and the *other* factors' messages (for asynchronous updates, where beliefs would go
+    stale). Returns False when an input is all zero or a positive product could fall below ``BOUND``."""
+    e0 = f_edge_ptr[f]
+    a = f_edge_ptr[f + 1] - e0
+    bound = tmin[f]
+    for i in range(a):
+        e = e0 + i
+        v = edge_var[e]
+        vo = var_off[v]
+        c = edge_off[e + 1] - edge_off[e]
+        for x in range(c):
+            ein[i, x] = U[vo + x]
+        for k in range(v_ptr[v], v_ptr[v + 1]):
+            e2 = v_edges[k]
+            if e2 != e:
+                o2 = edge_off[e2]
+                mx = 0.0
+                for x in range(c):
+                    ein[i, x] *= L[o2 + x]
+                    mx = max(mx, ein[i, x])
+                if mx == 0.0:
+                    return False
+                if mx < 1e-100:
+                    for x in range(c):
+                        ein[i, x] /= mx
+        mx = 0.0
+        for x in range(c):
+            mx = max(mx, ein[i, x])
         if mx == 0.0:
             return False
         inv = 1.0 / mx
@@ -528,36 +579,47 @@ def _linear_factor(f, max_mode, relative, f_edge_ptr, edge_var, edge_off, var_of
         for x in range(c):
             val = ein[i, x] * inv
             ein[i, x] = val
-            out[i, x] = 0.0
             if 0.0 < val < mn:
                 mn = val
         bound *= mn
-    if bound < BOUND:
-        return False  # some product could underflow: every positive product is >= bound
+    return bound >= BOUND
+
+
+@nb.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def _linear_output(f, max_mode, relative, f_edge_ptr, edge_off, tab_ptr, lin_tab, L, ein, out, Lnew, change):
+    """Contract factor ``f``'s table with its inputs ``ein`` (scaled to max 1, checked against
+    ``BOUND`` by the caller) and write its new messages (max 1) to ``Lnew``, ``change[e]`` per edge
+    measured against ``L`` (``Lnew`` may be ``L``). False when a new message is all zero or, on
+    loop-free graphs (``relative``), has an entry below ``TINY``."""
+    e0 = f_edge_ptr[f]
+    a = f_edge_ptr[f + 1] - e0
+    for i in range(a):
+        o = out[i]
+        for x in range(edge_off[e0 + i + 1] - edge_off[e0 + i]):
+            o[x] = 0.0
     t0 = tab_ptr[f]
     if a == 2:
         c0 = edge_off[e0 + 1] - edge_off[e0]
         c1 = edge_off[e0 + 2] - edge_off[e0 + 1]
-        if max_mode:
-            for x0 in range(c0):
-                e_0 = ein[0, x0]
-                s0 = 0.0
-                row = t0 + x0 * c1
+        # slices, not offsets: numba vectorises the inner loops over them
+        e1 = ein[1]
+        o1 = out[1]
+        tab = lin_tab[t0:t0 + c0 * c1]
+        for x0 in range(c0):
+            e_0 = ein[0, x0]
+            s0 = 0.0
+            row = tab[x0 * c1:(x0 + 1) * c1]
+            if max_mode:
                 for x1 in range(c1):
-                    t = lin_tab[row + x1]
-                    s0 = max(s0, t * ein[1, x1])
-                    out[1, x1] = max(out[1, x1], t * e_0)
-                out[0, x0] = s0
-        else:
-            for x0 in range(c0):
-                e_0 = ein[0, x0]
-                s0 = 0.0
-                row = t0 + x0 * c1
+                    t = row[x1]
+                    s0 = max(s0, t * e1[x1])
+                    o1[x1] = max(o1[x1], t * e_0)
+            else:
                 for x1 in range(c1):
-                    t = lin_tab[row + x1]
-                    s0 += t * ein[1, x1]
-                    out[1, x1] += t * e_0
-                out[0, x0] = s0
+                    t = row[x1]
+                    s0 += t * e1[x1]
+                    o1[x1] += t * e_0
+            out[0, x0] = s0
     else:
         idx = np.zeros(a, dtype=np.int64)
         n_conf = tab_ptr[f + 1] - t0
@@ -586,29 +648,30 @@ def _linear_factor(f, max_mode, relative, f_edge_ptr, edge_var, edge_off, var_of
         e = e0 + i
         eo = edge_off[e]
         c = edge_off[e + 1] - eo
+        o = out[i]
+        old = L[eo:eo + c]
+        dst = Lnew[eo:eo + c]
         mx = 0.0
         for x in range(c):
-            if out[i, x] > mx:
-                mx = out[i, x]
+            mx = max(mx, o[x])
         if mx == 0.0:
             return False
         inv = 1.0 / mx
         ch = 0.0
         if relative:
             for x in range(c):
-                val = out[i, x] * inv
+                val = o[x] * inv
                 if 0.0 < val < TINY:
                     return False
-                old = L[eo + x]
                 av = max(np.log(val), LOG_FLOOR) if val > 0.0 else LOG_FLOOR
-                bv = max(np.log(old), LOG_FLOOR) if old > 0.0 else LOG_FLOOR
+                bv = max(np.log(old[x]), LOG_FLOOR) if old[x] > 0.0 else LOG_FLOOR
                 ch = max(ch, abs(av - bv))
-                Lnew[eo + x] = val
+                dst[x] = val
         else:
             for x in range(c):
-                val = out[i, x] * inv
-                ch = max(ch, abs(val - L[eo + x]))
-                Lnew[eo + x] = val
+                val = o[x] * inv
+                ch = max(ch, abs(val - old[x]))
+                dst[x] = val
         change[e] = ch
     return True
 
@@ -706,3 +769,111 @@ def parallel_linear(n_sweeps, tol, eps, max_mode, frontier, g, tmin, U, L, activ
         else:
             for f in range(F):
                 active[f] = True
+
+
+@nb.njit(cache=True, nogil=True)
+def _sync_log(touched, edge_off, L, M):
+    """``M = log(L)`` on the edges flagged in ``touched`` (which are cleared)."""
+    for e in range(touched.shape[0]):
+        if touched[e]:
+            touched[e] = False
+            for k in range(edge_off[e], edge_off[e + 1]):
+                M[k] = np.log(L[k]) if L[k] > 0.0 else -np.inf
+
+
+@nb.njit(cache=True, nogil=True)
+def residual_queue_linear(initial, max_updates, eps, max_mode, g, tmin, U, L, M, relative):
+    """:func:`residual_queue` (no damping) on linear messages ``L`` (max 1, kept equal to
+    ``exp(M)``: every message written to ``L`` is written to the log messages ``M`` too). Returns
+    (updates done, queue emptied, largest change of the last update of every factor updated, the
+    factors still queued, gave up): gave up -- the factor at the head of the returned queue is not
+    safe in the linear domain (see :data:`BOUND`) or would send an all-zero message; the caller
+    goes on in the log domain from ``M``."""
+    f_edge_ptr, edge_var, edge_factor, edge_off, var_off, v_ptr, v_edges, tab_ptr, log_tab, lin_tab = g
+    F = f_edge_ptr.shape[0] - 1
+    E = edge_off.shape[0] - 1
+    maxc = 1
+    max_arity = 1
+    for e in range(E):
+        maxc = max(maxc, edge_off[e + 1] - edge_off[e])
+    for f in range(F):
+        max_arity = max(max_arity, f_edge_ptr[f + 1] - f_edge_ptr[f])
+    ein = np.empty((max_arity, maxc))
+    out = np.empty((max_arity, maxc))
+    change = np.zeros(E)
+    touched = np.zeros(E, dtype=np.bool_)
+    queue = np.empty(F, dtype=np.int64)
+    in_queue = np.zeros(F, dtype=np.bool_)
+    last = np.zeros(F)
+    head = 0
+    size = 0
+    for k in range(initial.shape[0]):
+        f = initial[k]
+        if not in_queue[f]:
+            queue[(head + size) % F] = f
+            size += 1
+            in_queue[f] = True
+    updates = 0
+    gave_up = False
+    while size > 0 and updates < max_updates:
+        f = queue[head]
+        if not (_linear_inputs_explicit(f, f_edge_ptr, edge_var, edge_off, var_off, v_ptr, v_edges, tmin, U, L, ein)
+                and _linear_output(f, max_mode, relative, f_edge_ptr, edge_off, tab_ptr, lin_tab, L, ein, out, L,
+                                   change)):
+            gave_up = True  # f stays at the head of the queue, its messages unchanged
+            break
+        head = (head + 1) % F
+        size -= 1
+        in_queue[f] = False
+        updates += 1
+        worst = 0.0
+        for e in range(f_edge_ptr[f], f_edge_ptr[f + 1]):
+            touched[e] = True
+            worst = max(worst, change[e])
+            if change[e] > eps:
+                v = edge_var[e]
+                for k in range(v_ptr[v], v_ptr[v + 1]):
+                    h = edge_factor[v_edges[k]]
+                    if h != f and not in_queue[h]:
+                        queue[(head + size) % F] = h
+                        size += 1
+                        in_queue[h] = True
+        last[f] = worst
+    _sync_log(touched, edge_off, L, M)
+    resid = 0.0
+    for f in range(F):
+        resid = max(resid, last[f])
+    remaining = np.empty(size, dtype=np.int64)
+    for k in range(size):
+        remaining[k] = queue[(head + k) % F]
+    return updates, size == 0, resid, remaining, gave_up
+
+
+@nb.njit(cache=True, nogil=True)
+def verify_linear(factors, max_mode, g, tmin, U, L, relative):
+    """:func:`verify` (no damping) on linear messages ``L``: per-edge change each factor's update
+    would make, nothing applied. Returns (per-edge change, 0 on edges not checked; largest change;
+    safe): not safe -- some factor is not safe in the linear domain or would send an all-zero
+    message; the caller verifies in the log domain."""
+    f_edge_ptr, edge_var, edge_factor, edge_off, var_off, v_ptr, v_edges, tab_ptr, log_tab, lin_tab = g
+    E = edge_off.shape[0] - 1
+    maxc = 1
+    max_arity = 1
+    for e in range(E):
+        maxc = max(maxc, edge_off[e + 1] - edge_off[e])
+    for f in range(f_edge_ptr.shape[0] - 1):
+        max_arity = max(max_arity, f_edge_ptr[f + 1] - f_edge_ptr[f])
+    ein = np.empty((max_arity, maxc))
+    out = np.empty((max_arity, maxc))
+    scratch = np.empty(L.shape[0])
+    change = np.zeros(E)
+    worst = 0.0
+    for q in range(factors.shape[0]):
+        f = factors[q]
+        if not (_linear_inputs_explicit(f, f_edge_ptr, edge_var, edge_off, var_off, v_ptr, v_edges, tmin, U, L, ein)
+                and _linear_output(f, max_mode, relative, f_edge_ptr, edge_off, tab_ptr, lin_tab, L, ein, out,
+                                   scratch, change)):
+            return change, np.inf, False
+        for e in range(f_edge_ptr[f], f_edge_ptr[f + 1]):
+            worst = max(worst, change[e])
+    return change, worst, True

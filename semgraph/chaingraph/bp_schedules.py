@@ -77,20 +77,10 @@ def run_parallel_linear(st: MessageState, opts, active: np.ndarray | None, eps: 
     from semgraph.chaingraph._bp_kernels import CONVERGED, GAVE_UP, parallel_linear
 
     cg = st.cg
-    M = st.M
-    u = cg.unary_log
-    starts = cg.var_offset[:-1]
-    with np.errstate(invalid="ignore"):
-        mx = np.maximum.reduceat(u, starts) if u.size else u
-        mx = np.where(np.isfinite(mx), mx, 0.0)
-        d = u - np.repeat(mx, np.diff(cg.var_offset))
-        dc = d[st.core_states]
-        if np.any((dc < LOG_TINY) & (dc > -np.inf)) or np.any((M < LOG_TINY) & (M > -np.inf)):
-            return 0, np.inf, False, "gave up"
-    U = np.exp(d)
-    L = np.exp(M)
-    kg = kernel_graph(cg)
-    tmin = _table_min_positive(st, kg)
+    lin = linear_domain(st)
+    if lin is None:
+        return 0, np.inf, False, "gave up"
+    kg, tmin, U, L = lin
     F = cg.factor_ids.shape[0]
     act = np.ones(F, dtype=np.bool_) if active is None else np.ascontiguousarray(active, dtype=np.bool_).copy()
     iterations, residual, converged, reason = 0, np.inf, False, "max_iter"
@@ -116,6 +106,45 @@ def run_parallel_linear(st: MessageState, opts, active: np.ndarray | None, eps: 
     with np.errstate(divide="ignore"):
         st.M = np.log(L)
     return iterations, residual, converged, reason
+
+
+def linear_domain(st: MessageState):
+    """``(kernel graph, smallest positive table entry per factor, linear unary U, linear messages L)``
+    for the linear-domain kernels, or ``None`` when that is not safe: a finite log message or core
+    unary entry below ``LOG_TINY`` relative to its row's maximum (its exp would be a false zero or
+    lose precision). The kernel graph numbers variables in the core layout (:func:`_core_kernel_graph`);
+    ``U`` (max 1 per core variable, core state order) and ``L = exp(M)`` are fresh arrays."""
+    cg = st.cg
+    M = st.M
+    uc = cg.unary_log[st.core_states]
+    with np.errstate(invalid="ignore"):
+        if uc.size:
+            mx = np.maximum.reduceat(uc, st.core_offset[:-1])
+            mx = np.where(np.isfinite(mx), mx, 0.0)
+            uc = uc - mx[st.core_state_var]
+        if np.any((uc < LOG_TINY) & (uc > -np.inf)) or np.any((M < LOG_TINY) & (M > -np.inf)):
+            return None
+    kg = _core_kernel_graph(st)
+    return kg, _table_min_positive(st, kg), np.exp(uc), np.exp(M)
+
+
+def _core_kernel_graph(st: MessageState) -> KernelGraph:
+    """The :class:`KernelGraph` with variables numbered in the *core* layout (``edge_var`` =
+    core variable of each edge, ``var_off`` = core state offsets, edges per core variable), so the
+    linear kernels' per-variable arrays are as small as the core (cached on ``st``)."""
+    kg = kernel_graph(st.cg)
+    cached = getattr(st, "_core_graph", None)
+    if cached is not None and cached[0] is kg.lin_tab and cached[1] is kg.f_edge_ptr:
+        return cached[2]
+    ecv = np.ascontiguousarray(st.edge_core_var, dtype=np.int64)
+    n_core = st.core_offset.shape[0] - 1
+    v_ptr = np.zeros(n_core + 1, dtype=np.int64)
+    np.cumsum(np.bincount(ecv, minlength=n_core), out=v_ptr[1:])
+    v_edges = np.argsort(ecv, kind="stable").astype(np.int64)
+    core = kg._replace(edge_var=ecv, var_off=np.ascontiguousarray(st.core_offset, dtype=np.int64),
+                       v_ptr=v_ptr, v_edges=v_edges)
+    st._core_graph = (kg.lin_tab, kg.f_edge_ptr, core)
+    return core
 
 
 def _table_min_positive(st: MessageState, kg: KernelGraph) -> np.ndarray:
@@ -225,11 +254,24 @@ def run_queue_kernel(st: MessageState, opts, initial: np.ndarray, deadline: floa
     queue = np.ascontiguousarray(initial, dtype=np.int64)
     chunk = 64 * F
     M_start = M.copy() if verified is not None else None
+    # without damping, the linear-domain kernels while they are safe (kept in step with M)
+    lin = linear_domain(st) if opts.damping <= 0.0 and _sequential_kernel.available() else None
+    relative = cg.core_is_forest()
     while done < budget:
-        n, emptied, resid, queue, zero_edge = run_queue(
-            queue, min(chunk, budget - done), opts.tol, opts.damping, opts.mode == "max", kg, unary, M,
-            cg.core_is_forest(),
-        )
+        if lin is not None:
+            from semgraph.chaingraph._bp_kernels import residual_queue_linear
+
+            n, emptied, resid, queue, gave_up = residual_queue_linear(
+                queue, min(chunk, budget - done), opts.tol, opts.mode == "max", lin[0], lin[1], lin[2], lin[3], M,
+                relative)
+            zero_edge = -1
+            if gave_up:
+                lin = None  # the log-domain kernel goes on from M
+        else:
+            n, emptied, resid, queue, zero_edge = run_queue(
+                queue, min(chunk, budget - done), opts.tol, opts.damping, opts.mode == "max", kg, unary, M,
+                relative,
+            )
         done += int(n)
         residual = float(resid)
         if zero_edge >= 0:
@@ -237,8 +279,7 @@ def run_queue_kernel(st: MessageState, opts, initial: np.ndarray, deadline: floa
             raise_no_support(st, int(zero_edge))
         if emptied:
             if M_start is None:
-                st.recompute_beliefs()
-                change, residual = verification_pass(st, opts)
+                scope = None
             else:
                 moved = verified.copy()
                 diff = M != M_start
@@ -248,6 +289,18 @@ def run_queue_kernel(st: MessageState, opts, initial: np.ndarray, deadline: floa
                 if appended is not None:
                     scope[appended] = True
                 scope = np.nonzero(scope)[0]
+            ok = False
+            if lin is not None:
+                from semgraph.chaingraph._bp_kernels import verify_linear
+
+                factors = np.arange(cg.factor_ids.shape[0]) if scope is None else scope
+                change, residual, ok = verify_linear(np.ascontiguousarray(factors, dtype=np.int64),
+                                                     opts.mode == "max", lin[0], lin[1], lin[2], lin[3], relative)
+                residual = float(residual)
+            if not ok and scope is None:
+                st.recompute_beliefs()
+                change, residual = verification_pass(st, opts)
+            elif not ok:
                 change, residual = verification_kernel(st, opts, kg, unary, M, scope)
             if residual < opts.tol:
                 converged, reason = True, "converged"

@@ -462,20 +462,21 @@ def _linear_beliefs(v, var_off, v_ptr, v_edges, edge_off, U, L, P, Z, Zv):
         else:
             P[o + x] = 1.0
             Z[o + x] = 1
+    p = P[o:o + c]
+    z = Z[o:o + c]
     for k in range(v_ptr[v], v_ptr[v + 1]):
         eo = edge_off[v_edges[k]]
+        m = L[eo:eo + c]
         mx = 0.0
         for x in range(c):
-            m = L[eo + x]
-            if m > 0.0:
-                P[o + x] *= m
-            else:
-                Z[o + x] += 1
-            if P[o + x] > mx:
-                mx = P[o + x]
+            pos = m[x] > 0.0
+            p[x] *= m[x] if pos else 1.0
+            z[x] += 0 if pos else 1
+            mx = max(mx, p[x])
         if mx < 1e-100:
+            inv = 1.0 / mx
             for x in range(c):
-                P[o + x] /= mx
+                p[x] *= inv
     mx = 0.0
     nz = 0
     for x in range(c):
@@ -587,8 +588,8 @@ def _linear_inputs_explicit(f, f_edge_ptr, edge_var, edge_off, var_off, v_ptr, v
 
 @nb.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
 def _linear_output(f, max_mode, relative, f_edge_ptr, edge_off, tab_ptr, lin_tab, L, ein, out, Lnew, change):
-    """Contract factor ``f``'s table with its inputs ``ein`` (scaled to max 1, checked against
-    ``BOUND`` by the caller) and write its new messages (max 1) to ``Lnew``, ``change[e]`` per edge
+    """Contract factor ``f``'s table (``lin_tab[tab_ptr[f]:]``, C order, size from the
+    cardinalities) with its inputs ``ein`` (scaled to max 1, checked against ``BOUND`` by the caller) and write its new messages (max 1) to ``Lnew``, ``change[e]`` per edge
     measured against ``L`` (``Lnew`` may be ``L``). False when a new message is all zero or, on
     loop-free graphs (``relative``), has an entry below ``TINY``."""
     e0 = f_edge_ptr[f]
@@ -622,7 +623,9 @@ def _linear_output(f, max_mode, relative, f_edge_ptr, edge_off, tab_ptr, lin_tab
             out[0, x0] = s0
     else:
         idx = np.zeros(a, dtype=np.int64)
-        n_conf = tab_ptr[f + 1] - t0
+        n_conf = 1  # from the cardinalities: tables may be shared (tab_ptr[f + 1] is not the end)
+        for i in range(a):
+            n_conf *= edge_off[e0 + i + 1] - edge_off[e0 + i]
         for conf in range(n_conf):
             lv = lin_tab[t0 + conf]
             if lv > 0.0:
@@ -717,15 +720,17 @@ def parallel_linear(n_sweeps, tol, eps, max_mode, frontier, g, tmin, U, L, activ
         if not verifying and done >= n_sweeps:
             return done, residual, RUNNING
         sweep_id += 1
+        # beliefs of the variables of the factors to update, in variable order (memory locality)
+        for f in range(F):
+            if verifying or active[f]:
+                for e in range(f_edge_ptr[f], f_edge_ptr[f + 1]):
+                    stamp[edge_var[e]] = sweep_id
+        for v in range(V):
+            if stamp[v] == sweep_id and not _linear_beliefs(v, var_off, v_ptr, v_edges, edge_off, U, L, P, Z, Zv):
+                return done, residual, GAVE_UP
         for f in range(F):
             if not (verifying or active[f]):
                 continue
-            for e in range(f_edge_ptr[f], f_edge_ptr[f + 1]):
-                v = edge_var[e]
-                if stamp[v] != sweep_id:
-                    stamp[v] = sweep_id
-                    if not _linear_beliefs(v, var_off, v_ptr, v_edges, edge_off, U, L, P, Z, Zv):
-                        return done, residual, GAVE_UP
             if not _linear_factor(f, max_mode, relative, f_edge_ptr, edge_var, edge_off, var_off, tab_ptr, lin_tab,
                                   tmin, L, P, Z, Zv, ein, out, Lnew, change):
                 return done, residual, GAVE_UP

@@ -124,43 +124,47 @@ def linear_domain(st: MessageState):
             uc = uc - mx[st.core_state_var]
         if np.any((uc < LOG_TINY) & (uc > -np.inf)) or np.any((M < LOG_TINY) & (M > -np.inf)):
             return None
-    kg = _core_kernel_graph(st)
-    return kg, _table_min_positive(st, kg), np.exp(uc), np.exp(M)
+    kg, tmin = _core_kernel_graph(st)
+    return kg, tmin, np.exp(uc), np.exp(M)
 
 
-def _core_kernel_graph(st: MessageState) -> KernelGraph:
-    """The :class:`KernelGraph` with variables numbered in the *core* layout (``edge_var`` =
+def _core_kernel_graph(st: MessageState) -> tuple[KernelGraph, np.ndarray]:
+    """The :class:`KernelGraph` of the linear kernels and the smallest positive entry of each
+    factor's table (cached on ``st``). Variables are numbered in the *core* layout (``edge_var`` =
     core variable of each edge, ``var_off`` = core state offsets, edges per core variable), so the
-    linear kernels' per-variable arrays are as small as the core (cached on ``st``)."""
+    per-variable arrays are as small as the core; a group of factors that all have the same table
+    (the conceptual map's room-room and property tables) stores it once (``tab_ptr[f]`` is where
+    factor ``f``'s table starts; the linear kernels take its size from the cardinalities), so a
+    sweep streams a few tables instead of one per factor."""
     kg = kernel_graph(st.cg)
     cached = getattr(st, "_core_graph", None)
     if cached is not None and cached[0] is kg.lin_tab and cached[1] is kg.f_edge_ptr:
-        return cached[2]
+        return cached[2], cached[3]
+    cg = st.cg
     ecv = np.ascontiguousarray(st.edge_core_var, dtype=np.int64)
     n_core = st.core_offset.shape[0] - 1
     v_ptr = np.zeros(n_core + 1, dtype=np.int64)
     np.cumsum(np.bincount(ecv, minlength=n_core), out=v_ptr[1:])
     v_edges = np.argsort(ecv, kind="stable").astype(np.int64)
+    F = cg.factor_ids.shape[0]
+    tab_ptr = np.zeros(F + 1, dtype=np.int64)
+    tmin = np.ones(F)
+    pieces, n = [], 0
+    for g in cg.groups:
+        flat = g.lin.reshape(g.size, -1)
+        if g.size and np.array_equal(flat, np.broadcast_to(flat[0], flat.shape)):
+            flat = flat[:1]  # one table for the whole group
+        tab_ptr[g.rows] = n + (np.arange(g.size) * flat.shape[1] if flat.shape[0] > 1 else 0)
+        pos = np.where(flat > 0.0, flat, np.inf).min(axis=1)
+        tmin[g.rows] = np.where(np.isfinite(pos), pos, 1.0)
+        pieces.append(flat.ravel())
+        n += flat.size
+    tab_ptr[F] = n
+    lin = np.ascontiguousarray(np.concatenate(pieces)) if pieces else np.zeros(0)
     core = kg._replace(edge_var=ecv, var_off=np.ascontiguousarray(st.core_offset, dtype=np.int64),
-                       v_ptr=v_ptr, v_edges=v_edges)
-    st._core_graph = (kg.lin_tab, kg.f_edge_ptr, core)
-    return core
-
-
-def _table_min_positive(st: MessageState, kg: KernelGraph) -> np.ndarray:
-    """Per BP factor the smallest positive entry of its (max-1) table, cached on ``st`` for the
-    kernel's table array (a new array after any table change)."""
-    cached = getattr(st, "_table_min", None)
-    if cached is not None and cached[0] is kg.lin_tab:
-        return cached[1]
-    lin = kg.lin_tab
-    if lin.size:
-        tmin = np.minimum.reduceat(np.where(lin > 0.0, lin, np.inf), kg.tab_ptr[:-1])
-    else:
-        tmin = np.ones(kg.tab_ptr.shape[0] - 1)
-    tmin = np.ascontiguousarray(np.where(np.isfinite(tmin), tmin, 1.0))
-    st._table_min = (lin, tmin)
-    return tmin
+                       v_ptr=v_ptr, v_edges=v_edges, tab_ptr=tab_ptr, lin_tab=lin)
+    st._core_graph = (kg.lin_tab, kg.f_edge_ptr, core, tmin)
+    return core, tmin
 
 
 def verification_pass(st: MessageState, opts) -> tuple[np.ndarray, float]:

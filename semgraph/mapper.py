@@ -130,6 +130,8 @@ class SemanticMapper:
         self._object_counts: dict[tuple[str, str], int] = {}
         self._n_topology_changes = 0
         self.inference_events = 0
+        self._merged_revision = 0
+        self.place_merges: list[tuple[int, int]] = []  # (kept, absorbed) place ids after loop closures
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -234,6 +236,9 @@ class SemanticMapper:
         ranges = np.asarray(msg.ranges, dtype=float)
         angles = np.asarray(msg.angles, dtype=float)
         self.slam.add_scan(ranges, angles, msg.max_range, msg.min_range)
+        if self.slam.revision != self._merged_revision:  # a loop closure moved the poses
+            self._merged_revision = self.slam.revision
+            self._merge_places()
         pose = self.pose()
         if self.slam.last_is_keyframe:  # into the current submap (the grid is composed when read)
             self._submaps.add_scan(self.key, pose, np.minimum(ranges, msg.max_range), angles,
@@ -312,6 +317,31 @@ class SemanticMapper:
             self.cmap.set_place_property(self.place_name(pid), prop, acc.distribution(pid), force=True)
 
     # ------------------------------------------------------------------ rooms
+    def _merge_places(self) -> None:
+        """Places that coincide at the optimised poses become one
+        (:meth:`~semgraph.topology.PlaceTracker.merge_coincident`): the absorbed place's viewpoint
+        observations join the kept place's, it leaves the conceptual map, and the rooms are recomputed."""
+        merged = self.tracker.merge_coincident(self._dr)
+        if not merged:
+            return
+        for keep, absorb in merged:
+            for acc in self.accumulators.values():
+                acc.merge(keep, absorb)
+            name = self.place_name(absorb)
+            if name in self.cmap.places:
+                self.cmap.remove_place(name)
+            if self.current_place == absorb:
+                self.current_place = keep
+        for keep in sorted({k for k, _ in merged}):
+            name = self.place_name(keep)
+            if name not in self.cmap.places:
+                self.cmap.add_place(name)
+            for prop, acc in self.accumulators.items():
+                if keep in acc:
+                    self.cmap.set_place_property(name, prop, acc.distribution(keep), force=True)
+        self.place_merges.extend(merged)
+        self._update_rooms()
+
     def _update_rooms(self) -> None:
         tmap = self.tracker.tmap
         ids = [p.id for p in tmap.places()]
@@ -527,4 +557,5 @@ class SemanticMapper:
                 "places": len(self.tracker.tmap.places()), "rooms": len(self.cmap.rooms),
                 "connections": len(self.cmap.connections), "placeholders": len(self.cmap.placeholders),
                 "room_events": len(self.room_events), "inference_events": len(self.cmap.history),
+                "place_merges": len(self.place_merges),
                 "object_instances": len(self.objects.instances())}

@@ -179,3 +179,46 @@ def test_each_property_source_enters_the_map_once():
     # with the room geometry off (the default) no room-level likelihood exists at all
     off = run_mapper(demo_robot(seed=3, max_steps=120), MapperConfig(laser_models=models, placeholder_every=50))
     assert not any(r.geometry for r in off.cmap.rooms.values())
+
+
+def test_places_that_coincide_after_a_loop_closure_are_merged_in_the_mapper():
+    """Dead reckoning drifts on the second lap, so the mapper drops new places there; when the poses
+    move onto the truth (what a loop closure does, in place) the next scan merges them into the
+    first lap's places: observations are pooled and the conceptual map follows."""
+    from semgraph.messages import AppearanceObservation, LaserScan, Odometry
+    from semgraph.slam.scan_slam import ScanSLAMConfig, between
+
+    corners = np.array([[0.0, 0.0], [6.0, 0.0], [6.0, 4.0], [0.0, 4.0], [0.0, 0.0]])
+    pts = np.vstack([a + s * (b - a) for a, b in zip(corners[:-1], corners[1:]) for s in np.linspace(0, 1, 15, endpoint=False)])
+    pts = np.vstack([pts, pts])  # two laps
+    heading = np.arctan2(np.diff(pts[:, 1], append=pts[0, 1]), np.diff(pts[:, 0], append=pts[0, 0]))
+    truth = np.column_stack([pts, heading])
+    angles = np.linspace(-np.pi, np.pi, 90, endpoint=False)
+    classes = ("anteroom", "bathroom", "hallway", "kitchen", "lab", "meeting_room", "office")
+    mapper = SemanticMapper(MapperConfig(slam=ScanSLAMConfig(scan_matching=False), placeholder_every=0))
+    t = 0.0
+    for k, pose in enumerate(truth):
+        if k:
+            d = between(truth[k - 1], pose)
+            mapper.process(Odometry(t, d[0], d[1], d[2] + 0.06 * np.hypot(d[0], d[1])))  # heading bias
+        mapper.process(LaserScan(t, ranges=np.full(90, 3.0), angles=angles, max_range=10.0))
+        mapper.process(AppearanceObservation(t, probabilities=np.full(7, 1 / 7), classes=classes))
+        t += 0.1
+    n_before = len(mapper.tracker.tmap.places())
+    acc = mapper.accumulators["appearance"]
+    total = sum(acc.n_observations(p.id) for p in mapper.tracker.tmap.places())
+    for k in range(len(truth)):  # the closure: every pose onto the truth, in place
+        mapper.slam.poses[k] = truth[k].copy()
+    mapper.slam.revision += 1
+    mapper.process(LaserScan(t, ranges=np.full(90, 3.0), angles=angles, max_range=10.0))
+    merged = mapper.place_merges
+    assert merged and len(mapper.tracker.tmap.places()) == n_before - len(merged)
+    ids, xy = mapper.tracker.tmap.place_positions(mapper.poses)
+    d = np.linalg.norm(xy[:, None] - xy[None], axis=2)[np.triu_indices(len(ids), 1)]
+    assert d.min() >= mapper.tracker.merge_radius
+    assert set(mapper.cmap.places) == {mapper.place_name(int(i)) for i in ids}
+    assert {p for r in mapper.cmap.rooms.values() for p in r.places} <= set(mapper.cmap.places)
+    # the absorbed places' observations were pooled into the kept ones (one more scan: +1 at most)
+    assert total <= sum(acc.n_observations(int(i)) for i in ids) <= total + 1
+    assert all(a not in acc for _, a in merged)
+    assert mapper.summary()["place_merges"] == len(merged)

@@ -392,6 +392,26 @@ class ViewpointAccumulator:
         """Place ids with at least one observation, in order of first observation."""
         return list(self._places)
 
+    def merge(self, keep: Hashable, absorb: Hashable) -> bool:
+        """The observations of place ``absorb`` join those of ``keep`` (viewpoint by viewpoint) and
+        ``absorb`` is forgotten; True when ``keep`` has observations afterwards.  The merged
+        distribution counts as unpublished (its next :meth:`update` is significant)."""
+        if keep == absorb:
+            raise PropertyModelError(f"cannot merge place {keep!r} into itself")
+        gone = self._places.pop(absorb, None)
+        if gone is None:
+            return keep in self._places
+        state = self._places.get(keep)
+        if state is None:
+            gone.published = None
+            self._places[keep] = gone
+            return True
+        state.sums += gone.sums
+        state.counts += gone.counts
+        state.n_updates += gone.n_updates
+        state.published = None
+        return True
+
     def reset(self, place_id: Hashable | None = None) -> None:
         """Forget one place (or all places when ``place_id`` is None)."""
         if place_id is None:

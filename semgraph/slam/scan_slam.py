@@ -33,6 +33,14 @@ integers (key 0 = the start pose, the origin of the map frame).  Per input:
   relinearises with ``loop_iterations`` extra updates; after that the next attempt waits
   ``loop_cooldown`` keyframes.
 
+Match covariances: ICP's Hessian covariance knows only the residual noise of the matched points,
+not a wrong correspondence or an inconsistent local map, and on real logs it is one to two orders of
+magnitude too small; ``match_floor`` adds a model-error standard deviation (metres, radians) to every
+match factor (sequential and closure), so that a correct loop closure can bend the chain of
+sequential matches instead of being rejected by the robust kernel.  A scan that was not registered
+(``unmatched_keyframe_after``) does not become a keyframe at once: its pose is dead reckoning and
+would mislead the next matches through the local map.
+
 After every scan iSAM2 updates; :attr:`ScanSLAM.poses` (``{key: (x, y, theta)}``, metres / radians)
 is refreshed **in place**, so anything holding that dict (places anchored to keys) reads the optimised
 poses.  :attr:`ScanSLAM.revision` increases when a loop closure moved the estimate (a grid built
@@ -130,6 +138,14 @@ class ScanSLAMConfig:
     loop_centre_tolerance: tuple[float, float] = (0.1, 0.03)
     #: kernel of the odometry factors ("none": Gaussian)
     odometry_robust: str = "cauchy"
+    #: model-error standard deviations (metres, radians) added in quadrature to every match covariance
+    #: (sequential and loop closure): ICP's Hessian covariance only knows the residual noise, not a
+    #: wrong correspondence or an inconsistent local map, and is far too small for them
+    match_floor: tuple[float, float] = (0.0, 0.0)
+    #: a scan that was not registered (no match, or gated) becomes a keyframe only when the last
+    #: ``unmatched_keyframe_after`` scans were all unregistered (0: like a registered one): its pose is
+    #: dead reckoning, and in the local map it would mislead the next matches
+    unmatched_keyframe_after: int = 0
 
 
 @dataclass
@@ -208,6 +224,7 @@ class ScanSLAM:
         self.seconds: list[float] = []  # wall time of each add_scan
         self.cpu_seconds: list[float] = []  # CPU time of the calling thread in each add_scan
         self._last_scan_key: int | None = None
+        self._unregistered = 0  # scans in a row not registered
         self._travelled = 0.0
         self._local: PointMap | None = None
         self._local_sig: tuple | None = None
@@ -272,7 +289,7 @@ class ScanSLAM:
             if match is not None and match.inlier_fraction >= cfg.min_inliers and np.all(np.isfinite(match.pose)):
                 i = self._last_scan_key
                 z = between(self.poses[i], match.pose)
-                cov = world_to_body_covariance(match.pose, match.covariance)
+                cov = self._floored(world_to_body_covariance(match.pose, match.covariance))
                 self.pose_graph.add_scan_match(i, key, z, covariance=cov, robust=cfg.scan_robust)
                 if self.pose_graph.is_pending(key):  # linearise at the match, not at the odometry guess
                     self.pose_graph.set_initial(key, compose(self.pose_graph.pose(i), z))
@@ -280,7 +297,10 @@ class ScanSLAM:
                 self.n_scan_factors += 1
             else:
                 match = None
-        is_key = self._is_keyframe(key) and len(pts) >= 10
+        registered = match is not None or self._last_scan_key is None or not cfg.scan_matching
+        self._unregistered = 0 if registered else self._unregistered + 1
+        is_key = self._is_keyframe(key) and len(pts) >= 10 and (
+            registered or cfg.unmatched_keyframe_after <= 0 or self._unregistered >= cfg.unmatched_keyframe_after)
         self.last_is_keyframe = is_key
         if is_key:
             self.keyframes.append(Keyframe(key, pts, self._travelled, np.asarray(ranges, dtype=np.float64),
@@ -364,7 +384,8 @@ class ScanSLAM:
                     self.n_centre_rejected += 1
                     continue
             cand = _Candidate(c, key, between(self.poses[c], best.pose),
-                              world_to_body_covariance(best.pose, best.covariance), best.inlier_fraction, best.rms,
+                              self._floored(world_to_body_covariance(best.pose, best.covariance)),
+                              best.inlier_fraction, best.rms,
                               float(np.hypot(*(best.pose[:2] - here[:2]))), _wrap(best.pose[2] - here[2]),
                               len(self.keyframes), self._travelled)
             return self._offer(cand)
@@ -420,6 +441,11 @@ class ScanSLAM:
         """The current estimate and perturbed starts (+-0.1 rad, +-0.3 m) for the closure search."""
         return [pose] + [pose + np.array(d) for d in ((0, 0, 0.1), (0, 0, -0.1), (0.3, 0, 0), (-0.3, 0, 0),
                                                         (0, 0.3, 0), (0, -0.3, 0))]
+
+    def _floored(self, cov: np.ndarray) -> np.ndarray:
+        """Body-frame match covariance plus the configured model error (``match_floor``)."""
+        t, r = self.config.match_floor
+        return cov + np.diag([t * t, t * t, r * r])
 
     def _verified(self, m: ScanMatch) -> bool:
         cfg = self.config

@@ -155,6 +155,35 @@ class TopologicalMap:
                 self.graph.edges[node, nb]["kind"] = "sequence"
         return place
 
+    def merge_places(self, keep: int, absorb: int, poses: Poses) -> None:
+        """Place ``absorb`` becomes part of place ``keep`` (after a loop closure showed they are one spot).
+
+        ``keep`` inherits ``absorb``'s paths (a ``"sequence"`` path stays one; a path between the two
+        disappears), the larger doorway probability, and the placeholders generated from ``absorb``:
+        they are re-anchored to ``keep`` with their offsets recomputed under ``poses`` so that they stay
+        where they are.  ``absorb`` is removed from the graph.
+        """
+        if keep == absorb:
+            raise ValueError(f"cannot merge place {keep} into itself")
+        k, a = self.place(keep), self.place(absorb)
+        k.doorway_probability = max(k.doorway_probability, a.doorway_probability)
+        anchor = _pose(poses, k.pose_key)
+        for nb in list(self.graph.neighbors(absorb)):
+            kind = self.graph.edges[absorb, nb]["kind"]
+            if nb == keep:
+                continue
+            if self.graph.nodes[nb]["kind"] == PLACEHOLDER:
+                ph = self.graph.nodes[nb]["obj"]
+                if ph.source_place == absorb:
+                    ph.offset = to_pose_frame(anchor, self.position(nb, poses))
+                    ph.source_place = keep
+            if self.graph.has_edge(keep, nb):
+                if kind == "sequence":
+                    self.graph.edges[keep, nb]["kind"] = "sequence"
+            else:
+                self.graph.add_edge(keep, nb, kind=kind)
+        self.graph.remove_node(absorb)
+
     # ------------------------------------------------------------------ access
     def place(self, node: int) -> Place:
         if node not in self.graph or self.graph.nodes[node]["kind"] != PLACE:
@@ -221,6 +250,8 @@ class PlaceTracker:
         spread_scores: a scan's doorway score also raises every place within ``door_spacing`` (True,
             the original behaviour), or only the place the robot is at (False: door scores stay on
             the door places, so a door does not grow into the rooms on both sides).
+        merge_radius: :meth:`merge_coincident` merges places closer than this (metres); below
+            ``door_spacing``, so a door place beside a room place is kept apart on a consistent map.
         current: id of the place the robot is at (``None`` before the first pose).
     """
 
@@ -230,6 +261,7 @@ class PlaceTracker:
     door_threshold: float = 0.5
     door_spacing: float = 0.5
     spread_scores: bool = True
+    merge_radius: float = 0.4
     current: int | None = None
 
     def __post_init__(self) -> None:
@@ -283,6 +315,43 @@ class PlaceTracker:
         """:meth:`observe` every key in order (with its doorway score if given); place id per key."""
         scores = doorway_scores or {}
         return [self.observe(k, poses, scores.get(k)) for k in keys]
+
+    def merge_coincident(self, poses: Poses) -> list[tuple[int, int]]:
+        """Merge places that now lie within ``merge_radius`` of each other (e.g. the places dropped on a
+        revisit before the loop closure that put them onto the earlier ones).
+
+        The older place (smaller id) is kept, the newer one absorbed (:meth:`TopologicalMap.merge_places`);
+        a chain of close places collapses into its oldest.  Returns the ``(keep, absorbed)`` pairs in
+        the order they were merged; the robot's current place follows its merge.
+        """
+        from scipy.spatial import cKDTree
+
+        ids, xy = self.tmap.place_positions(poses)
+        if len(ids) < 2:
+            return []
+        pairs = sorted(cKDTree(xy).query_pairs(self.merge_radius))
+        if not pairs:
+            return []
+        parent = {int(i): int(i) for i in ids}
+
+        def root(n: int) -> int:
+            while parent[n] != n:
+                n = parent[n]
+            return n
+
+        for a, b in pairs:  # union-find; the smaller id is the root
+            ra, rb = root(int(ids[a])), root(int(ids[b]))
+            if ra != rb:
+                parent[max(ra, rb)] = min(ra, rb)
+        merged = []
+        for n in sorted(parent):
+            r = root(n)
+            if r != n:
+                self.tmap.merge_places(r, n, poses)
+                merged.append((r, n))
+                if self.current == n:
+                    self.current = r
+        return merged
 
     def _score(self, ids: np.ndarray, d: np.ndarray, score: float | None) -> None:
         if score is None or len(ids) == 0:

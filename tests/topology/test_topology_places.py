@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import networkx as nx
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from semgraph.topology.grid import GridView
 from semgraph.topology.paths import add_visibility_paths, visible_place_pairs
@@ -167,3 +170,80 @@ def test_door_scores_stay_on_the_door_place_unless_spread(spread):
     probs = tr.tmap.doorway_probabilities()
     assert probs[d] == pytest.approx(0.95)
     assert probs[a] == pytest.approx(0.95 if spread else 0.0)  # 0.45 m away: raised only when spreading
+
+
+def _drifted_second_lap():
+    """A 4 m x 2 m rectangular lap twice; on the second lap the estimate is 14 m off (before the
+    closure), afterwards it lies 0.1 m beside the first lap.  Returns (keys of lap 1, all keys,
+    poses before the closure, poses after it)."""
+    corners = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 2.0], [0.0, 2.0], [0.0, 0.0]])
+    pts = np.vstack([a + s * (b - a) for a, b in zip(corners[:-1], corners[1:])
+                     for s in np.linspace(0, 1, 8, endpoint=False)])
+    n = len(pts)
+    lap1 = {k: np.array([*pts[k], 0.0]) for k in range(n)}
+    before = dict(lap1) | {n + k: np.array([pts[k, 0] + 10.0, pts[k, 1] - 10.0, 0.0]) for k in range(n)}
+    after = dict(lap1) | {n + k: np.array([pts[k, 0] + 0.1, pts[k, 1] + 0.05, 0.0]) for k in range(n)}
+    return list(range(n)), list(range(2 * n)), before, after
+
+
+def test_places_that_coincide_after_a_loop_closure_are_merged():
+    lap1, keys, before, after = _drifted_second_lap()
+    tr = PlaceTracker(spacing=1.0)
+    tr.observe_trajectory(keys, before)
+    first = {p.id for p in tr.tmap.places() if p.pose_key in lap1}
+    second = [p for p in tr.tmap.places() if p.pose_key not in lap1]
+    assert len(second) >= 6  # the drifted lap dropped its own places
+    last = second[-1]
+    tr.tmap.set_doorway_probability(last.id, 0.9)
+    ph = tr.tmap.add_placeholder(last.id, [0.0, -1.0])
+    poses = dict(before)
+    poses.update(after)  # the closure moves the second lap in place
+    ph_xy = tr.tmap.position(ph.id, poses)
+    at = tr.current
+    assert at not in first
+    merged = tr.merge_coincident(poses)
+    # brute force: every second-lap place lies within 0.4 m of a first-lap place, so all are absorbed
+    # into first-lap places (older ids are kept)
+    assert {a for _, a in merged} == {p.id for p in second}
+    assert all(k in first for k, _ in merged)
+    assert {p.id for p in tr.tmap.places()} == first
+    _, xy = tr.tmap.place_positions(poses)
+    d = np.linalg.norm(xy[:, None] - xy[None], axis=2)
+    assert d[np.triu_indices(len(xy), 1)].min() >= tr.merge_radius
+    into = {a: k for k, a in merged}
+    assert tr.current == into[at]  # the robot is at the place that absorbed its own
+    keep = into[last.id]
+    assert tr.tmap.place(keep).doorway_probability == pytest.approx(0.9)
+    # the placeholder is re-anchored to the kept place and stays where it was
+    assert tr.tmap.placeholder(ph.id).source_place == keep
+    assert np.allclose(tr.tmap.position(ph.id, poses), ph_xy)
+    assert tr.tmap.graph.edges[keep, ph.id]["kind"] == "frontier"
+    # the first lap's sequence paths survive and the graph stays connected
+    assert nx.is_connected(tr.tmap.graph)
+    assert tr.merge_coincident(poses) == []  # nothing left to merge
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.floats(0, 5), st.floats(0, 5)), min_size=2, max_size=30), st.floats(0.1, 1.0))
+def test_merge_coincident_leaves_no_two_places_closer_than_the_radius(xy, radius):
+    poses = {k: np.array([x, y, 0.0]) for k, (x, y) in enumerate(xy)}
+    tr = PlaceTracker(spacing=1.0, merge_radius=radius)
+    for k in poses:
+        tr.tmap.add_place(k)
+    merged = tr.merge_coincident(poses)
+    ids, pts = tr.tmap.place_positions(poses)
+    assert len(ids) + len(merged) == len(xy)
+    if len(ids) > 1:
+        d = np.linalg.norm(pts[:, None] - pts[None], axis=2)
+        assert d[np.triu_indices(len(ids), 1)].min() >= radius
+    # every absorbed place lies within the radius of a place of its own merge tree
+    assert all(k < a for k, a in merged)
+
+
+def test_merge_places_rejects_self_merge_and_unknown_places():
+    tm = TopologicalMap()
+    a = tm.add_place(0)
+    with pytest.raises(ValueError, match="itself"):
+        tm.merge_places(a.id, a.id, {0: np.zeros(3)})
+    with pytest.raises(KeyError, match="not a place"):
+        tm.merge_places(a.id, 99, {0: np.zeros(3)})

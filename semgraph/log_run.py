@@ -1,5 +1,8 @@
 """The whole pipeline on a real robot log (``semgraph run --log FILE``): no simulation.
 
+The SLAM front end runs with :func:`~semgraph.slam.scan_slam.real_log_config` unless the mapper
+configuration names one (a model-error floor on the scan-match covariances of real scans).
+
 :func:`run_log` feeds a :class:`~semgraph.robot_logs.RobotLog` (laser + odometry from a CARMEN log or a
 ROS bag) through :class:`~semgraph.mapper.SemanticMapper` -- pose graph with its own scan matching and
 loop closures, occupancy grid, places, doorways, rooms, placeholders, room shape / size from the mapped
@@ -41,6 +44,10 @@ def run_log(log: RobotLog, *, config=None, progress: bool = False) -> LogRun:
     from semgraph.mapper import MapperConfig, SemanticMapper
 
     cfg = config or MapperConfig()
+    if cfg.slam is None:
+        from semgraph.slam.scan_slam import real_log_config
+
+        cfg.slam = real_log_config()
     if cfg.grid_bounds is None:
         xmin, ymin, xmax, ymax = log.extent(margin=12.0)
         r = max(abs(xmin), abs(xmax), abs(ymin), abs(ymax))  # the trajectory may rotate against odometry
@@ -113,6 +120,8 @@ def write_log_outputs(run: LogRun, out: Path, *, figures: bool = True, seconds: 
                                  "correction_m": lc.correction} for lc in m.slam.loop_closures],
               "trajectory_vs_corrected_log": run.trajectory_error or None,
               "mapper_scan_cpu_ms": {"p50": float(np.percentile(cpu, 50)), "p99": float(np.percentile(cpu, 99))},
+              "slam_match_floor": list(m.slam.config.match_floor),
+              "place_merges": len(m.place_merges),
               "seconds_mapping": run.seconds, "seconds_total": seconds, "figures": [str(f) for f in files]}
     (out / "report.json").write_text(json.dumps(report, indent=1, default=float))
     s = report["summary"]
@@ -120,7 +129,10 @@ def write_log_outputs(run: LogRun, out: Path, *, figures: bool = True, seconds: 
              f"scans {run.log.n_scans} used of {run.log.n_scans_read} (motion filter), poses {s['poses']}, "
              f"scan-matching factors {slam['scan_factors']}, loop closures found {slam['loop_closures']} "
              f"(attempts {slam['loop_attempts']})",
-             f"places {s['places']}, rooms {s['rooms']}, connections {s['connections']}, placeholders {s['placeholders']}"]
+             f"places {s['places']}, rooms {s['rooms']}, connections {s['connections']}, placeholders {s['placeholders']}, "
+             f"places merged after loop closures {len(m.place_merges)}",
+             "scan-match model floor {:.3g} m / {:.3g} rad (semgraph.slam.scan_slam.REAL_LOG_MATCH_FLOOR: chosen on "
+             "the Intel log)".format(*m.slam.config.match_floor)]
     te = run.trajectory_error
     if te:
         lines.append(f"trajectory vs the log's corrected poses: {te['first']['rms_m']:.3f} m RMS / {te['first']['max_m']:.3f} m max "

@@ -200,9 +200,37 @@ def refresh_placeholders(tmap: TopologicalMap, poses: Poses, view: GridView,
         ph = tmap.add_placeholder(src, offset)
         chosen.append(xy)
         added.append(ph.id)
-    # (Re)compute the properties of every placeholder.
+    # (Re)compute the properties of every placeholder whose inputs changed.
     for ph in tmap.placeholders():
         xy = tmap.position(ph.id, poses)
+        digest = _inputs_digest(view, xy, place_xy, params)
+        if ph.inputs == digest:
+            continue
         ph.associated_space = associated_space(view, xy, place_xy, params.view_radius, params.assign_radius)
         ph.doorway_probability = doorway_probability_at(view, xy, params)
+        ph.inputs = digest
     return added, removed
+
+
+def _inputs_digest(view: GridView, xy: np.ndarray, place_xy: np.ndarray, params: PlaceholderParams) -> bytes:
+    """Digest of everything :func:`associated_space` and :func:`doorway_probability_at` read for a
+    placeholder at ``xy``: its exact position, the free / occupied cells within their reach (the view
+    radius or the doorway template's, one cell of margin), the grid geometry, the places within
+    ``view_radius + assign_radius`` (a farther place cannot be the nearest place of a visible cell
+    inside the assign radius) and the parameters."""
+    import hashlib
+
+    reach = max(params.view_radius, 2.0 * params.template.clearance) + 2 * view.resolution
+    c = view.world_to_cell(np.asarray(xy, dtype=np.float64)[None])[0]
+    n = int(np.ceil(reach / view.resolution))
+    r0, r1 = max(0, c[0] - n), max(0, min(view.shape[0], c[0] + n + 1))
+    c0, c1 = max(0, c[1] - n), max(0, min(view.shape[1], c[1] + n + 1))
+    place_xy = np.asarray(place_xy, dtype=np.float64).reshape(-1, 2)
+    near = place_xy[np.linalg.norm(place_xy - xy, axis=1) <= params.view_radius + params.assign_radius + view.resolution]
+    h = hashlib.blake2b(digest_size=16)
+    for part in (np.asarray(xy, dtype=np.float64), np.array([r0, r1, c0, c1, *view.shape]),
+                 np.array([view.resolution, *view.origin], dtype=np.float64),
+                 np.packbits(view.free[r0:r1, c0:c1]), np.packbits(view.occupied[r0:r1, c0:c1]), near):
+        h.update(np.ascontiguousarray(part).tobytes())
+    h.update(repr(params).encode())
+    return h.digest()

@@ -61,6 +61,9 @@ class Placeholder:
         offset: ``(2,)`` position in metres in the frame of the source place's pose.
         associated_space: free area in m^2 visible from the placeholder and not yet assigned to a place.
         doorway_probability: doorway score at the placeholder's location, in [0, 1].
+        inputs: digest of what ``associated_space`` and ``doorway_probability`` were computed from
+            (:func:`semgraph.topology.placeholders.refresh_placeholders` skips the recomputation
+            while it is unchanged); ``None``: not computed yet.
     """
 
     id: int
@@ -68,6 +71,7 @@ class Placeholder:
     offset: np.ndarray
     associated_space: float = 0.0
     doorway_probability: float = 0.0
+    inputs: bytes | None = field(default=None, repr=False, compare=False)
 
 
 def _pose(poses: Poses, key: int) -> np.ndarray:

@@ -159,3 +159,37 @@ def test_frontier_in_the_observed_window_equals_the_whole_grid(seed, margin_r, m
     view = GridView(free, occ, resolution=0.1)
     whole = _frontier_window(view.free, view.unknown, view.resolution, min_area, min_length)
     np.testing.assert_array_equal(frontier_mask(view, min_area, min_length), whole)
+
+
+def test_refresh_recomputes_exactly_the_placeholders_whose_inputs_changed():
+    """The cached properties equal a recomputation from scratch after the grid changed near some
+    placeholders (and only those are recomputed)."""
+    import copy
+
+    from semgraph.topology import placeholders as mod
+
+    v = open_frontier()
+    poses = {0: np.array([1.0, 5.0, 0]), 1: np.array([2.0, 5.0, 0])}
+    tr = build(poses)
+    refresh_placeholders(tr.tmap, poses, v)
+    assert all(ph.inputs is not None for ph in tr.tmap.placeholders())
+    free, occ = v.free.copy(), v.occupied.copy()
+    occ[150:154, 40:44] = True  # a box appears near the top placeholders only
+    free &= ~occ
+    v2 = GridView(free, occ, RES, (0.0, 0.0))
+    calls = []
+    real = mod.doorway_probability_at
+    try:
+        mod.doorway_probability_at = lambda view, xy, params=PlaceholderParams(): calls.append(xy) or real(view, xy, params)
+        scratch = copy.deepcopy(tr.tmap)
+        for ph in scratch.placeholders():
+            ph.inputs = None
+        refresh_placeholders(tr.tmap, poses, v2)
+        n_cached = len(calls)
+        refresh_placeholders(scratch, poses, v2)
+    finally:
+        mod.doorway_probability_at = real
+    got = {ph.id: (ph.associated_space, ph.doorway_probability) for ph in tr.tmap.placeholders()}
+    want = {ph.id: (ph.associated_space, ph.doorway_probability) for ph in scratch.placeholders()}
+    assert got == want
+    assert 0 < n_cached < len(scratch.placeholders())  # some, not all, were recomputed

@@ -161,7 +161,7 @@ def test_frontier_in_the_observed_window_equals_the_whole_grid(seed, margin_r, m
     np.testing.assert_array_equal(frontier_mask(view, min_area, min_length), whole)
 
 
-def test_refresh_recomputes_exactly_the_placeholders_whose_inputs_changed():
+def test_refresh_recomputes_exactly_the_placeholders_whose_inputs_changed(monkeypatch):
     """The cached properties equal a recomputation from scratch after the grid changed near some
     placeholders (and only those are recomputed)."""
     import copy
@@ -179,16 +179,18 @@ def test_refresh_recomputes_exactly_the_placeholders_whose_inputs_changed():
     v2 = GridView(free, occ, RES, (0.0, 0.0))
     calls = []
     real = mod.doorway_probability_at
-    try:
-        mod.doorway_probability_at = lambda view, xy, params=PlaceholderParams(): calls.append(xy) or real(view, xy, params)
-        scratch = copy.deepcopy(tr.tmap)
-        for ph in scratch.placeholders():
-            ph.inputs = None
-        refresh_placeholders(tr.tmap, poses, v2)
-        n_cached = len(calls)
-        refresh_placeholders(scratch, poses, v2)
-    finally:
-        mod.doorway_probability_at = real
+
+    def counting(view, xy, params):
+        calls.append(xy)
+        return real(view, xy, params)
+
+    monkeypatch.setattr(mod, "doorway_probability_at", counting)
+    scratch = copy.deepcopy(tr.tmap)
+    for ph in scratch.placeholders():
+        ph.inputs = None
+    refresh_placeholders(tr.tmap, poses, v2)
+    n_cached = len(calls)
+    refresh_placeholders(scratch, poses, v2)
     got = {ph.id: (ph.associated_space, ph.doorway_probability) for ph in tr.tmap.placeholders()}
     want = {ph.id: (ph.associated_space, ph.doorway_probability) for ph in scratch.placeholders()}
     assert got == want

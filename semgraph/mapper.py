@@ -77,6 +77,10 @@ class MapperConfig:
     #: with the models' training state frequencies divided out, so the training prior is not applied
     #: again at every place); False: the posteriors as they are (the former behaviour)
     property_likelihoods: bool = True
+    #: how the places' property readings are linked in the conceptual map
+    #: (:attr:`semgraph.conceptual.ConceptualMap.place_evidence`): ``"place"`` (the paper's per-place
+    #: links) or ``"room"`` (readings of the room's one property value)
+    place_evidence: str = "place"
     #: a fitted doorway classifier on scan features (e.g. :class:`semgraph.properties.DoorwayModel`)
     #: used instead of the hand-designed laser template of :func:`semgraph.topology.detect_doorway`
     doorway_model: Any = None
@@ -103,7 +107,8 @@ class SemanticMapper:
                 raise TypeError(f"unknown mapper setting {k!r}")
             setattr(cfg, k, v)
         self.config = cfg
-        self.cmap = ConceptualMap(cfg.ontology, change_threshold=cfg.change_threshold)
+        self.cmap = ConceptualMap(cfg.ontology, change_threshold=cfg.change_threshold,
+                                  place_evidence=cfg.place_evidence)
         self.ontology = self.cmap.ontology
         self.slam = ScanSLAM(cfg.slam if cfg.slam is not None else ScanSLAMConfig())
         self._dr = self.slam.poses  # current pose estimates: the same dict, refreshed in place from iSAM2

@@ -52,9 +52,10 @@ def register(subparsers) -> None:
                    "--per-map per map); writes eval_<train>_to_<test>.{json,md}")
     p.add_argument("--per-map", type=int, default=2,
                    help="with --test: sequences per ground-truth map (0: all; default: %(default)s)")
-    p.add_argument("--size-classes", choices=("selected", "paper", "learned"), default="selected",
-                   help="size classes of the laser size model and the ontology: boundaries chosen by leave-one-floor-out "
-                   "on the training floors (default), the paper's 3 m / 5 m rule, or natural breaks of the training "
+    p.add_argument("--size-classes", choices=("selected", "selected-3", "paper", "learned"), default="selected",
+                   help="size classes of the laser size model and the ontology: three or four classes with boundaries "
+                   "chosen by leave-one-floor-out on the training floors (default), the same among three-class "
+                   "candidates only (selected-3), the paper's 3 m / 5 m rule, or natural breaks of the training "
                    "rooms' areas")
     p.add_argument("--shape-classes", choices=("selected", "paper"), default="selected",
                    help="shape classes: side-ratio boundaries chosen by leave-one-floor-out on the training floors "

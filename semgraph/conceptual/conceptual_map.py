@@ -11,10 +11,14 @@ the category prior, linked to the categories of connected rooms by the connectiv
 chain-graph factorisation needs no normaliser). Children of a room's category (directed links,
 conditional tables from the ontology):
 
-* per place ``p`` of the room and per observed property ``k``: ``p.k`` with p(value | category) and
-  the property model's distribution as soft evidence (the categorical layer's output);
-* per property ``k``: a room-level ``r.k`` (the property value predicted for the room, and where
-  human assertions about properties attach);
+* per property ``k``: a room-level ``r.k`` with p(value | category) (the property value of the room,
+  where human assertions about properties and room-level geometry attach);
+* per place ``p`` of the room and per observed property ``k``: ``p.k`` with the property model's
+  distribution as soft evidence (the categorical layer's output), linked by ``place_evidence``:
+  ``"place"`` (default, the paper's model) -- the child of the room's category with p(value | category),
+  so each place is an independent draw and n places count n times; ``"room"`` -- the child of ``r.k``
+  through an identity table, so the places of one room are readings of its one value and together
+  weigh at most as much as knowing that value (docs/model_factors.md);
 * per object class ``o``: a count ``r.count.o`` (0 .. ``max_count``-or-more) with a Poisson prior
   given the category; a search of the room that found ``d`` instances is soft evidence through the
   detector model (:func:`~semgraph.conceptual.observation_models.detection_likelihood`);
@@ -156,6 +160,9 @@ def _row_map(old: tuple[str, ...], new: tuple[str, ...]) -> np.ndarray:
 
 
 
+#: How a place's property reading enters the model (:attr:`ConceptualMap.place_evidence`).
+PLACE_EVIDENCE = ("place", "room")
+
 #: Default :attr:`ConceptualMap.exact_max_rooms`.  Measured (2 loaded cores, 5 places and one object class
 #: observed per room): exact on the room graph costs ~40 ms per inference at 10 rooms and ~170 ms at 30,
 #: warm-started BP ~10 ms; beyond a dozen rooms the loopy-BP error is accepted for speed.
@@ -190,6 +197,7 @@ class ConceptualMap:
         bp_options: Mapping[str, Any] | None = None,
         history_tolerance: float = 1e-3,
         category_prior: str = "ontology",
+        place_evidence: str = "place",
     ) -> None:
         from semgraph.ontology import Ontology, load_ontology
 
@@ -215,6 +223,13 @@ class ConceptualMap:
             raise ValueError(f"category_prior must be 'ontology' or 'uniform', got {category_prior!r}")
         #: the room prior factor: the ontology's category prior, or uniform (the original system's choice)
         self.category_prior = category_prior
+        if place_evidence not in PLACE_EVIDENCE:
+            raise ValueError(f"place_evidence must be one of {PLACE_EVIDENCE}, got {place_evidence!r}")
+        #: how a place's property reading is linked (see :data:`PLACE_EVIDENCE`): ``"place"`` -- the
+        #: child of the room's category through P(value | category), as in the paper; ``"room"`` -- a
+        #: reading of the room's own property variable (identity link), so the places of a room jointly
+        #: measure its one shape / size / appearance and together count as one room-level observation
+        self.place_evidence = place_evidence
         # read-only copies: the model checks each table once and shares it between the rooms' factors
         self._prior = _read_only(self.ontology.category_prior())
         if category_prior == "uniform":
@@ -222,6 +237,7 @@ class ConceptualMap:
         self._connectivity = _read_only(self.ontology.connectivity_matrix())
         self._prop_tables = {k: _read_only(self.ontology.property_table(k)) for k in self.properties}
         self._prop_values = {k: self.ontology.property_values(k) for k in self.properties}
+        self._identity = {k: _read_only(np.eye(len(v))) for k, v in self._prop_values.items()}
         self._count_tables = {o: _read_only(poisson_count_table(self.ontology.object_rate(o), self.max_count))
                               for o in self.objects}
         # state
@@ -415,9 +431,11 @@ class ConceptualMap:
         v = m.add_variable(var, self._prop_values[prop])
         m.set_likelihood(var, pl.properties[prop])
         if pl.room is not None and (place, prop) not in self._place_factors:
-            cat = m.variable(self.category_var(pl.room))
-            self._place_factors[(place, prop)] = m.add_conditional(v, [cat], self._prop_tables[prop],
-                                                                   name=f"p({prop}|{place})")
+            if self.place_evidence == "room":  # a reading of the room's property (identity link)
+                parent, table = m.variable(self.room_property_var(pl.room, prop)), self._identity[prop]
+            else:  # the paper's link: the place's own value drawn from P(value | room category)
+                parent, table = m.variable(self.category_var(pl.room)), self._prop_tables[prop]
+            self._place_factors[(place, prop)] = m.add_conditional(v, [parent], table, name=f"p({prop}|{place})")
 
     # ----------------------------------------------------------------- geometry for navigation
     def set_place_position(self, place: str, position: Sequence[float] | None) -> None:

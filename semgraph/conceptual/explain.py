@@ -70,12 +70,23 @@ def explain(cmap, room: str) -> Explanation:
 
     fids = cmap._room_factors[room]
     add("category prior", "prior", engine.message(fids[0], cat_var))
-    for place in cmap.rooms[room].places:
-        for prop in cmap.places[place].properties:
-            fid = cmap._place_factors.get((place, prop))
-            if fid is not None:
-                add(f"{prop} of {place}", "property", engine.message(fid, cat_var))
     n_props = len(cmap.properties)
+    by_room = getattr(cmap, "place_evidence", "place") == "room"
+    if by_room:  # the places read the room's property: one row per property, through its room-level factor
+        for i, prop in enumerate(cmap.properties):
+            n = sum(prop in cmap.places[p].properties for p in cmap.rooms[room].places)
+            measured = prop in cmap.rooms[room].geometry
+            asserted = any(a.room == room and a.kind == "property" and a.target == prop for a in cmap.assertions.values())
+            if n or measured or asserted:
+                what = [f"{n} place{'s' if n != 1 else ''}"] if n else []
+                what += ["room geometry"] * measured + ["asserted"] * asserted
+                add(f"{prop} of the room ({', '.join(what)})", "property", engine.message(fids[1 + i], cat_var))
+    else:
+        for place in cmap.rooms[room].places:
+            for prop in cmap.places[place].properties:
+                fid = cmap._place_factors.get((place, prop))
+                if fid is not None:
+                    add(f"{prop} of {place}", "property", engine.message(fid, cat_var))
     for i, obj in enumerate(cmap.objects):
         fid = fids[1 + n_props + i]
         obs = cmap.object_observations.get((room, obj))
@@ -83,7 +94,7 @@ def explain(cmap, room: str) -> Explanation:
         if obs is not None or asserted:
             what = f"{obj}: {obs.detected} seen" if obs is not None else f"{obj} (asserted)"
             add(what, "object", engine.message(fid, cat_var))
-    for i, prop in enumerate(cmap.properties):
+    for i, prop in enumerate(cmap.properties if not by_room else ()):
         if any(a.room == room and a.kind == "property" and a.target == prop for a in cmap.assertions.values()):
             add(f"room {prop} (asserted)", "property", engine.message(fids[1 + i], cat_var))
     for aid, a in cmap.assertions.items():

@@ -8,7 +8,9 @@ can fall right through a building's room types -- on COLD Stockholm every office
 (size is a coin flip at 5 m), and two-person offices measure ratios 0.69-0.82, on both sides of 0.8.
 
 :class:`GeometryClasses` is one discretisation: a geometric ``feature`` of the outline (``ratio``,
-``long_edge`` in m or ``area`` in m²), two increasing ``thresholds`` and the three state names.
+``long_edge`` in m or ``area`` in m²), increasing ``thresholds`` and the state names -- three classes as
+in the paper, or for size four (a two-person office of 17-20 m² and a one-person office of 12-15 m² are
+both "medium" with any three classes that also separate bathrooms from corridors).
 :func:`select_geometry_classes` picks, among the paper's rule and a grid of candidate boundaries
 (:func:`candidate_classes`), the discretisation whose classes best predict the room category on a
 held-out annotated floor (mean held-out log P(category | class), leave one map out, tables with
@@ -44,59 +46,78 @@ from semgraph.properties.room_geometry import (
 
 SHAPE_NAMES = ("elongated", "rectangular", "square")
 SIZE_NAMES = ("small", "medium", "large")
+#: Size names of a four-class discretisation (one more class than the paper's).
+SIZE_NAMES_4 = ("small", "medium", "large", "very_large")
 FEATURES = ("ratio", "long_edge", "area")
 _UNITS = {"ratio": "", "long_edge": " m", "area": " m²"}
 
 
 @dataclass(frozen=True)
 class GeometryClasses:
-    """Three classes of a room-outline ``feature`` split at ``thresholds`` ``(t1, t2)``, ``t1 < t2``:
-    ``names[0]`` below ``t1``, ``names[1]`` below ``t2``, ``names[2]`` from ``t2`` on (with
-    ``closed_low``, ``t1`` itself is still ``names[0]``: the paper's elongated rule ``ratio <= 0.4``).
+    """Classes of a room-outline ``feature`` split at increasing ``thresholds`` ``(t1, t2, ...)``:
+    ``names[0]`` below ``t1``, ``names[1]`` below ``t2``, ..., ``names[-1]`` from the last threshold on
+    (with ``closed_low``, ``t1`` itself is still ``names[0]``: the paper's elongated rule
+    ``ratio <= 0.4``).  Three classes (two thresholds) as in the paper, or four for size
+    (:data:`SIZE_NAMES_4`); ``names`` defaults to the property's names for that count.
     ``feature``: ``"ratio"`` (short / long side of the minimum-area rectangle, in (0, 1]),
-    ``"long_edge"`` (m) or ``"area"`` (polygon area, m²)."""
+    ``"long_edge"`` (m) or ``"area"`` (polygon area, m²).
+
+    >>> GeometryClasses("size", "area", (9.0, 16.0, 24.0)).label_value(18.0)
+    'large'
+    """
 
     prop: str
     feature: str
-    thresholds: tuple[float, float]
-    names: tuple[str, str, str] = SHAPE_NAMES
+    thresholds: tuple[float, ...]
+    names: tuple[str, ...] = ()
     source: str = ""
     closed_low: bool = False
 
     def __post_init__(self) -> None:
         if self.feature not in FEATURES:
             raise ValueError(f"geometry feature must be one of {FEATURES}, got {self.feature!r}")
-        t1, t2 = (float(t) for t in self.thresholds)
-        if not (np.isfinite(t1) and np.isfinite(t2) and 0 < t1 < t2):
-            raise ValueError(f"{self.prop} class thresholds must satisfy 0 < t1 < t2, got {self.thresholds}")
-        object.__setattr__(self, "thresholds", (t1, t2))
-        if self.names == SHAPE_NAMES and self.prop == "size":
-            object.__setattr__(self, "names", SIZE_NAMES)
+        try:
+            t = tuple(float(x) for x in self.thresholds)
+        except (TypeError, ValueError):
+            raise ValueError(f"{self.prop} class thresholds must be numbers, got {self.thresholds!r}") from None
+        if len(t) < 2 or not all(np.isfinite(t)) or not (t[0] > 0 and all(a < b for a, b in zip(t, t[1:]))):
+            raise ValueError(f"{self.prop} class thresholds must satisfy 0 < t1 < t2 (< t3 ...), got {self.thresholds}")
+        object.__setattr__(self, "thresholds", t)
+        names = tuple(str(n) for n in self.names)
+        if not names or (names == SHAPE_NAMES and self.prop == "size"):
+            names = _default_names(self.prop, len(t) + 1)
+        if len(names) != len(t) + 1 or len(set(names)) != len(names):
+            raise ValueError(f"{self.prop} classes need {len(t) + 1} distinct names for {len(t)} thresholds, got {list(names)}")
+        object.__setattr__(self, "names", names)
 
     @property
     def name(self) -> str:
         """Short identifier, e.g. ``ratio 0.40/0.65``."""
-        t1, t2 = self.thresholds
-        return f"{self.feature} {t1:g}/{t2:g}{_UNITS[self.feature]}"
+        return f"{self.feature} {'/'.join(f'{t:g}' for t in self.thresholds)}{_UNITS[self.feature]}"
 
     def value(self, polygon) -> float:
         """The feature of an ``(N, 2)`` outline in metres (raises ``RoomGeometryError`` if degenerate)."""
         return _feature(fit_room_rectangle(polygon), self.feature)
 
+    def index_value(self, v: float) -> int:
+        """Index into :attr:`names` of feature value ``v``."""
+        if self.closed_low and v == self.thresholds[0]:
+            return 0
+        return int(np.searchsorted(self.thresholds, v, side="right"))
+
     def label_value(self, v: float) -> str:
-        t1, t2 = self.thresholds
-        if v < t1 or (self.closed_low and v == t1):
-            return self.names[0]
-        return self.names[1] if v < t2 else self.names[2]
+        return self.names[self.index_value(v)]
 
     def label(self, polygon) -> str:
         return self.label_value(self.value(polygon))
 
     def describe(self) -> str:
-        t1, t2 = self.thresholds
         u = _UNITS[self.feature]
-        return (f"{self.feature.replace('_', ' ')}: {self.names[0]} < {t1:g}{u} <= {self.names[1]} < {t2:g}{u} "
-                f"<= {self.names[2]}" + (f" ({self.source})" if self.source else ""))
+        parts = [self.names[0]]
+        for t, n in zip(self.thresholds, self.names[1:]):
+            parts.append(f"{t:g}{u} <= {n}")
+        return (f"{self.feature.replace('_', ' ')}: " + " < ".join(parts)
+                + (f" ({self.source})" if self.source else ""))
 
     def to_dict(self) -> dict:
         return {"prop": self.prop, "feature": self.feature, "thresholds": list(self.thresholds),
@@ -108,6 +129,13 @@ class GeometryClasses:
                    str(d.get("source", "")), bool(d.get("closed_low", False)))
 
 
+def _default_names(prop: str, k: int) -> tuple[str, ...]:
+    named = {("shape", 3): SHAPE_NAMES, ("size", 3): SIZE_NAMES, ("size", 4): SIZE_NAMES_4}
+    if (prop, k) in named:
+        return named[(prop, k)]
+    raise ValueError(f"give the names of the {k} {prop} classes (defaults exist for 3 shape and 3 or 4 size classes)")
+
+
 #: The paper's rectangle rules (:mod:`semgraph.properties.room_geometry`).
 PAPER_CLASSES: dict[str, GeometryClasses] = {
     "shape": GeometryClasses("shape", "ratio", (ELONGATED_MAX, SQUARE_MIN), SHAPE_NAMES,
@@ -117,8 +145,10 @@ PAPER_CLASSES: dict[str, GeometryClasses] = {
 
 
 def candidate_classes(prop: str) -> list[GeometryClasses]:
-    """The paper's rule first, then a grid of boundaries: shape on the side ratio (t1 in 0.3 .. 0.5,
-    t2 in 0.55 .. 0.9), size on the floor area (t1 in 4 .. 12 m², t2 in 12 .. 30 m²)."""
+    """The paper's rule first, then a grid of boundaries: shape on the side ratio (three classes;
+    t1 in 0.3 .. 0.5, t2 in 0.55 .. 0.9), size on the floor area (three classes: t1 in 4 .. 12 m²,
+    t2 in 12 .. 30 m²; then four classes: t1 in 4 .. 12, t2 in 12 .. 20, t3 in 20 .. 40 m²).  Three-class
+    candidates come before four-class ones, so that a tie keeps the smaller number of classes."""
     if prop not in PAPER_CLASSES:
         raise ValueError(f"geometry classes exist for 'shape' and 'size', not {prop!r}")
     out = [PAPER_CLASSES[prop]]
@@ -129,6 +159,9 @@ def candidate_classes(prop: str) -> list[GeometryClasses]:
         grid = itertools.product((4.0, 6.0, 8.0, 10.0, 12.0), (12.0, 14.0, 16.0, 18.0, 20.0, 24.0, 30.0))
         feature = "area"
     out += [GeometryClasses(prop, feature, (float(a), float(b))) for a, b in grid if a < b]
+    if prop == "size":
+        grid4 = itertools.product((4.0, 6.0, 8.0, 10.0, 12.0), (12.0, 14.0, 16.0, 18.0, 20.0), (20.0, 24.0, 30.0, 40.0))
+        out += [GeometryClasses(prop, feature, (float(a), float(b), float(c))) for a, b, c in grid4 if a < b < c]
     return out
 
 
@@ -155,14 +188,14 @@ def _feature(g: RoomGeometry, feature: str) -> float:
 
 
 def _counts(rows, classes: GeometryClasses, n_cat: int) -> np.ndarray:
-    N = np.zeros((n_cat, 3))
+    N = np.zeros((n_cat, len(classes.names)))
     for c, g in rows:
-        N[c, classes.names.index(classes.label_value(_feature(g, classes.feature)))] += 1
+        N[c, classes.index_value(_feature(g, classes.feature))] += 1
     return N
 
 
 def class_table(counts: np.ndarray, alpha: float = 1.0) -> np.ndarray:
-    """``(n_categories, 3)`` P(class | category) = (count + alpha) / (row total + 3 alpha)."""
+    """``(n_categories, k)`` P(class | category) = (count + alpha) / (row total + k alpha)."""
     N = np.asarray(counts, dtype=float)
     return (N + alpha) / (N.sum(axis=1, keepdims=True) + alpha * N.shape[1])
 
@@ -178,7 +211,7 @@ def _heldout(rows, classes: GeometryClasses, n_cat: int, alpha: float) -> float:
         train = sum(per_map[j] for j in range(len(rows)) if j != k)
         table = class_table(train, alpha)
         prior = (train.sum(axis=1) + alpha) / (train.sum() + alpha * n_cat)
-        joint = np.log(table) + np.log(prior)[:, None]                   # (n_cat, 3)
+        joint = np.log(table) + np.log(prior)[:, None]                   # (n_cat, k)
         post = joint - np.logaddexp.reduce(joint, axis=0, keepdims=True)  # log P(category | class)
         total += float(np.sum(per_map[k] * post))
         n += len(held)
@@ -212,9 +245,9 @@ def select_geometry_classes(maps, prop: str, category_map, categories: Sequence[
         return PAPER_CLASSES[prop], scores
     # a plateau of equally good boundaries (the rooms fall in the same classes): take its middle,
     # as far from the training rooms on either side as the grid allows
-    same = [c for c in tied if c.feature == tied[0].feature]
-    t = (float(np.mean([c.thresholds[0] for c in same])), float(np.mean([c.thresholds[1] for c in same])))
-    mid = GeometryClasses(prop, same[0].feature, (round(t[0], 4), round(t[1], 4)), same[0].names)
+    same = [c for c in tied if c.feature == tied[0].feature and len(c.thresholds) == len(tied[0].thresholds)]
+    t = np.mean([c.thresholds for c in same], axis=0)
+    mid = GeometryClasses(prop, same[0].feature, tuple(round(float(x), 4) for x in t), same[0].names)
     if abs(_heldout(rows, mid, n_cat, alpha) - top) > 1e-9:
         mid = same[0]
     best = GeometryClasses(prop, mid.feature, mid.thresholds, mid.names,
@@ -225,7 +258,7 @@ def select_geometry_classes(maps, prop: str, category_map, categories: Sequence[
 
 def geometry_table(maps, classes: GeometryClasses, category_map, categories: Sequence[str], *,
                    alpha: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """``(P(class | category) (n_categories, 3), counts)`` over all ``maps`` with ``classes``."""
+    """``(P(class | category) (n_categories, k), counts)`` over all ``maps`` with ``classes`` (k classes)."""
     N = sum((_counts(r, classes, len(categories)) for r in _room_rows(maps, category_map, categories)),
-            np.zeros((len(categories), 3)))
+            np.zeros((len(categories), len(classes.names))))
     return class_table(N, alpha), N

@@ -216,7 +216,9 @@ class ShapeModel(LaserPropertyModel):
 
 @register_property_model("size")
 class SizeModel(LaserPropertyModel):
-    """P(size | laser scan) over ``small``, ``medium``, ``large``."""
+    """P(size | laser scan) over ``small``, ``medium``, ``large`` (the paper's classes), optionally with
+    ``very_large`` (four size classes, :data:`semgraph.ontology.geometry_classes.SIZE_NAMES_4`): the
+    states are those of the training labels, in this order."""
 
     property_name: ClassVar[str] = "size"
-    states: ClassVar[tuple[str, ...]] = SIZE_CLASSES
+    states: ClassVar[tuple[str, ...]] = (*SIZE_CLASSES, "very_large")

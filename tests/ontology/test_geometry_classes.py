@@ -76,3 +76,50 @@ def test_candidates_and_errors():
     c = GeometryClasses("size", "area", (9.0, 24.0))
     assert c.names == ("small", "medium", "large") and GeometryClasses.from_dict(c.to_dict()) == c
     assert c.label(_rect(4.0, 3.0)) == "medium" and c.label(_rect(2.0, 2.0)) == "small"
+
+
+def _area_maps(areas_by_category, n_maps=3):
+    """Maps with square rooms of the given floor areas (m²) per category."""
+    out = []
+    for k in range(n_maps):
+        rooms = {}
+        for cat, areas in areas_by_category.items():
+            for i, a in enumerate(areas):
+                rooms[f"{cat}{i}"] = AnnotatedRoom(f"{cat}{i}", cat, _rect(np.sqrt(a), np.sqrt(a)))
+        out.append(AnnotatedMap(f"m{k}", rooms))
+    return out
+
+
+def test_four_size_classes():
+    c = GeometryClasses("size", "area", (9.0, 16.0, 24.0))
+    assert c.names == ("small", "medium", "large", "very_large")
+    assert [c.label_value(v) for v in (5.0, 9.0, 12.0, 18.0, 24.0, 60.0)] == [
+        "small", "medium", "medium", "large", "very_large", "very_large"]
+    assert GeometryClasses.from_dict(c.to_dict()) == c and c.name == "area 9/16/24 m²"
+    assert "medium < 16 m² <= large < 24 m² <= very_large" in c.describe()
+    with pytest.raises(ValueError, match="0 < t1 < t2"):
+        GeometryClasses("size", "area", (9.0, 24.0, 16.0))
+    with pytest.raises(ValueError, match="names"):
+        GeometryClasses("shape", "ratio", (0.3, 0.5, 0.7))          # no default names for 4 shapes
+    with pytest.raises(ValueError, match="3 distinct names"):
+        GeometryClasses("size", "area", (9.0, 16.0), ("a", "b"))
+    assert any(len(c.thresholds) == 3 for c in candidate_classes("size"))
+    assert all(len(c.thresholds) == 2 for c in candidate_classes("shape"))
+
+
+def test_a_fourth_size_class_is_chosen_only_when_it_predicts_the_category_better():
+    # bathrooms 4-6 m², one-person offices 11-13, two-person offices 18-20, corridors 40-60: three
+    # classes cannot keep all four apart, four can (held out on every map)
+    four = {"bath": [4.0, 5.0, 6.0], "single": [11.0, 12.0, 13.0], "double": [18.0, 19.0, 20.0],
+            "hall": [40.0, 60.0]}
+    cats = list(four)
+    best, scores = select_geometry_classes(_area_maps(four), "size", None, cats)
+    assert len(best.thresholds) == 3 and best.feature == "area"
+    assert 6.0 < best.thresholds[0] <= 11.0 and 13.0 < best.thresholds[1] <= 18.0 and 20.0 < best.thresholds[2] <= 40.0
+    table, counts = geometry_table(_area_maps(four), best, None, cats)
+    assert table.shape == (4, 4) and np.allclose(table.sum(axis=1), 1)
+    assert counts.sum(axis=0).tolist() == [9, 9, 9, 6]
+    # three categories that three classes separate: the tie keeps three classes
+    three = {"bath": [4.0, 5.0, 6.0], "single": [11.0, 12.0, 13.0], "hall": [40.0, 60.0]}
+    best3, _ = select_geometry_classes(_area_maps(three), "size", None, list(three))
+    assert len(best3.thresholds) == 2

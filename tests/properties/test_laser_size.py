@@ -114,3 +114,36 @@ def test_protocol_size_table_is_recounted_with_the_learned_classes():
     assert row[vals.index("medium")] == pytest.approx(3 / 5, abs=1e-5)
     assert onto.property_table("size")[onto.category_index("kitchen")][vals.index("large")] == pytest.approx(2 / 4, abs=1e-5)
     assert "9 m²" in onto.properties["size"].description
+
+
+def test_four_size_classes_give_a_four_valued_ontology_and_size_model():
+    from semgraph.evaluation.protocol.models import _with_geometry_tables
+    from semgraph.ontology import load_ontology
+    from semgraph.ontology.geometry_classes import PAPER_CLASSES, GeometryClasses
+    from semgraph.ontology.learning import AnnotatedMap, AnnotatedRoom
+    from semgraph.properties import SizeModel
+    from semgraph.properties.laser_features import FEATURE_NAMES
+
+    def box(w, h):
+        return np.array([[0, 0], [w, 0], [w, h], [0, h]], dtype=float)
+
+    rooms = {"1-BA-1": AnnotatedRoom("1-BA-1", "BA", box(2, 2)), "1-1PO-1": AnnotatedRoom("1-1PO-1", "1PO", box(2.4, 5)),
+             "1-2PO-1": AnnotatedRoom("1-2PO-1", "2PO", box(3.8, 5)), "1-KT-1": AnnotatedRoom("1-KT-1", "KT", box(5, 6))}
+    classes = {"shape": PAPER_CLASSES["shape"], "size": GeometryClasses("size", "area", (9.0, 16.0, 24.0))}
+    onto = _with_geometry_tables(load_ontology("office"), [AnnotatedMap("m", rooms)], classes)
+    assert onto.property_values("size") == ["small", "medium", "large", "very_large"]
+    table = onto.property_table("size")
+    assert table[onto.category_index("double_office")][2] == pytest.approx(2 / 5, abs=1e-5)   # 19 m²: large
+    assert table[onto.category_index("single_office")][1] == pytest.approx(2 / 5, abs=1e-5)   # 12 m²: medium
+    assert table[onto.category_index("kitchen")][3] == pytest.approx(2 / 5, abs=1e-5)         # 30 m²: very large
+    # the laser size model takes the four labels and keeps their order
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(80, len(FEATURE_NAMES)))
+    y = np.array(["small", "medium", "large", "very_large"])[np.argmax(X[:, :4], axis=1)]
+    model = SizeModel(cv=2).fit(X, y)
+    assert list(model.classes_) == ["small", "medium", "large", "very_large"]
+    # a three-class table under other names is a mix-up, not another number of classes
+    wrong = {"shape": PAPER_CLASSES["shape"], "size": GeometryClasses("size", "area", (9.0, 16.0), ("s", "m", "l"))}
+    from semgraph.evaluation.protocol.settings import ProtocolError
+    with pytest.raises(ProtocolError, match="values"):
+        _with_geometry_tables(load_ontology("office"), [AnnotatedMap("m", rooms)], wrong)

@@ -30,7 +30,10 @@ Protocol (:func:`train_protocol_models` + :func:`evaluate_sequence`):
 4. **Ablations on the final map** (:func:`rebuild_map`): the final map's rooms, places, property
    observations, object observations and assertions are copied into a fresh conceptual map with one
    component removed and re-inferred -- ``no_connectivity`` (no room-room potentials: independent
-   rooms), ``no_appearance`` (appearance observations dropped), ``no_objects`` -- plus
+   rooms), ``no_appearance`` (appearance observations dropped), ``no_objects``, the two links of the
+   place readings (``evidence_per_place``: each place the category's child, the paper's model;
+   ``evidence_per_room``: readings of the room's one property value; one of them is the map's own)
+   and ``evidence_per_room_no_connectivity`` -- plus
    ``objects_naive_bayes``: the multivariate-Bernoulli naive Bayes of Hwang et al.
    (:class:`~semgraph.evaluation.naive_bayes.BernoulliRoomClassifier`, tables from the ontology
    through the detector model) on the rooms' object observations alone, and ``prior`` (the category

@@ -14,13 +14,14 @@ from semgraph.evaluation.naive_bayes import BernoulliRoomClassifier
 
 def rebuild_map(cmap, *, connectivity: bool = True, properties: Sequence[str] | None = None, objects: bool = True,
                 assertions: bool = True, skip_objects_of: Sequence[str] = (), category_prior: str | None = None,
-                ontology=None):
+                place_evidence: str | None = None, ontology=None):
     """A fresh :class:`~semgraph.conceptual.ConceptualMap` over ``cmap``'s ontology with the same rooms,
     places and evidence, minus what is switched off: room connections (``connectivity=False``:
     independent rooms), place property observations and room geometry not in ``properties`` (None:
     all), object observations (all, or those of the rooms in ``skip_objects_of``), human assertions.
-    ``category_prior`` ("ontology" / "uniform", default: as ``cmap``) and ``ontology`` (same categories,
-    e.g. another connectivity table) swap the room prior factor or the tables.  Not yet inferred.
+    ``category_prior`` ("ontology" / "uniform", default: as ``cmap``), ``place_evidence`` ("place" /
+    "room", default: as ``cmap``) and ``ontology`` (same categories, e.g. another connectivity table)
+    swap the room prior factor, the links of the place readings or the tables.  Not yet inferred.
 
     Built like a loaded map file: :meth:`~semgraph.conceptual.ConceptualMap.to_dict` with the switched-off
     parts removed, then :func:`~semgraph.conceptual.map_from_dict` (one rebuilding route)."""
@@ -40,6 +41,8 @@ def rebuild_map(cmap, *, connectivity: bool = True, properties: Sequence[str] | 
         data["assertions"] = []
     if category_prior is not None:
         data["settings"]["category_prior"] = category_prior
+    if place_evidence is not None:
+        data["settings"]["place_evidence"] = place_evidence
     return map_from_dict(data, ontology=ontology if ontology is not None else cmap.ontology,
                          bp_options=cmap.bp_options)
 
@@ -71,6 +74,11 @@ def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None) -> d
            "joint_connectivity": _category_matrix(rebuild_map(cmap, ontology=joint_ontology), rooms),
            "no_appearance": _category_matrix(rebuild_map(cmap, properties=props_no_app), rooms),
            "no_objects": _category_matrix(rebuild_map(cmap, objects=False), rooms),
+           # the two links of the place readings (one of them is the map's own, i.e. "full")
+           "evidence_per_place": _category_matrix(rebuild_map(cmap, place_evidence="place"), rooms),
+           "evidence_per_room": _category_matrix(rebuild_map(cmap, place_evidence="room"), rooms),
+           "evidence_per_room_no_connectivity": _category_matrix(
+               rebuild_map(cmap, place_evidence="room", connectivity=False), rooms),
            "objects_naive_bayes": naive_bayes_proba(cmap, rooms)}
     prior = np.asarray(cmap.ontology.category_prior(), dtype=float)
     out["prior"] = np.tile(prior / prior.sum(), (len(rooms), 1))

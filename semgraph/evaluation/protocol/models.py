@@ -32,6 +32,7 @@ from semgraph.ontology.geometry_classes import (
     PAPER_CLASSES,
     SIZE_NAMES,
     GeometryClasses,
+    candidate_classes,
     geometry_table,
     select_geometry_classes,
 )
@@ -91,8 +92,9 @@ def train_protocol_models(
     ``shape_classes`` / ``size_classes``: how room outlines are discretised into the shape / size states
     the ontology's tables and the laser models' training labels use -- ``"paper"`` (the paper's fixed
     rectangle rules), ``"selected"`` (default: boundaries chosen by leave-one-floor-out on the training
-    floors among the paper's rule and a grid, :func:`~semgraph.ontology.geometry_classes.select_geometry_classes`)
-    or, for size, ``"learned"`` (natural breaks of the training room areas).  Needs ``ontology_source="learned"``
+    floors among the paper's rule and a grid, :func:`~semgraph.ontology.geometry_classes.select_geometry_classes`;
+    for size, three or four classes) or, for size, ``"selected-3"`` (the same among three-class candidates)
+    and ``"learned"`` (natural breaks of the training room areas).  Needs ``ontology_source="learned"``
     (otherwise the paper's rules).
     ``doorway_model``: also fit the learned doorway classifier (:class:`~semgraph.properties.DoorwayModel`,
     on all places with the COLD ``DW`` label) that the mapper then uses as its door detector.  The
@@ -197,15 +199,17 @@ _MODELS_VERSION = 4
 def _geometry_classes(building: str, floors: Sequence[str], maps, *, shape: str, size: str,
                       categories: Sequence[str]) -> dict[str, GeometryClasses]:
     """The shape and size discretisations of the run (see :func:`train_protocol_models`)."""
-    for prop, how, allowed in (("shape", shape, ("paper", "selected")), ("size", size, ("paper", "selected", "learned"))):
+    for prop, how, allowed in (("shape", shape, ("paper", "selected")),
+                               ("size", size, ("paper", "selected", "selected-3", "learned"))):
         if how not in allowed:
             raise ProtocolError(f"{prop}_classes must be one of {allowed}, got {how!r}")
     out = dict(PAPER_CLASSES)
     if maps is None:
         return out
     for prop, how in (("shape", shape), ("size", size)):
-        if how == "selected":
-            out[prop], _scores = select_geometry_classes(maps, prop, COLD_TO_OFFICE, categories)
+        if how in ("selected", "selected-3"):  # selected-3: among three-class candidates only
+            cands = [c for c in candidate_classes(prop) if how == "selected" or len(c.names) == 3]
+            out[prop], _scores = select_geometry_classes(maps, prop, COLD_TO_OFFICE, categories, candidates=cands)
         elif how == "learned":
             areas = [r.area for f in floors
                      for r in cold.load_groundtruth(building, cold.groundtruth_key(building, f), load_image=False).rooms.values()
@@ -235,8 +239,10 @@ def _named_row(values: Sequence[str], p: np.ndarray) -> dict[str, float]:
 
 def _with_geometry_tables(onto, maps, classes: Mapping[str, GeometryClasses], alpha: float = 1.0):
     """``onto`` with P(shape | category) and P(size | category) recounted from the annotated rooms with
-    ``classes`` (``(count + alpha) / (n + 3 alpha)`` per category; default row from the pooled counts)
-    wherever they are not the paper's rules (whose tables the ontology learner already counted)."""
+    ``classes`` (``(count + alpha) / (n + k alpha)`` per category for k classes; default row from the
+    pooled counts) wherever they are not the paper's rules (whose tables the ontology learner already
+    counted).  With another number of classes than the ontology's (four sizes), the property's values
+    become the classes' names."""
     if onto is None or all(classes[p] is PAPER_CLASSES[p] for p in classes):
         return onto
     out = copy.deepcopy(onto)
@@ -246,7 +252,9 @@ def _with_geometry_tables(onto, maps, classes: Mapping[str, GeometryClasses], al
             continue
         vals = list(out.property_values(prop))
         if sorted(vals) != sorted(c.names):
-            raise ProtocolError(f"ontology property {prop!r} has values {vals}, the classes give {list(c.names)}")
+            if len(c.names) == len(vals):  # same number of classes under other names: a mix-up, not a choice
+                raise ProtocolError(f"ontology property {prop!r} has values {vals}, the classes give {list(c.names)}")
+            vals = list(c.names)  # another number of classes (e.g. four sizes): the values are the classes'
         table, counts = geometry_table(maps, c, COLD_TO_OFFICE, cats, alpha=alpha)
         order = [c.names.index(v) for v in vals]
         pooled = counts.sum(axis=0)

@@ -85,6 +85,9 @@ class MapperConfig:
     #: used instead of the hand-designed laser template of :func:`semgraph.topology.detect_doorway`
     doorway_model: Any = None
     appearance_map: Mapping[str, str] | None = None  # sensor class -> ontology appearance value
+    #: after a loop closure, merge places that now lie within ``PlaceTracker.merge_radius`` of each
+    #: other (False: keep them apart, the former behaviour)
+    merge_places: bool = True
     #: pose-graph front end (scan matching, loop closures); ``ScanSLAMConfig(scan_matching=False)``
     #: is the odometry-only graph
     slam: Any = None
@@ -241,7 +244,7 @@ class SemanticMapper:
         ranges = np.asarray(msg.ranges, dtype=float)
         angles = np.asarray(msg.angles, dtype=float)
         self.slam.add_scan(ranges, angles, msg.max_range, msg.min_range)
-        if self.slam.revision != self._merged_revision:  # a loop closure moved the poses
+        if self.config.merge_places and self.slam.revision != self._merged_revision:  # a closure moved the poses
             self._merged_revision = self.slam.revision
             self._merge_places()
         pose = self.pose()

@@ -249,6 +249,25 @@ def _room_areas(building: str) -> dict:
     return out
 
 
+def _selected_labels(buildings) -> tuple[dict, dict]:
+    """Per building: the shape / size classes that the evaluation protocol would choose on its annotated maps
+    (:func:`~semgraph.ontology.geometry_classes.select_geometry_classes`, leave one map out), and every
+    room's polygon ``{(map key, room id): (N, 2) outline}``."""
+    from semgraph.datasets.cold import list_groundtruth, load_groundtruth
+    from semgraph.ontology import load_ontology
+    from semgraph.ontology.geometry_classes import select_geometry_classes
+    from semgraph.ontology.learning import COLD_TO_OFFICE, annotated_maps_from_cold
+
+    cats = load_ontology("office").category_names
+    chosen, polygons = {}, {}
+    for b in buildings:
+        keys = list_groundtruth(b)
+        maps = annotated_maps_from_cold(b, floors=keys)
+        chosen[b] = {p: select_geometry_classes(maps, p, COLD_TO_OFFICE, cats)[0] for p in ("shape", "size")}
+        polygons[b] = {(k, r.id): r.polygon for k in keys for r in load_groundtruth(b, k, load_image=False).rooms.values()}
+    return chosen, polygons
+
+
 def _rate(model, X, y) -> float:
     pred = model.classes_[np.argmax(model.predict_proba(X), axis=1)]
     return class_averaged_rate_from_confusion(confusion_matrix(y, pred, list(model.classes_)))
@@ -270,19 +289,31 @@ def cross_building(seed: int = 0, cap: int | None = CROSS_CAP) -> dict:
     areas = {b: _room_areas(b) for b in bld}
     classes = {b: SizeClasses.learn([a for (k, rid), a in areas[b].items() if rid.split("-")[1] not in ("DW", "UN")],
                                     source=f"natural breaks of the {b} room areas") for b in bld}
+    chosen, polygons = _selected_labels(bld)
+
+    def _label_or_blank(c, poly) -> str:
+        try:
+            return c.label(poly)
+        except ValueError:  # degenerate outline (RoomGeometryError is a ValueError)
+            return ""
 
     def labels(prop, b, train_b):
         s = samples[b]
         if prop == "size_learned":
             sc = classes[train_b]
             return np.array([sc.label(areas[b][(f, r)]) if lab else "" for f, r, lab in zip(s.floor, s.room, s.size)])
+        if prop.endswith("_selected"):  # the classes chosen on the TRAINING building's maps
+            c = chosen[train_b][prop.split("_")[0]]
+            return np.array([_label_or_blank(c, polygons[b][(f, r)]) if lab and (f, r) in polygons[b] else ""
+                             for f, r, lab in zip(s.floor, s.room, s.size)])
         return getattr(s, prop)
 
     out = {"n_scans": {b: len(s) for b, s in samples.items()}, "places_per_sequence": cap, "simulation": SIM,
-           "size_classes_m2": {b: list(classes[b].thresholds) for b in bld}, "properties": {}}
+           "size_classes_m2": {b: list(classes[b].thresholds) for b in bld},
+           "selected_classes": {b: {p: c.describe() for p, c in chosen[b].items()} for b in bld}, "properties": {}}
     with threadpool_limits(1):
-        for prop in ("shape", "size", "size_learned"):
-            cls = ShapeModel if prop == "shape" else SizeModel
+        for prop in ("shape", "size", "size_learned", "shape_selected", "size_selected"):
+            cls = ShapeModel if prop.startswith("shape") else SizeModel
             res = {}
             for clf in CROSS_CLASSIFIERS:
                 r = {}
@@ -316,13 +347,17 @@ def _cross_markdown(c: dict, same: dict | None) -> list[str]:
               "trained on every floor of one building and tested on the other. `size` uses the paper's 3 m / 5 m "
               "longest-edge rule; `size_learned` uses size classes learned from the *training* building's room "
               "areas (natural breaks; Stockholm: small < {:.1f} m² <= medium < {:.1f} m² <= large), applied to both "
-              "buildings' labels. Selection: mean of both cross-building rates and Stockholm leave-one-floor-out "
-              "(LOFO), so the cross-building rates took part in the choice.").format(*c["size_classes_m2"]["Stockholm"]),
+              "buildings' labels; `shape_selected` / `size_selected` use the classes the evaluation protocol chooses "
+              "on the *training* building's annotated maps (leave one map out; {}). Selection of the classifier: "
+              "mean of both cross-building rates and Stockholm leave-one-floor-out (LOFO), so the cross-building "
+              "rates took part in the choice.").format(*c["size_classes_m2"]["Stockholm"],
+                                                       "; ".join(f"{b}: {', '.join(d.values())}"
+                                                                 for b, d in c.get("selected_classes", {}).items())),
              "", "| property | classifier | Stockholm -> Saarbrücken | Saarbrücken -> Stockholm | LOFO Stockholm | "
              "same building (floor 6, above) | paper (Table II, same building) |", "|---|---|---|---|---|---|---|"]
     for prop, r in c["properties"].items():
         for clf, v in r["classifiers"].items():
-            base = prop if prop != "size_learned" else None
+            base = prop if prop in ("shape", "size") else None
             sb = "–"
             if same and base in same and clf in same[base]["classifiers"]:
                 sb = _fmt(same[base]["classifiers"][clf]["class_averaged_rate"])

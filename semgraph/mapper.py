@@ -78,9 +78,10 @@ class MapperConfig:
     #: again at every place); False: the posteriors as they are (the former behaviour)
     property_likelihoods: bool = True
     #: how the places' property readings are linked in the conceptual map
-    #: (:attr:`semgraph.conceptual.ConceptualMap.place_evidence`): ``"place"`` (the paper's per-place
-    #: links) or ``"room"`` (readings of the room's one property value)
-    place_evidence: str = "place"
+    #: (:attr:`semgraph.conceptual.ConceptualMap.place_evidence`): ``"room"`` (default: readings of the
+    #: room's one property value, so a room's places count as one room-level observation) or ``"place"``
+    #: (the paper's per-place links: N places, N independent draws; docs/model_factors.md)
+    place_evidence: str = "room"
     #: a fitted doorway classifier on scan features (e.g. :class:`semgraph.properties.DoorwayModel`)
     #: used instead of the hand-designed laser template of :func:`semgraph.topology.detect_doorway`
     doorway_model: Any = None

@@ -51,6 +51,10 @@ def report_markdown(report: Mapping[str, Any]) -> str:
         if geo:
             lines += ["Shape / size states of room outlines: " + "; ".join(
                 f"{p} by {g.get('description', '')}" for p, g in geo.items()) + ".", ""]
+    mapper = report.get("mapper") or {}
+    if mapper.get("place_evidence"):
+        lines += [f"Place readings linked per `{mapper['place_evidence']}` (`MapperConfig.place_evidence`; "
+                  "`evidence_per_place` / `evidence_per_room` in the ablations score both links on the same maps).", ""]
     lines.append(f"Paper (floor 6): {PAPER_FLOOR6}.")
     lines += ["", "How rooms are scored: a *mapped room* (the pipeline's own segmentation, so the corridor comes out in "
               "several pieces) gets the category of the true room most of its places lie in; *true rooms* are judged "

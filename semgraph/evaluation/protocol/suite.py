@@ -36,6 +36,7 @@ from semgraph.evaluation.protocol.worlds import (
     default_train_floors,
     select_test_sequences,
 )
+from semgraph.mapper import MapperConfig
 from semgraph.viz.summary import plot_summary
 
 
@@ -190,6 +191,7 @@ def run_evaluation(
         "inputs": input_provenance(world_model),
         "worlds": {name: ("matched" if name == MATCHED_TEST else "independent") for name in tests},
         "models": models.info,
+        "mapper": {"place_evidence": MapperConfig().place_evidence},
         "tests": tests,
         "failed_jobs": failed,
         "sequences": {f"{r.job['test']} / {r.job['sequence']}": _compact(r.value) for r in results if r.ok},

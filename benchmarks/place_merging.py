@@ -60,7 +60,7 @@ def main(argv=None) -> int:
     from semgraph.atomicio import atomic_write_text
 
     atomic_write_text(Path(args.out + ".json"), json.dumps(rows, indent=1))
-    cmd = " --max-steps {}".format(args.max_steps) if args.max_steps else ""
+    cmd = f" --max-steps {args.max_steps}" if args.max_steps else ""
     lines = ["# Place merging after loop closures: the demo tour without / with merging (measured)", "",
              "SIMULATION: " + __doc__.split("SIMULATION (")[1].split(")")[0] + ". Same stream in both runs; "
              f"command `nice python benchmarks/place_merging.py{cmd}`.", "",

@@ -77,10 +77,18 @@ class MapperConfig:
     #: with the models' training state frequencies divided out, so the training prior is not applied
     #: again at every place); False: the posteriors as they are (the former behaviour)
     property_likelihoods: bool = True
+    #: how the places' property readings are linked in the conceptual map
+    #: (:attr:`semgraph.conceptual.ConceptualMap.place_evidence`): ``"room"`` (default: readings of the
+    #: room's one property value, so a room's places count as one room-level observation) or ``"place"``
+    #: (the paper's per-place links: N places, N independent draws; docs/model_factors.md)
+    place_evidence: str = "room"
     #: a fitted doorway classifier on scan features (e.g. :class:`semgraph.properties.DoorwayModel`)
     #: used instead of the hand-designed laser template of :func:`semgraph.topology.detect_doorway`
     doorway_model: Any = None
     appearance_map: Mapping[str, str] | None = None  # sensor class -> ontology appearance value
+    #: after a loop closure, merge places that now lie within ``PlaceTracker.merge_radius`` of each
+    #: other (False: keep them apart, the former behaviour)
+    merge_places: bool = True
     #: pose-graph front end (scan matching, loop closures); ``ScanSLAMConfig(scan_matching=False)``
     #: is the odometry-only graph
     slam: Any = None
@@ -103,7 +111,8 @@ class SemanticMapper:
                 raise TypeError(f"unknown mapper setting {k!r}")
             setattr(cfg, k, v)
         self.config = cfg
-        self.cmap = ConceptualMap(cfg.ontology, change_threshold=cfg.change_threshold)
+        self.cmap = ConceptualMap(cfg.ontology, change_threshold=cfg.change_threshold,
+                                  place_evidence=cfg.place_evidence)
         self.ontology = self.cmap.ontology
         self.slam = ScanSLAM(cfg.slam if cfg.slam is not None else ScanSLAMConfig())
         self._dr = self.slam.poses  # current pose estimates: the same dict, refreshed in place from iSAM2
@@ -130,6 +139,8 @@ class SemanticMapper:
         self._object_counts: dict[tuple[str, str], int] = {}
         self._n_topology_changes = 0
         self.inference_events = 0
+        self._merged_revision = 0
+        self.place_merges: list[tuple[int, int]] = []  # (kept, absorbed) place ids after loop closures
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -234,6 +245,9 @@ class SemanticMapper:
         ranges = np.asarray(msg.ranges, dtype=float)
         angles = np.asarray(msg.angles, dtype=float)
         self.slam.add_scan(ranges, angles, msg.max_range, msg.min_range)
+        if self.config.merge_places and self.slam.revision != self._merged_revision:  # a closure moved the poses
+            self._merged_revision = self.slam.revision
+            self._merge_places()
         pose = self.pose()
         if self.slam.last_is_keyframe:  # into the current submap (the grid is composed when read)
             self._submaps.add_scan(self.key, pose, np.minimum(ranges, msg.max_range), angles,
@@ -312,6 +326,31 @@ class SemanticMapper:
             self.cmap.set_place_property(self.place_name(pid), prop, acc.distribution(pid), force=True)
 
     # ------------------------------------------------------------------ rooms
+    def _merge_places(self) -> None:
+        """Places that coincide at the optimised poses become one
+        (:meth:`~semgraph.topology.PlaceTracker.merge_coincident`): the absorbed place's viewpoint
+        observations join the kept place's, it leaves the conceptual map, and the rooms are recomputed."""
+        merged = self.tracker.merge_coincident(self._dr)
+        if not merged:
+            return
+        for keep, absorb in merged:
+            for acc in self.accumulators.values():
+                acc.merge(keep, absorb)
+            name = self.place_name(absorb)
+            if name in self.cmap.places:
+                self.cmap.remove_place(name)
+            if self.current_place == absorb:
+                self.current_place = keep
+        for keep in sorted({k for k, _ in merged}):
+            name = self.place_name(keep)
+            if name not in self.cmap.places:
+                self.cmap.add_place(name)
+            for prop, acc in self.accumulators.items():
+                if keep in acc:
+                    self.cmap.set_place_property(name, prop, acc.distribution(keep), force=True)
+        self.place_merges.extend(merged)
+        self._update_rooms()
+
     def _update_rooms(self) -> None:
         tmap = self.tracker.tmap
         ids = [p.id for p in tmap.places()]
@@ -527,4 +566,5 @@ class SemanticMapper:
                 "places": len(self.tracker.tmap.places()), "rooms": len(self.cmap.rooms),
                 "connections": len(self.cmap.connections), "placeholders": len(self.cmap.placeholders),
                 "room_events": len(self.room_events), "inference_events": len(self.cmap.history),
+                "place_merges": len(self.place_merges),
                 "object_instances": len(self.objects.instances())}

@@ -1,0 +1,148 @@
+"""Model choices of the pipeline made on held-out TRAINING floors (never on the test floor 6).
+
+SIMULATION, like ``semgraph eval``: real COLD maps, outlines and routes; simulated sensors, looks and
+objects (independent world model).  For each training floor F of Stockholm (4, 5, 7) the protocol's
+models and ontology are learned on the other two floors and the whole pipeline runs on sequences of
+F (``semgraph eval --train Stockholm --train-floors <other two> --test Stockholm --sequences ...``).
+Every final map is re-inferred with each variant (the protocol's ablations), so the variants are
+compared on the same rooms:
+
+* ``evidence_per_place`` -- the paper's link: each place's property reading the child of the room's
+  category (N places count N times);
+* ``evidence_per_room`` -- each reading a child of the room's one property value (identity link);
+* ``evidence_per_room_no_connectivity`` -- the same without the room-room potentials;
+* ``full`` / ``no_connectivity`` -- the map as the mapper built it, with / without connectivity.
+
+Size classes: ``--size-classes selected`` (three or four classes chosen on the two training floors)
+and, with ``--compare-size``, ``selected-3`` as a second run per fold.  Pooled over the folds:
+mapped-room accuracy, log loss (nats) and ECE per variant; the decision rule is the lowest pooled
+log loss (a proper score; accuracy alone is too coarse on ~20 rooms per fold).
+
+Run::
+
+    nice python benchmarks/heldout_floor_selection.py              # runs the folds, writes results/heldout_floor_selection.*
+    python benchmarks/heldout_floor_selection.py --from DIR ...    # only summarise existing fold folders
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+RESULTS = Path(__file__).resolve().parent / "results"
+FLOORS = ("floor4", "floor5", "floor7")
+VARIANTS = ("full", "no_connectivity", "evidence_per_place", "evidence_per_room", "evidence_per_room_no_connectivity")
+
+
+def run_fold(held: str, sequences: list[str], size_classes: str, out: Path, workers: int) -> Path:
+    """One fold through the protocol (:func:`semgraph.evaluation.protocol.run_evaluation`); returns its JSON."""
+    from semgraph.evaluation.protocol import run_evaluation
+
+    train = [f for f in FLOORS if f != held]
+    _report, paths = run_evaluation(out, workers=workers, train_floors=train, test_buildings=["Stockholm"],
+                                    per_map=None, sequences=sequences, size_classes=size_classes, figures=False,
+                                    progress=False)
+    return Path(paths["json"])
+
+
+def _fold_rows(path: Path) -> dict:
+    d = json.loads(Path(path).read_text())
+    (name, test), = d["tests"].items()
+    seqs = [p["sequence"] for p in test["per_sequence"]]
+    held = sorted({s.split("_")[0] for s in seqs})
+    rows = {v: {k: test["variants"][v][k] for k in ("accuracy", "log_loss", "ece", "n")}
+            for v in VARIANTS if v in test["variants"]}
+    return {"file": str(path), "held_out": held, "trained_on": d["models"]["floors"], "sequences": seqs,
+            "size_classes": "{} {}".format(d["models"]["geometry_classes"]["size"]["feature"],
+                                           "/".join(f"{t:g}" for t in d["models"]["geometry_classes"]["size"]["thresholds"])),
+            "size_thresholds": d["models"]["geometry_classes"]["size"]["thresholds"],
+            "place_evidence_of_the_map": (d.get("mapper") or {}).get("place_evidence", "place"),
+            "variants": rows}
+
+
+def summarise(paths: list[Path]) -> dict:
+    folds = [_fold_rows(p) for p in paths]
+    groups: dict[str, list[dict]] = {}
+    for f in folds:
+        key = "selected-3" if "selected-3" in f["file"] else "selected"
+        groups.setdefault(key, []).append(f)
+    pooled = {}
+    for key, fs in groups.items():
+        out = {}
+        for v in VARIANTS:
+            got = [f["variants"][v] for f in fs if v in f["variants"]]
+            n = np.array([g["n"] for g in got], dtype=float)
+            if not got:
+                continue
+            out[v] = {m: float(np.sum(n * np.array([g[m] for g in got])) / n.sum()) for m in ("accuracy", "log_loss", "ece")}
+            out[v]["rooms"] = int(n.sum())
+            out[v]["folds"] = sorted(h for f in fs for h in f["held_out"])
+        pooled[key] = out
+    best = {k: min(v, key=lambda name: v[name]["log_loss"]) for k, v in pooled.items()}
+    return {"folds": folds, "pooled": pooled, "lowest_log_loss": best,
+            "note": "ECE pooled as a room-weighted mean of the per-fold ECE (not recomputed from pooled bins)"}
+
+
+def to_markdown(rep: dict, command: str) -> str:
+    lines = ["# Pipeline choices on held-out training floors (SIMULATION)", "",
+             f"Command: `{command}`. Real COLD maps, outlines and routes; simulated sensors, looks and objects "
+             "(independent world). Each fold learns models and ontology on two of Stockholm floors 4/5/7 and runs the "
+             "pipeline on sequences of the third; floor 6 (the test floor) is not used. Variants re-infer the same "
+             "final maps. Log loss in nats (lower is better).", ""]
+    for key, pooled in rep["pooled"].items():
+        lines += [f"## Size classes `{key}` (pooled over folds)", "",
+                  "| variant | rooms | mapped-room accuracy | log loss | ECE |", "|---|---|---|---|---|"]
+        for v, s in pooled.items():
+            mark = " (lowest log loss)" if rep["lowest_log_loss"].get(key) == v else ""
+            lines.append(f"| {v}{mark} | {s['rooms']} | {100 * s['accuracy']:.1f} % | {s['log_loss']:.3f} | {s['ece']:.3f} |")
+        lines.append("")
+    lines += ["## Per fold", "", "| held out | trained on | size classes | variant | rooms | accuracy | log loss | ECE |",
+              "|---|---|---|---|---|---|---|---|"]
+    for f in rep["folds"]:
+        for v, s in f["variants"].items():
+            lines.append(f"| {', '.join(f['held_out'])} | {', '.join(f['trained_on'])} | {f['size_classes']} | {v} | "
+                         f"{s['n']} | {100 * s['accuracy']:.1f} % | {s['log_loss']:.3f} | {s['ece']:.3f} |")
+    lines += ["", rep["note"] + ".", ""]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    from semgraph.atomicio import atomic_write_text
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--from", dest="from_", nargs="+", default=None, help="existing fold folders (or JSON files) to summarise")
+    p.add_argument("--work", default="heldout-floor-folds", help="folder for the fold runs")
+    p.add_argument("--sequences", nargs="+", default=["cloudy_a1", "night_b"], help="sequence suffixes per held-out floor")
+    p.add_argument("--compare-size", action="store_true", help="also run each fold with --size-classes selected-3")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("-o", "--out", default=str(RESULTS))
+    a = p.parse_args(argv)
+    paths: list[Path] = []
+    if a.from_:
+        for x in a.from_:
+            x = Path(x)
+            paths += sorted(x.glob("eval_*.json")) if x.is_dir() else [x]
+        command = "python benchmarks/heldout_floor_selection.py --from " + " ".join(a.from_)
+    else:
+        for held in FLOORS:
+            for sc in ("selected", "selected-3") if a.compare_size else ("selected",):
+                seqs = [f"{held}_{s}" for s in a.sequences]
+                paths.append(run_fold(held, seqs, sc, Path(a.work) / f"{held}_{sc}", a.workers))
+        command = "python benchmarks/heldout_floor_selection.py" + (" --compare-size" if a.compare_size else "")
+    rep = summarise(paths)
+    rep["command"] = command
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "heldout_floor_selection.json", json.dumps(rep, indent=1))
+    md = to_markdown(rep, command)
+    atomic_write_text(out / "heldout_floor_selection.md", md)
+    print(md)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

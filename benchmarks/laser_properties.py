@@ -466,6 +466,8 @@ def to_markdown(rep: dict) -> str:
 
 
 def main(argv=None) -> int:
+    from semgraph.atomicio import atomic_write_text
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="subsample places (25 per sequence); do not write results")
     ap.add_argument("--seed", type=int, default=0)
@@ -478,8 +480,8 @@ def main(argv=None) -> int:
         rep["cross_building"] = cross_building(seed=args.seed)
         md = to_markdown(rep)
         print(md)
-        path.write_text(json.dumps(rep, indent=1))
-        (RESULTS / "laser_properties.md").write_text(md)
+        atomic_write_text(path, json.dumps(rep, indent=1))
+        atomic_write_text(RESULTS / "laser_properties.md", md)
         return 0
     rep = run(quick=args.quick, seed=args.seed)
     if not args.quick:
@@ -488,8 +490,8 @@ def main(argv=None) -> int:
     print(md)
     if not args.quick:
         RESULTS.mkdir(parents=True, exist_ok=True)
-        (RESULTS / "laser_properties.json").write_text(json.dumps(rep, indent=1))
-        (RESULTS / "laser_properties.md").write_text(md)
+        atomic_write_text(RESULTS / "laser_properties.json", json.dumps(rep, indent=1))
+        atomic_write_text(RESULTS / "laser_properties.md", md)
         print(f"wrote {RESULTS / 'laser_properties.json'} and .md")
     return 0
 

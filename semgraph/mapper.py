@@ -30,6 +30,7 @@ live (call :meth:`process` per message) or offline over a log (:meth:`run`).
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -113,6 +114,7 @@ class SemanticMapper:
         self.config = cfg
         self.cmap = ConceptualMap(cfg.ontology, change_threshold=cfg.change_threshold,
                                   place_evidence=cfg.place_evidence)
+        self._geometry_skipped: set[str] = set()  # properties the room-geometry rule cannot express
         self.ontology = self.cmap.ontology
         self.slam = ScanSLAM(cfg.slam if cfg.slam is not None else ScanSLAMConfig())
         self._dr = self.slam.poses  # current pose estimates: the same dict, refreshed in place from iSAM2
@@ -440,6 +442,13 @@ class SemanticMapper:
                     "size": (SIZE_CLASSES, soft_size_likelihood(long_edge))}
             for prop, (states, lik) in liks.items():
                 if prop not in self.ontology.property_names:
+                    continue
+                if sorted(self.ontology.property_values(prop)) != sorted(states):
+                    # the rectangle rule knows the paper's three classes only (e.g. not four learned sizes)
+                    if prop not in self._geometry_skipped:
+                        self._geometry_skipped.add(prop)
+                        warnings.warn(f"room geometry: the ontology's {prop} values {self.ontology.property_values(prop)} "
+                                      f"are not the rule's {list(states)}; no room-level {prop} factor", stacklevel=2)
                     continue
                 lik = dict(zip(states, conf * lik / lik.sum() + (1.0 - conf) / len(lik)))
                 self.cmap.set_room_geometry(room, prop, lik)

@@ -181,6 +181,27 @@ def test_each_property_source_enters_the_map_once():
     assert not any(r.geometry for r in off.cmap.rooms.values())
 
 
+def test_room_geometry_rule_is_skipped_with_a_warning_for_other_size_classes():
+    """The rectangle rule knows three sizes: with a four-size ontology it sets no room-level size factor
+    (instead of a likelihood that gives 'very_large' zero) and says so once."""
+    from semgraph.evaluation.protocol.models import _with_geometry_tables
+    from semgraph.ontology import load_ontology
+    from semgraph.ontology.geometry_classes import PAPER_CLASSES, GeometryClasses
+    from semgraph.ontology.learning import AnnotatedMap, AnnotatedRoom
+
+    box = np.array([[0, 0], [4, 0], [4, 4], [0, 4]], dtype=float)
+    onto = _with_geometry_tables(load_ontology("office"), [AnnotatedMap("m", {"1-KT-1": AnnotatedRoom("1-KT-1", "KT", box)})],
+                                 {"shape": PAPER_CLASSES["shape"], "size": GeometryClasses("size", "area", (9.0, 16.0, 24.0))})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        robot = demo_robot(seed=3, max_steps=120)
+    with pytest.warns(UserWarning, match="no room-level size factor") as rec:
+        run = run_mapper(robot, MapperConfig(ontology=onto, room_geometry=True, placeholder_every=50))
+    assert sum("no room-level size factor" in str(w.message) for w in rec) == 1
+    rooms = run.cmap.rooms.values()
+    assert not any("size" in r.geometry for r in rooms) and any("shape" in r.geometry for r in rooms)
+
+
 def test_places_that_coincide_after_a_loop_closure_are_merged_in_the_mapper():
     """Dead reckoning drifts on the second lap, so the mapper drops new places there; when the poses
     move onto the truth (what a loop closure does, in place) the next scan merges them into the

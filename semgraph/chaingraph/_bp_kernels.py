@@ -433,3 +433,452 @@ def verify(
                 if change[i] > worst:
                     worst = change[i]
     return out, worst, zero_edge
+
+
+#: The linear-domain flooding kernel (:func:`parallel_linear`) gives up -- and the caller goes on in
+#: the log domain -- when a belief entry is positive but below ``TINY`` times its maximum, or a
+#: product of a table entry and inputs could be positive but below ``BOUND`` (smallest positive
+#: table entry times the smallest positive entry of each input): then doubles could lose precision
+#: or underflow to a false zero.
+BOUND = 1e-290
+
+#: :func:`parallel_linear` status codes
+RUNNING, CONVERGED, GAVE_UP = 0, 1, 2
+
+
+@nb.njit(cache=True, nogil=True)
+def _linear_beliefs(v, var_off, v_ptr, v_edges, edge_off, U, L, P, Z, Zv):
+    """Belief of variable ``v`` in the linear domain: ``P`` the product of its unary and messages
+    leaving out exact zeros, rescaled to max 1 on the way (states ``var_off[v]:var_off[v+1]``), ``Z``
+    the number of exact zeros per state, ``Zv[v]`` their total. Returns False when a positive entry
+    fell below ``TINY``."""
+    o = var_off[v]
+    c = var_off[v + 1] - o
+    for x in range(c):
+        u = U[o + x]
+        if u > 0.0:
+            P[o + x] = u
+            Z[o + x] = 0
+        else:
+            P[o + x] = 1.0
+            Z[o + x] = 1
+    p = P[o:o + c]
+    z = Z[o:o + c]
+    for k in range(v_ptr[v], v_ptr[v + 1]):
+        eo = edge_off[v_edges[k]]
+        m = L[eo:eo + c]
+        mx = 0.0
+        for x in range(c):
+            pos = m[x] > 0.0
+            p[x] *= m[x] if pos else 1.0
+            z[x] += 0 if pos else 1
+            mx = max(mx, p[x])
+        if mx < 1e-100:
+            inv = 1.0 / mx
+            for x in range(c):
+                p[x] *= inv
+    mx = 0.0
+    nz = 0
+    for x in range(c):
+        mx = max(mx, P[o + x])
+        nz += Z[o + x]
+    Zv[v] = nz
+    inv = 1.0 / mx
+    small = False
+    for x in range(c):
+        P[o + x] *= inv
+        small = small or P[o + x] < TINY
+    return not small
+
+
+@nb.njit(cache=True, nogil=True)
+def _linear_factor(f, max_mode, relative, f_edge_ptr, edge_var, edge_off, var_off, tab_ptr, lin_tab, tmin, L, P, Z,
+                   Zv, ein, out, Lnew, change):
+    """New messages of factor ``f`` in the linear domain (max 1) from the current messages ``L`` and
+    beliefs ``P``/``Z``/``Zv`` (:func:`_linear_beliefs`), written to ``Lnew``; ``change[e]`` per edge of ``f`` (the measure of
+    :func:`update_factor`). ``tmin[f]``: the smallest positive entry of the factor's table. Returns
+    False when the linear domain is not safe for this update (a product of a table entry and inputs
+    could fall below ``BOUND``) or a new message is all zero: the caller gives up."""
+    e0 = f_edge_ptr[f]
+    a = f_edge_ptr[f + 1] - e0
+    bound = tmin[f]
+    for i in range(a):
+        e = e0 + i
+        v = edge_var[e]
+        vo = var_off[v]
+        eo = edge_off[e]
+        c = edge_off[e + 1] - eo
+        # slices, not offsets: numba vectorises the loops over them
+        p = P[vo:vo + c]
+        m = L[eo:eo + c]
+        x_in = ein[i]
+        mx = 0.0
+        if Zv[v] == 0:
+            # no zero among the variable's unary and messages: every state's input is P / L
+            for x in range(c):
+                val = p[x] / m[x]
+                x_in[x] = val
+                mx = max(mx, val)
+        else:
+            z = Z[vo:vo + c]
+            for x in range(c):
+                # the other factors' zeros: all of the variable's, less this message's own
+                others = z[x] - (1 if m[x] <= 0.0 else 0)
+                val = p[x] / (m[x] if m[x] > 0.0 else 1.0) if others == 0 else 0.0
+                x_in[x] = val
+                mx = max(mx, val)
+        if mx == 0.0:
+            return False
+        inv = 1.0 / mx
+        mn = 1.0
+        for x in range(c):
+            val = x_in[x] * inv
+            x_in[x] = val
+            if 0.0 < val < mn:
+                mn = val
+        bound *= mn
+    if bound < BOUND:
+        return False  # some product could underflow: every positive product is >= bound
+    return _linear_output(f, max_mode, relative, f_edge_ptr, edge_off, tab_ptr, lin_tab, L, ein, out, Lnew, change)
+
+
+@nb.njit(cache=True, nogil=True)
+def _linear_inputs_explicit(f, f_edge_ptr, edge_var, edge_off, var_off, v_ptr, v_edges, tmin, U, L, ein):
+    """Inputs of factor ``f`` (variable -> factor messages, max 1) as explicit products of the
+    unary and the *other* factors' messages (for asynchronous updates, where beliefs would go
+    stale). Returns False when an input is all zero or a positive product could fall below ``BOUND``."""
+    e0 = f_edge_ptr[f]
+    a = f_edge_ptr[f + 1] - e0
+    bound = tmin[f]
+    for i in range(a):
+        e = e0 + i
+        v = edge_var[e]
+        vo = var_off[v]
+        c = edge_off[e + 1] - edge_off[e]
+        for x in range(c):
+            ein[i, x] = U[vo + x]
+        for k in range(v_ptr[v], v_ptr[v + 1]):
+            e2 = v_edges[k]
+            if e2 != e:
+                o2 = edge_off[e2]
+                mx = 0.0
+                for x in range(c):
+                    ein[i, x] *= L[o2 + x]
+                    mx = max(mx, ein[i, x])
+                if mx == 0.0:
+                    return False
+                if mx < 1e-100:
+                    for x in range(c):
+                        ein[i, x] /= mx
+        mx = 0.0
+        for x in range(c):
+            mx = max(mx, ein[i, x])
+        if mx == 0.0:
+            return False
+        inv = 1.0 / mx
+        mn = 1.0
+        for x in range(c):
+            val = ein[i, x] * inv
+            ein[i, x] = val
+            if 0.0 < val < mn:
+                mn = val
+        bound *= mn
+    return bound >= BOUND
+
+
+@nb.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+def _linear_output(f, max_mode, relative, f_edge_ptr, edge_off, tab_ptr, lin_tab, L, ein, out, Lnew, change):
+    """Contract factor ``f``'s table (``lin_tab[tab_ptr[f]:]``, C order, size from the
+    cardinalities) with its inputs ``ein`` (scaled to max 1, checked against ``BOUND`` by the caller) and write its new messages (max 1) to ``Lnew``, ``change[e]`` per edge
+    measured against ``L`` (``Lnew`` may be ``L``). False when a new message is all zero or, on
+    loop-free graphs (``relative``), has an entry below ``TINY``."""
+    e0 = f_edge_ptr[f]
+    a = f_edge_ptr[f + 1] - e0
+    for i in range(a):
+        o = out[i]
+        for x in range(edge_off[e0 + i + 1] - edge_off[e0 + i]):
+            o[x] = 0.0
+    t0 = tab_ptr[f]
+    if a == 2:
+        c0 = edge_off[e0 + 1] - edge_off[e0]
+        c1 = edge_off[e0 + 2] - edge_off[e0 + 1]
+        # slices, not offsets: numba vectorises the inner loops over them
+        e1 = ein[1]
+        o1 = out[1]
+        tab = lin_tab[t0:t0 + c0 * c1]
+        for x0 in range(c0):
+            e_0 = ein[0, x0]
+            s0 = 0.0
+            row = tab[x0 * c1:(x0 + 1) * c1]
+            if max_mode:
+                for x1 in range(c1):
+                    t = row[x1]
+                    s0 = max(s0, t * e1[x1])
+                    o1[x1] = max(o1[x1], t * e_0)
+            else:
+                for x1 in range(c1):
+                    t = row[x1]
+                    s0 += t * e1[x1]
+                    o1[x1] += t * e_0
+            out[0, x0] = s0
+    else:
+        idx = np.zeros(a, dtype=np.int64)
+        n_conf = 1  # from the cardinalities: tables may be shared (tab_ptr[f + 1] is not the end)
+        for i in range(a):
+            n_conf *= edge_off[e0 + i + 1] - edge_off[e0 + i]
+        for conf in range(n_conf):
+            lv = lin_tab[t0 + conf]
+            if lv > 0.0:
+                for i in range(a):
+                    q = lv
+                    for j in range(a):
+                        if j != i:
+                            q *= ein[j, idx[j]]
+                    xi = idx[i]
+                    if max_mode:
+                        if q > out[i, xi]:
+                            out[i, xi] = q
+                    else:
+                        out[i, xi] += q
+            j = a - 1
+            while j >= 0:
+                idx[j] += 1
+                if idx[j] < edge_off[e0 + j + 1] - edge_off[e0 + j]:
+                    break
+                idx[j] = 0
+                j -= 1
+    for i in range(a):
+        e = e0 + i
+        eo = edge_off[e]
+        c = edge_off[e + 1] - eo
+        o = out[i]
+        old = L[eo:eo + c]
+        dst = Lnew[eo:eo + c]
+        mx = 0.0
+        for x in range(c):
+            mx = max(mx, o[x])
+        if mx == 0.0:
+            return False
+        inv = 1.0 / mx
+        ch = 0.0
+        if relative:
+            for x in range(c):
+                val = o[x] * inv
+                if 0.0 < val < TINY:
+                    return False
+                av = max(np.log(val), LOG_FLOOR) if val > 0.0 else LOG_FLOOR
+                bv = max(np.log(old[x]), LOG_FLOOR) if old[x] > 0.0 else LOG_FLOOR
+                ch = max(ch, abs(av - bv))
+                dst[x] = val
+        else:
+            for x in range(c):
+                val = o[x] * inv
+                ch = max(ch, abs(val - old[x]))
+                dst[x] = val
+        change[e] = ch
+    return True
+
+
+@nb.njit(cache=True, nogil=True)
+def parallel_linear(n_sweeps, tol, eps, max_mode, frontier, g, tmin, U, L, active, relative):
+    """Flooding sweeps (the ``parallel`` schedule without damping) in the linear domain, on
+    messages ``L`` scaled to max 1 (exact zeros allowed) and unary ``U`` scaled to max 1 per
+    variable, both updated in place; ``tmin``: per factor the smallest positive entry of its
+    table. ``active`` (bool per factor, in/out): the factors the next
+    sweep updates. With ``frontier``, a sweep updates only factors next to a variable one of whose
+    messages changed by more than ``eps`` in the sweep before. When a sweep changes no message by
+    ``tol``, a verification pass computes every factor's update from the current messages without
+    applying it: converged if none changes by ``tol``, else the factors with a stale message are
+    updated next. Returns (sweeps done, residual, status): status CONVERGED, RUNNING (``n_sweeps``
+    done) or GAVE_UP -- the linear domain is not safe here (tiny entries that doubles could lose)
+    or a message became all zero; ``L`` then holds the messages of the last complete sweep and
+    the caller goes on in the log domain."""
+    f_edge_ptr, edge_var, edge_factor, edge_off, var_off, v_ptr, v_edges, tab_ptr, log_tab, lin_tab = g
+    F = f_edge_ptr.shape[0] - 1
+    E = edge_off.shape[0] - 1
+    V = var_off.shape[0] - 1
+    maxc = 1
+    max_arity = 1
+    for e in range(E):
+        maxc = max(maxc, edge_off[e + 1] - edge_off[e])
+    for f in range(F):
+        max_arity = max(max_arity, f_edge_ptr[f + 1] - f_edge_ptr[f])
+    ein = np.empty((max_arity, maxc))
+    out = np.empty((max_arity, maxc))
+    P = np.empty(U.shape[0])
+    Z = np.zeros(U.shape[0], dtype=np.int64)
+    Zv = np.zeros(V, dtype=np.int64)
+    Lnew = L.copy()
+    change = np.zeros(E)
+    stamp = np.full(V, -1, dtype=np.int64)
+    moved = np.zeros(V, dtype=np.bool_)
+    done = 0
+    residual = np.inf
+    verifying = False
+    sweep_id = 0
+    while True:
+        if not verifying and done >= n_sweeps:
+            return done, residual, RUNNING
+        sweep_id += 1
+        # beliefs of the variables of the factors to update, in variable order (memory locality)
+        for f in range(F):
+            if verifying or active[f]:
+                for e in range(f_edge_ptr[f], f_edge_ptr[f + 1]):
+                    stamp[edge_var[e]] = sweep_id
+        for v in range(V):
+            if stamp[v] == sweep_id and not _linear_beliefs(v, var_off, v_ptr, v_edges, edge_off, U, L, P, Z, Zv):
+                return done, residual, GAVE_UP
+        for f in range(F):
+            if not (verifying or active[f]):
+                continue
+            if not _linear_factor(f, max_mode, relative, f_edge_ptr, edge_var, edge_off, var_off, tab_ptr, lin_tab,
+                                  tmin, L, P, Z, Zv, ein, out, Lnew, change):
+                return done, residual, GAVE_UP
+        worst = 0.0
+        if verifying:
+            # measured, not applied: converged, or update the factors whose messages are stale
+            for f in range(F):
+                stale = False
+                for e in range(f_edge_ptr[f], f_edge_ptr[f + 1]):
+                    worst = max(worst, change[e])
+                    stale = stale or change[e] >= tol
+                active[f] = stale
+            residual = worst
+            if worst < tol:
+                return done, residual, CONVERGED
+            verifying = False
+            continue
+        for v in range(V):
+            moved[v] = False
+        for f in range(F):
+            if not active[f]:
+                continue
+            for e in range(f_edge_ptr[f], f_edge_ptr[f + 1]):
+                ch = change[e]
+                worst = max(worst, ch)
+                if ch > eps:
+                    moved[edge_var[e]] = True
+                for k in range(edge_off[e], edge_off[e + 1]):
+                    L[k] = Lnew[k]
+        done += 1
+        residual = worst
+        if worst < tol:
+            verifying = True  # the returned messages must satisfy the BP equations, not only have stopped moving
+            continue
+        if frontier:
+            for f in range(F):
+                hit = False
+                for e in range(f_edge_ptr[f], f_edge_ptr[f + 1]):
+                    hit = hit or moved[edge_var[e]]
+                active[f] = hit
+        else:
+            for f in range(F):
+                active[f] = True
+
+
+@nb.njit(cache=True, nogil=True)
+def _sync_log(touched, edge_off, L, M):
+    """``M = log(L)`` on the edges flagged in ``touched`` (which are cleared)."""
+    for e in range(touched.shape[0]):
+        if touched[e]:
+            touched[e] = False
+            for k in range(edge_off[e], edge_off[e + 1]):
+                M[k] = np.log(L[k]) if L[k] > 0.0 else -np.inf
+
+
+@nb.njit(cache=True, nogil=True)
+def residual_queue_linear(initial, max_updates, eps, max_mode, g, tmin, U, L, M, relative):
+    """:func:`residual_queue` (no damping) on linear messages ``L`` (max 1, kept equal to
+    ``exp(M)``: every message written to ``L`` is written to the log messages ``M`` too). Returns
+    (updates done, queue emptied, largest change of the last update of every factor updated, the
+    factors still queued, gave up): gave up -- the factor at the head of the returned queue is not
+    safe in the linear domain (see :data:`BOUND`) or would send an all-zero message; the caller
+    goes on in the log domain from ``M``."""
+    f_edge_ptr, edge_var, edge_factor, edge_off, var_off, v_ptr, v_edges, tab_ptr, log_tab, lin_tab = g
+    F = f_edge_ptr.shape[0] - 1
+    E = edge_off.shape[0] - 1
+    maxc = 1
+    max_arity = 1
+    for e in range(E):
+        maxc = max(maxc, edge_off[e + 1] - edge_off[e])
+    for f in range(F):
+        max_arity = max(max_arity, f_edge_ptr[f + 1] - f_edge_ptr[f])
+    ein = np.empty((max_arity, maxc))
+    out = np.empty((max_arity, maxc))
+    change = np.zeros(E)
+    touched = np.zeros(E, dtype=np.bool_)
+    queue = np.empty(F, dtype=np.int64)
+    in_queue = np.zeros(F, dtype=np.bool_)
+    last = np.zeros(F)
+    head = 0
+    size = 0
+    for k in range(initial.shape[0]):
+        f = initial[k]
+        if not in_queue[f]:
+            queue[(head + size) % F] = f
+            size += 1
+            in_queue[f] = True
+    updates = 0
+    gave_up = False
+    while size > 0 and updates < max_updates:
+        f = queue[head]
+        if not (_linear_inputs_explicit(f, f_edge_ptr, edge_var, edge_off, var_off, v_ptr, v_edges, tmin, U, L, ein)
+                and _linear_output(f, max_mode, relative, f_edge_ptr, edge_off, tab_ptr, lin_tab, L, ein, out, L,
+                                   change)):
+            gave_up = True  # f stays at the head of the queue, its messages unchanged
+            break
+        head = (head + 1) % F
+        size -= 1
+        in_queue[f] = False
+        updates += 1
+        worst = 0.0
+        for e in range(f_edge_ptr[f], f_edge_ptr[f + 1]):
+            touched[e] = True
+            worst = max(worst, change[e])
+            if change[e] > eps:
+                v = edge_var[e]
+                for k in range(v_ptr[v], v_ptr[v + 1]):
+                    h = edge_factor[v_edges[k]]
+                    if h != f and not in_queue[h]:
+                        queue[(head + size) % F] = h
+                        size += 1
+                        in_queue[h] = True
+        last[f] = worst
+    _sync_log(touched, edge_off, L, M)
+    resid = 0.0
+    for f in range(F):
+        resid = max(resid, last[f])
+    remaining = np.empty(size, dtype=np.int64)
+    for k in range(size):
+        remaining[k] = queue[(head + k) % F]
+    return updates, size == 0, resid, remaining, gave_up
+
+
+@nb.njit(cache=True, nogil=True)
+def verify_linear(factors, max_mode, g, tmin, U, L, relative):
+    """:func:`verify` (no damping) on linear messages ``L``: per-edge change each factor's update
+    would make, nothing applied. Returns (per-edge change, 0 on edges not checked; largest change;
+    safe): not safe -- some factor is not safe in the linear domain or would send an all-zero
+    message; the caller verifies in the log domain."""
+    f_edge_ptr, edge_var, edge_factor, edge_off, var_off, v_ptr, v_edges, tab_ptr, log_tab, lin_tab = g
+    E = edge_off.shape[0] - 1
+    maxc = 1
+    max_arity = 1
+    for e in range(E):
+        maxc = max(maxc, edge_off[e + 1] - edge_off[e])
+    for f in range(f_edge_ptr.shape[0] - 1):
+        max_arity = max(max_arity, f_edge_ptr[f + 1] - f_edge_ptr[f])
+    ein = np.empty((max_arity, maxc))
+    out = np.empty((max_arity, maxc))
+    scratch = np.empty(L.shape[0])
+    change = np.zeros(E)
+    worst = 0.0
+    for q in range(factors.shape[0]):
+        f = factors[q]
+        if not (_linear_inputs_explicit(f, f_edge_ptr, edge_var, edge_off, var_off, v_ptr, v_edges, tmin, U, L, ein)
+                and _linear_output(f, max_mode, relative, f_edge_ptr, edge_off, tab_ptr, lin_tab, L, ein, out,
+                                   scratch, change)):
+            return change, np.inf, False
+        for e in range(f_edge_ptr[f], f_edge_ptr[f + 1]):
+            worst = max(worst, change[e])
+    return change, worst, True

@@ -194,6 +194,7 @@ class BeliefPropagation:
                  and active.sum() <= 0.5 * cg.factor_ids.shape[0])
         if opts.schedule == "parallel" and not local:
             st.recompute_beliefs()  # evidence may have changed the unary part (the kernels read M only)
+        refresh = None  # core variables whose belief sums need recomputing after a warm run (None: all)
         if not cg.groups:
             converged, stop_reason = True, "no loops: nothing to iterate"
         elif (active is not None and not active.any() and opts.schedule != "sequential"
@@ -201,6 +202,7 @@ class BeliefPropagation:
             # nothing changed since a run that converged, verified with these options
             converged, stop_reason = True, "converged (nothing changed since the last run)"
             residual = st.last_residual
+            refresh = np.zeros(0, dtype=np.int64)
         elif opts.schedule == "residual" or local:
             # residual-threshold updates; a warm start after a local change uses the same queue, so
             # the update spreads only as far as messages keep changing (same fixed point as flooding)
@@ -211,8 +213,13 @@ class BeliefPropagation:
             if (active is not None and changed_vars is not None
                     and st.last_check == (opts.mode, opts.damping, opts.tol)):
                 verified = changed_vars
+            M_before = st.M.copy() if changed_vars is not None else None
             iterations, residual, converged, stop_reason = run_queue_kernel(
                 st, opts, initial, deadline, verified, st.pending)
+            if M_before is not None:  # the variables whose unary or incoming messages changed
+                touched = changed_vars.copy()
+                touched[st.core_state_var[st.es[np.flatnonzero(st.M != M_before)]]] = True
+                refresh = np.flatnonzero(touched)
             if converged and local:
                 stop_reason = "converged (residual queue, warm start)"
         elif opts.schedule == "sequential":
@@ -220,7 +227,10 @@ class BeliefPropagation:
         else:
             iterations, residual, converged, stop_reason = run_parallel(
                 st, opts, active if opts.frontier else None, eps, deadline)
-        st.recompute_beliefs()  # exact sums (the frontier updates them incrementally)
+        if refresh is None:
+            st.recompute_beliefs()  # exact sums (the frontier updates them incrementally)
+        elif refresh.size:
+            st.refresh_beliefs(refresh)  # the same sums, on the variables that changed only
         st.u_core_seen = u_core
         st.pending = None
         st.last_converged = converged

@@ -5,6 +5,8 @@ status of a finished run.
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import itertools
 from collections.abc import Mapping
 
@@ -269,26 +271,61 @@ def _support_status(cg: CompiledGraph, st: MessageState, core_probs: np.ndarray)
     return "verified"
 
 
+def _compiled_as_of(cg: CompiledGraph, mark) -> CompiledGraph:
+    """``cg`` (a shallow copy with its own lists, taken at a run's end) with the evidence arrays as
+    they were at ``mark``: later in-place edits undone through the graph's edit log
+    (:mod:`semgraph.chaingraph.edit_log`); arrays no edit touched are the same objects."""
+    log = cg._edits
+    out = copy.copy(cg)
+    for name in ("unary_log", "_evidence_unary", "static_unary_log"):
+        arr = getattr(cg, name, None)
+        if arr is not None:
+            setattr(out, name, log.as_of(arr, mark))
+    out.leaf_unary_log = [log.as_of(a, mark) for a in cg.leaf_unary_log]
+    out.leaf_message_log = [log.as_of(a, mark) for a in cg.leaf_message_log]
+
+    def tables(group):
+        lin, ls = log.as_of(group.lin, mark), log.as_of(group.log_scale, mark)
+        if lin is group.lin and ls is group.log_scale:
+            return group
+        return dataclasses.replace(group, lin=lin, log_scale=ls)
+
+    out.leaves = [tables(lg) for lg in cg.leaves]
+    out.groups = [tables(g) for g in cg.groups]
+    return out
+
+
 def assemble_result(st: MessageState, opts, iterations: int, residual: float, converged: bool, reason: str,
                     core_probs: np.ndarray, compile_seconds: float) -> InferenceResult:
     """The :class:`InferenceResult` of a finished run on state ``st``: core marginals now (a copy),
     everything else (leaf marginals, factor beliefs, log Z, MAP) computed on first access from a
-    frozen copy of the state."""
-    cg = st.cg
+    frozen copy of the state. The compiled graph's evidence arrays are not copied: later runs edit
+    them in place and this result reads its run's values back through the edit log
+    (:func:`_compiled_as_of`)."""
+    live = st.cg
+    mark = live._edits.mark()
+    cg = copy.copy(live)  # its own lists of groups and leaf arrays; the arrays themselves are shared
+    cg.leaves, cg.groups = list(live.leaves), list(live.groups)
+    cg.leaf_unary_log, cg.leaf_message_log = list(live.leaf_unary_log), list(live.leaf_message_log)
     cache: dict[str, object] = {}
     B_fin = st.B_fin.copy()
     B_zero = None if st.B_zero is None else st.B_zero.copy()
-    unary = cg.unary_log
+
+    def then() -> CompiledGraph:
+        """The compiled graph as it was at the end of this run."""
+        if "cg" not in cache:
+            cache["cg"] = _compiled_as_of(cg, mark)
+        return cache["cg"]
 
     def full_log_beliefs() -> np.ndarray:
-        logb = unary.copy()
+        logb = then().unary_log.copy()
         logb[st.core_states] = B_fin if B_zero is None else np.where(B_zero > 0.5, NEG_INF, B_fin)
         return logb
 
     def materialise() -> np.ndarray:
         if "probs" not in cache:
             logb = full_log_beliefs()
-            cache["cavities"] = _leaf_recovery(cg, logb, opts.mode) if cg.leaves else []
+            cache["cavities"] = _leaf_recovery(then(), logb, opts.mode) if cg.leaves else []
             probs = _var_probabilities(cg, logb)
             if np.isnan(probs).any():
                 raise InconsistentEvidenceError("a variable has no possible state given the evidence")
@@ -302,7 +339,7 @@ def assemble_result(st: MessageState, opts, iterations: int, residual: float, co
     marginals = FlatMarginals(materialise, cg.var_offset, cg.var_index,
                               core=(core_probs, layout.offset, layout.full_to_core_var))
     map_assignment = FlatAssignment(lambda: _segment_argmax(cg, materialise()), cg.var_index, cg.num_variables)
-    names = cg.names
+    names = live.names  # cached on the live graph
     # Factor beliefs and the Bethe estimate are computed lazily from a frozen copy of the state.
     frozen = MessageState.__new__(MessageState)
     frozen.__dict__.update(st.__dict__)
@@ -311,17 +348,16 @@ def assemble_result(st: MessageState, opts, iterations: int, residual: float, co
     frozen.M = st.M.copy()
     frozen.M_fin = frozen.M if st.M_fin is st.M else st.M_fin.copy()
     frozen.M_zero = None if st.M_zero is None else st.M_zero.copy()
-    cache: dict[str, list] = {}
 
     def group_beliefs() -> list:
         if "g" not in cache:
-            cache["g"] = [_group_beliefs(frozen, g) for g in cg.groups]
+            cache["g"] = [_group_beliefs(frozen, g) for g in then().groups]
         return cache["g"]
 
     def leaf_beliefs() -> list:
         if "l" not in cache:
             materialise()
-            cache["l"] = _leaf_beliefs(cg, cache["cavities"])
+            cache["l"] = _leaf_beliefs(then(), cache["cavities"])
         return cache["l"]
 
     def factor_beliefs() -> dict[int, np.ndarray]:
@@ -337,7 +373,7 @@ def assemble_result(st: MessageState, opts, iterations: int, residual: float, co
 
     if opts.mode == "sum":
         def log_z() -> float:
-            return _bethe_log_z(cg, materialise(), group_beliefs(), leaf_beliefs())
+            return _bethe_log_z(then(), materialise(), group_beliefs(), leaf_beliefs())
     else:
         log_z = float("nan")
     return InferenceResult(

@@ -67,6 +67,7 @@ class MessageState:
         self.recompute_beliefs()
 
     def recompute_beliefs(self) -> None:
+        self._probs = None  # core probabilities (cached by core_probabilities)
         cg = self.cg
         u_fin, u_zero = _split(cg.unary_log[self.core_states])
         m_fin, m_zero = _split(self.M)
@@ -93,8 +94,50 @@ class MessageState:
         out[self.core_states] = self.core_log_beliefs()
         return out
 
+    def refresh_beliefs(self, core_vars: np.ndarray) -> None:
+        """Exact belief sums (as :meth:`recompute_beliefs` computes them) of the core variables
+        ``core_vars`` (sorted, unique) only -- those whose unary or incoming messages changed; the others' sums are
+        left as they are. Time in the variables' edges, not in the graph. Falls back to the full
+        recomputation when some message or unary entry is zero (``-inf``)."""
+        if self.B_zero is not None or self.M_fin is not self.M:
+            self.recompute_beliefs()
+            return
+        cg = self.cg
+        off = self.core_offset
+        lo, n = off[core_vars], off[core_vars + 1] - off[core_vars]
+        states = np.repeat(lo, n) + (np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n))
+        u = cg.unary_log[self.core_states[states]]
+        # the variables' edge states, in edge order (the order in which recompute_beliefs sums them)
+        a = cg.sequential_arrays()
+        v = self.core_layout_vars[core_vars]
+        elo, en = a["v_ptr"][v], a["v_ptr"][v + 1] - a["v_ptr"][v]
+        edges = a["v_edges"][np.repeat(elo, en) + (np.arange(int(en.sum())) - np.repeat(np.cumsum(en) - en, en))]
+        edges.sort()
+        eo = cg.edge_offset
+        ec = eo[edges + 1] - eo[edges]
+        ix = np.repeat(eo[edges], ec) + (np.arange(int(ec.sum())) - np.repeat(np.cumsum(ec) - ec, ec))
+        m = self.M[ix]
+        if np.isneginf(u).any() or np.isneginf(m).any():
+            self.recompute_beliefs()
+            return
+        # states is sorted (core_vars sorted, unique): position of each edge state's variable state in it
+        sums = np.bincount(np.searchsorted(states, self.es[ix]), weights=m, minlength=states.shape[0])
+        self.B_fin[states] = u + sums
+        probs = getattr(self, "_probs", None)
+        if probs is not None:
+            if probs.shape[0] == self.B_fin.shape[0]:
+                sub_off = np.concatenate([[0], np.cumsum(n)])
+                probs[states] = _segment_probabilities(self.B_fin[states], sub_off,
+                                                       np.repeat(np.arange(core_vars.shape[0]), n))
+            else:
+                self._probs = None
+
     def core_probabilities(self) -> np.ndarray:
-        return _segment_probabilities(self.core_log_beliefs(), self.core_offset, self.core_state_var)
+        """Normalised beliefs of the core variables (flat, core order); cached, and kept up to date
+        by :meth:`refresh_beliefs` on the variables it refreshes. Callers copy before keeping it."""
+        if getattr(self, "_probs", None) is None:
+            self._probs = _segment_probabilities(self.core_log_beliefs(), self.core_offset, self.core_state_var)
+        return self._probs
 
     def var_to_factor(self, idx: np.ndarray) -> np.ndarray:
         """Log variable -> factor messages at edge-state indices ``idx`` (any shape)."""
@@ -113,6 +156,7 @@ def _apply_messages(state: MessageState, ix: np.ndarray, new: np.ndarray) -> Non
     incrementally (several indices may share a variable state)."""
     n = state.B_fin.shape[0]
     vs = state.es[ix]
+    state._probs = None
     new_neg = np.isneginf(new)
     if not new_neg.any() and state.M_zero is None:
         state.B_fin += np.bincount(vs, weights=new - state.M[ix], minlength=n)

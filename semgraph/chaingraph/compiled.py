@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from semgraph.chaingraph.edit_log import EditLog
 from semgraph.chaingraph.factor import FactorError
 from semgraph.chaingraph.factor_graph import FactorGraph
 from semgraph.chaingraph.result import InconsistentEvidenceError
@@ -162,6 +163,9 @@ class CompiledGraph:
     #: :func:`semgraph.chaingraph.fork.fork_engine`): an array still held by a living sharer is
     #: copied before this graph writes into it (copy-on-write), see :meth:`_own` / :meth:`_own_leaf`
     _sharers: list = field(default_factory=list)  # weak references
+    #: undo records of in-place edits of the evidence arrays (shared with extended compilations and
+    #: forks): results of earlier runs read the values of their run from it (:mod:`.edit_log`)
+    _edits: EditLog = field(default_factory=EditLog)
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -202,9 +206,10 @@ class CompiledGraph:
         return [g for g in (r() for r in self._sharers) if g is not None]
 
     def _own(self, name: str) -> np.ndarray:
-        """The evidence array ``name``, copied first if a living sharer holds the same object."""
+        """The evidence array ``name``, copied first if a living sharer holds it or a view of the same
+        memory (an extended compilation's arrays are longer views of its predecessor's buffers)."""
         arr = getattr(self, name)
-        if any(getattr(o, name, None) is arr for o in self._sharer_graphs()):
+        if any(_same_memory(getattr(o, name, None), arr) for o in self._sharer_graphs()):
             arr = arr.copy()
             setattr(self, name, arr)
         return arr
@@ -214,7 +219,7 @@ class CompiledGraph:
         for name in ("leaf_unary_log", "leaf_message_log"):
             lst = getattr(self, name)
             arr = lst[gi]
-            if any(any(a is arr for a in getattr(o, name)) for o in self._sharer_graphs()):
+            if any(any(_same_memory(a, arr) for a in getattr(o, name)) for o in self._sharer_graphs()):
                 if any(getattr(o, name) is lst for o in self._sharer_graphs()):
                     lst = list(lst)
                     setattr(self, name, lst)
@@ -263,7 +268,9 @@ class CompiledGraph:
                 if len(f.scope) == 1:
                     acc = acc + _safe_log(f.table)
             if not np.array_equal(self.static_unary_log[sl], acc):
-                self._own("static_unary_log")[sl] = acc
+                static = self._own("static_unary_log")
+                self._edits.save(static, np.arange(sl.start, sl.stop))
+                static[sl] = acc
 
     def _evidence_log_vec(self, graph: FactorGraph, v: int) -> np.ndarray:
         name = self.variables[v].name
@@ -307,6 +314,7 @@ class CompiledGraph:
         ev_unary = self._own("_evidence_unary")
         states = np.concatenate([np.arange(self.var_offset[v], self.var_offset[v + 1]) for v in vars_.tolist()])
         old_ev = ev_unary[states].copy()
+        self._edits.save(ev_unary, states)
         for v in vars_.tolist():
             sl = self.var_slice(v)
             ev_unary[sl] = self.static_unary_log[sl] + self._evidence_log_vec(graph, v)
@@ -322,6 +330,8 @@ class CompiledGraph:
                 if rows.size:
                     self._own_leaf(gi)
                     lu = _gather_rows(ev_unary, self.var_offset, lg.leaf_var[rows], lg.signature[1])
+                    self._edits.save(self.leaf_unary_log[gi], rows)
+                    self._edits.save(self.leaf_message_log[gi], rows)
                     self.leaf_unary_log[gi][rows] = lu
                     sub = LeafGroup(lg.signature, lg.factor_ids[rows], lg.anchor_var[rows], lg.leaf_var[rows],
                                     lg.lin[rows], lg.log_scale[rows], lg.leaf_axis[rows])
@@ -338,19 +348,22 @@ class CompiledGraph:
         if self.unary_log is None:
             self._assemble_unary()
             return
-        unary = self.unary_log.copy()  # earlier results keep reading the old one
+        # edited in place: results of earlier runs read their values through the edit log
+        unary = self._own("unary_log")
         if finite:
             for idx, d in deltas:
+                self._edits.save(unary, idx)
                 np.add.at(unary, idx, d)
         else:
-            self._assemble_segments(unary, np.unique(np.concatenate(affected)))
-        self.unary_log = unary
+            vars_ = np.unique(np.concatenate(affected))
+            self._edits.save(unary, _segment_states(self.var_offset, self.cards, vars_))
+            self._assemble_segments(unary, vars_)
 
     def _assemble_segments(self, unary: np.ndarray, vars_: np.ndarray) -> None:
         """Recompute ``unary`` (the full unary_log) on the segments of ``vars_`` only: their evidence
         unary plus the messages of the leaves anchored at them; raises when one rules out every state."""
         cc = self.cards[vars_]
-        states = np.repeat(self.var_offset[vars_], cc) + (np.arange(int(cc.sum())) - np.repeat(np.cumsum(cc) - cc, cc))
+        states = _segment_states(self.var_offset, self.cards, vars_)
         unary[states] = self._evidence_unary[states]
         mask = np.zeros(self.num_variables, dtype=bool)
         mask[vars_] = True
@@ -375,6 +388,9 @@ class CompiledGraph:
             if hit.size:
                 r = int(hit[0])
                 self._own_leaf(gi)
+                self._edits.save(lg.lin, hit[:1])
+                self._edits.save(lg.log_scale, hit[:1])
+                self._edits.save(self.leaf_message_log[gi], hit)
                 t = f.table if lg.leaf_axis[r] == 1 else f.table.T
                 lin, ls = _scale(t[None])
                 lg.lin[r] = lin[0]
@@ -389,6 +405,8 @@ class CompiledGraph:
             if hit.size:
                 r = int(hit[0])
                 lin, ls = _scale(f.table[None])
+                self._edits.save(g.lin, hit[:1])
+                self._edits.save(g.log_scale, hit[:1])
                 g.lin[r] = lin[0]
                 g.log_scale[r] = ls[0]
                 g.table_changed(r)
@@ -485,6 +503,17 @@ class CompiledGraph:
                           log_tab=log_tab, lin_tab=np.exp(log_tab), core_vars=self.core_layout().vars)
             self._sequential = (self.table_version, arrays)
         return self._sequential[1]
+
+
+def _same_memory(a, b) -> bool:
+    """Whether two arrays may share memory (a cheap bounds check; ``None`` shares nothing)."""
+    return a is not None and b is not None and (a is b or np.may_share_memory(a, b))
+
+
+def _segment_states(var_offset: np.ndarray, cards: np.ndarray, vars_: np.ndarray) -> np.ndarray:
+    """Flat variable-state indices of the segments of ``vars_``, in order."""
+    cc = cards[vars_]
+    return np.repeat(var_offset[vars_], cc) + (np.arange(int(cc.sum())) - np.repeat(np.cumsum(cc) - cc, cc))
 
 
 def _scale(tables: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

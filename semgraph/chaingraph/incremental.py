@@ -206,7 +206,9 @@ def extend_compiled(cg: CompiledGraph, graph: FactorGraph, *, leaf_compilation: 
             ev_new[lo:lo + cards_new[i]] += out._evidence_log_vec(graph, V0 + i)
     out.static_unary_log = _grown(out._grow, "static_unary_log", cg.static_unary_log, static_new)
     out._evidence_unary = _grown(out._grow, "evidence_unary", cg._evidence_unary, ev_new)
-    unary_log = np.concatenate([cg.unary_log, ev_new])
+    # appended in place (spare capacity); later edits of the old entries go through the edit log
+    out.unary_log = _grown(out._grow, "unary_log", cg.unary_log, ev_new)
+    unary_log = out._own("unary_log")  # copied while a what-if fork still reads the shared buffer
     if unary:
         out.unary_factor_ids = _grown(out._grow, "unary_factor_ids", cg.unary_factor_ids,
                                       np.array([f for f, _ in unary], dtype=np.int64))
@@ -235,7 +237,9 @@ def extend_compiled(cg: CompiledGraph, graph: FactorGraph, *, leaf_compilation: 
             lg = LeafGroup(sig, np.array(fids, dtype=np.int64), anchors, leafs, lin, ls, np.array(axes, dtype=np.int64))
             lu = _gather_rows(out._evidence_unary, out.var_offset, leafs, sig[1])
             msg = _leaf_messages(lg, lu, out.leaf_mode)
-            np.add.at(unary_log, (out.var_offset[anchors][:, None] + np.arange(sig[0])[None, :]).ravel(), msg.ravel())
+            at = (out.var_offset[anchors][:, None] + np.arange(sig[0])[None, :]).ravel()
+            out._edits.save(unary_log, at)
+            np.add.at(unary_log, at, msg.ravel())
             out.leaves.append(lg)
             out.leaf_unary_log.append(lu)
             out.leaf_message_log.append(msg)

@@ -801,8 +801,12 @@ class ConceptualMap:
                 present = set(rooms)
                 removed = [r for r in last_rooms if r not in present]
         known = rows >= 0
+        # the same rooms in the same order as at the last record (the common case): rows is the identity
+        same = prev is not None and R == prev.shape[0] and bool(known.all()) and last[0] == rooms
         candidates = ~known
-        if prev is not None:
+        if same:
+            candidates |= np.abs(b_all - prev[:, :C]).sum(axis=1) > self.history_tolerance
+        elif prev is not None:
             bound = np.abs(b_all[known] - prev[rows[known], :C]).sum(axis=1)
             candidates[known] |= bound > self.history_tolerance
         # rooms with room-level evidence: checked when edited or when b moved at all since the last
@@ -810,9 +814,12 @@ class ConceptualMap:
         seen = self._history_seen
         moved = np.ones(R, dtype=bool)
         if seen is not None:
-            seen_rows = rows if last is not None and seen[0] is last[0] else _row_map(seen[0], rooms)
-            ok = seen_rows >= 0
-            moved[ok] = (seen[1][seen_rows[ok]] != b_all[ok]).any(axis=1)
+            if same and seen[0] is last[0]:
+                moved = (seen[1] != b_all).any(axis=1)
+            else:
+                seen_rows = rows if last is not None and seen[0] is last[0] else _row_map(seen[0], rooms)
+                ok = seen_rows >= 0
+                moved[ok] = (seen[1][seen_rows[ok]] != b_all[ok]).any(axis=1)
         moved_idx = np.nonzero(moved & ~candidates)[0]
         obs = self.object_observations
         asserted = {a.room for a in self.assertions.values() if a.kind != "category"}
@@ -838,18 +845,21 @@ class ConceptualMap:
         cand = np.nonzero(candidates)[0]
         cand_rooms = [rooms[i] for i in cand]
         if cand.size == 0:  # no room can have moved (and none is new)
-            self._history_last = (rooms, prev if rows.shape[0] == prev.shape[0] and (rows == np.arange(R)).all()
-                                  else prev[rows])
+            self._history_last = (rooms, prev if same else prev[rows])
             self._history_seen = (rooms, b_all)
             return {r: None for r in removed}
         arrays = self._belief_arrays(cand_rooms)
         stacked = np.concatenate([a.reshape(len(cand), -1) for a in arrays.values()], axis=1)
         old = prev[np.where(known[cand], rows[cand], 0)] if prev is not None else np.zeros_like(stacked)
         changed = ~known[cand] | (np.abs(stacked - old).max(axis=1, initial=0.0) > self.history_tolerance)
-        # the reference keeps the last *recorded* values of unchanged rooms
-        ref = np.empty((R, stacked.shape[1]))
-        if prev is not None:
-            ref[known] = prev[rows[known]]
+        # the reference keeps the last *recorded* values of unchanged rooms (updated in place when
+        # the rooms are the same: an event costs time in the rooms it records, not in all rooms)
+        if same:
+            ref = prev
+        else:
+            ref = np.empty((R, stacked.shape[1]))
+            if prev is not None:
+                ref[known] = prev[rows[known]]
         ref[cand[changed]] = stacked[changed]
         self._history_last = (rooms, ref)
         self._history_seen = (rooms, b_all)

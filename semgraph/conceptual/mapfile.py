@@ -41,6 +41,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import orjson
 
 from semgraph.conceptual.history import HistoryEvent
 
@@ -242,6 +243,22 @@ def dumps_map_fast(cmap, *, beliefs: bool = True, history: bool = True) -> str:
 #: one encoder for the many short entries of a save (json.dumps with options builds one per call)
 _ENC = json.JSONEncoder(allow_nan=False)
 
+_ORJSON_OPTIONS = orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_NON_STR_KEYS
+
+
+def _encode_compact(value) -> str:
+    """Compact JSON of ``value`` by orjson (numbers in their shortest round-trip form, as ``repr``;
+    ~20x faster than :mod:`json` on the many floats of place observations and history events).
+    orjson writes NaN and infinities as ``null``: a text with ``null`` is encoded again by
+    :mod:`json`, which refuses them (``allow_nan=False``) -- so the bulk sections never turn a
+    non-finite number silently into ``null``; anything orjson does not serialise goes to
+    :mod:`json` as well."""
+    try:
+        text = orjson.dumps(value, option=_ORJSON_OPTIONS).decode()
+    except (TypeError, orjson.JSONEncodeError):
+        return _ENC.encode(value)
+    return _ENC.encode(value) if "null" in text else text
+
 
 def _place_lines(cmap) -> list[str]:
     """JSON of every place entry (:func:`_place_entry`), each reused from the last save while the
@@ -254,7 +271,7 @@ def _place_lines(cmap) -> list[str]:
         key = (p.position, tuple(props), tuple(map(id, props.values())))
         hit = cache.get(p.id)
         if hit is None or hit[0] != key:
-            hit = (key, _ENC.encode(_place_entry(cmap, p)), tuple(props.values()))
+            hit = (key, _encode_compact(_place_entry(cmap, p)), tuple(props.values()))
             cache[p.id] = hit
         lines.append(hit[1])
     if len(cache) > 2 * len(cmap.places) + 64:  # forget removed places
@@ -269,7 +286,7 @@ def _history_lines(h) -> list[str]:
     if len(cache) > len(h):
         cache.clear()
     for i in range(len(cache), len(h)):
-        cache.append(_ENC.encode(_history_entry(h, i)))
+        cache.append(_encode_compact(_history_entry(h, i)))
     return cache
 
 

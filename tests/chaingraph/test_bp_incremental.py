@@ -129,7 +129,8 @@ def test_extended_arrays_match_a_fresh_compile():
 
 def test_growth_reuses_capacity_and_keeps_earlier_compilations_intact():
     """Appended arrays live in buffers with spare capacity (an edit copies only what it adds); the
-    arrays of every earlier compilation -- which results of earlier runs still read -- never change."""
+    structure arrays of every earlier compilation never change (the evidence arrays are edited in
+    place; results of earlier runs read theirs through the edit log, tested below)."""
     rng = np.random.default_rng(11)
     g = FactorGraph()
     for step in range(5):
@@ -137,7 +138,7 @@ def test_growth_reuses_capacity_and_keeps_earlier_compilations_intact():
     cg = compile_graph(g)
     cg.core_layout()
     names = ("cards", "var_offset", "state_var", "factor_ids", "edge_var", "edge_factor", "edge_offset",
-             "edge_state_var_state", "edge_state_edge", "unary_log", "degree", "is_leaf")
+             "edge_state_var_state", "edge_state_edge", "degree", "is_leaf")
     history = []
     for step in range(5, 30):
         history.append((cg, {n: getattr(cg, n).copy() for n in names},
@@ -156,6 +157,48 @@ def test_growth_reuses_capacity_and_keeps_earlier_compilations_intact():
     fresh = compile_graph(g)
     np.testing.assert_array_equal(cg.var_offset, fresh.var_offset)
     np.testing.assert_allclose(cg.unary_log, fresh.unary_log, rtol=1e-12, atol=1e-12)
+
+
+def test_results_of_earlier_runs_keep_their_marginals_after_later_edits():
+    """Evidence arrays are edited in place (no copy of the whole graph per update): a result read
+    after later evidence edits, extensions and table changes gives the marginals (leaves too),
+    factor beliefs and log Z it gave when it was new -- and the edit log forgets the records once
+    no result needs them."""
+    rng = np.random.default_rng(5)
+    g = FactorGraph()
+    for step in range(6):
+        _grow(g, rng, step)
+    engine = BeliefPropagation(g)
+    kept = []
+    for step in range(6, 16):
+        res = engine.run(tol=1e-12)
+        names = list(res.marginals)
+        fresh = BeliefPropagation(g.copy()).run(tol=1e-12)  # a cold run on a fresh compilation
+        kept.append((res, {n: np.array(fresh.marginals[n]) for n in names}, fresh.log_z))
+        leaves = [n for n in names if n.startswith("l")]
+        if step % 3 == 0:
+            _grow(g, rng, step)  # extension
+        for n in rng.choice(leaves, 3, replace=False):  # later evidence edits of leaves and hubs
+            g.set_likelihood(str(n), rng.random(g.variable(str(n)).cardinality) + 0.05)
+    # each result is compared with a cold run on a copy of the graph at its time, so a result that
+    # read the current (edited) evidence would be off
+    for res, cold, log_z in kept:
+        assert max(float(np.abs(res.marginals[n] - p).max()) for n, p in cold.items()) < 1e-8
+        assert res.log_z == pytest.approx(log_z, abs=1e-7)
+    # the same result read twice and a fresh read agree exactly
+    res0 = kept[0][0]
+    np.testing.assert_array_equal(res0.marginals.flat, kept[0][0].marginals.flat)
+    cg = engine.compiled
+    assert cg._edits.records > 0
+    del kept, res0, res
+    import gc
+
+    gc.collect()
+    g.set_likelihood(leaves[0], [0.3] * g.variable(leaves[0]).cardinality)
+    engine.run(tol=1e-12)
+    g.set_likelihood(leaves[0], [0.5] * g.variable(leaves[0]).cardinality)
+    engine.run(tol=1e-12)  # only the last result lives: the records before its mark are dropped
+    assert engine.compiled._edits.records <= 4
 
 
 def test_removal_or_a_new_factor_on_a_leaf_recompiles():
@@ -220,3 +263,27 @@ def test_a_tighter_tolerance_is_checked_not_assumed():
     assert tight.details["stop_reason"] != "converged (nothing changed since the last run)"
     ref = BeliefPropagation(g).run(tol=1e-12, max_iter=10000)
     assert _max_diff(tight, ref, g.variable_names) < 1e-9
+
+
+def test_warm_runs_refresh_only_changed_beliefs_and_equal_a_full_recomputation():
+    """After a warm local update the engine recomputes the belief sums of the variables whose unary
+    or messages changed only; they equal the full recomputation bit for bit, and the cached core
+    probabilities equal freshly normalised ones."""
+    rng = np.random.default_rng(3)
+    g = FactorGraph()
+    for step in range(40):
+        _grow(g, rng, step)
+    engine = BeliefPropagation(g)
+    engine.run(tol=1e-12)
+    leaves = [n for n in g.variable_names if n.startswith("l")]
+    for n in rng.choice(leaves, 8, replace=False):
+        g.set_likelihood(str(n), rng.random(g.variable(str(n)).cardinality) + 0.05)
+        res = engine.run(tol=1e-12)
+        assert res.converged and "warm start" in res.details["stop_reason"]
+        st = engine.state
+        partial_b, partial_p = st.B_fin.copy(), st.core_probabilities().copy()
+        st.recompute_beliefs()
+        np.testing.assert_array_equal(partial_b, st.B_fin)
+        np.testing.assert_allclose(partial_p, st.core_probabilities(), rtol=0, atol=1e-15)
+    cold = BeliefPropagation(g.copy()).run(tol=1e-12)
+    assert _max_diff(res, cold, g.variable_names) < 1e-8

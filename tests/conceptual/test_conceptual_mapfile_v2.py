@@ -203,3 +203,37 @@ def test_bad_model_settings_name_the_key(settings, key):
 
     with pytest.raises(MapFormatError, match=key.replace(".", r"\.")):
         map_from_dict({"rooms": [{"id": "a"}], "settings": settings})
+
+
+def _history_bytes(cmap, tmp_path) -> int:
+    """Bytes of the saved file's history section (file with history minus file without)."""
+    with_h, without = tmp_path / "h.json", tmp_path / "n.json"
+    save_map(cmap, with_h)
+    save_map(cmap, without, history=False)
+    return with_h.stat().st_size - without.stat().st_size
+
+
+@pytest.mark.parametrize("events", [6])
+def test_file_size_grows_with_events_not_rooms_times_events(tmp_path, events):
+    """The saved history grows with the events (the rooms each one changed), not with rooms x events:
+    the same local edits in a map four times larger add about as many bytes."""
+    growth = {}
+    for n_rooms in (20, 80):
+        cmap = ConceptualMap("office")
+        for i in range(n_rooms):
+            cmap.add_room(f"r{i}", places=[f"p{i}"])
+            cmap.set_place_property(f"p{i}", "appearance", "office" if i % 3 else "kitchen")
+            if i:
+                cmap.connect_rooms(f"r{i - 1}", f"r{i}")
+        cmap.infer()
+        first = _history_bytes(cmap, tmp_path)
+        sizes = []
+        for k in range(events):
+            cmap.set_place_property(f"p{2 + 2 * k}", "appearance", "bathroom" if k % 2 else "lab")
+            cmap.infer()
+            sizes.append(_history_bytes(cmap, tmp_path))
+        assert all(b > a for a, b in zip([first] + sizes, sizes))  # every event adds its records
+        growth[n_rooms] = sizes[-1] - first
+        back = load_map(tmp_path / "h.json")
+        assert back.history == cmap.history
+    assert growth[80] < 1.5 * growth[20]  # rooms x events would be 4x

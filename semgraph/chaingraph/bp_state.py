@@ -45,7 +45,7 @@ class MessageState:
     ``es`` maps each edge-state entry to its core variable-state entry.
     """
 
-    def __init__(self, cg: CompiledGraph, messages: np.ndarray | None = None):
+    def __init__(self, cg: CompiledGraph, messages: np.ndarray | None = None, *, beliefs: bool = True):
         self.cg = cg
         self.M = np.zeros(cg.n_edge_states) if messages is None else messages
         core = cg.core_layout()
@@ -64,7 +64,8 @@ class MessageState:
         self.last_converged: bool = True
         self.last_residual: float = 0.0
         self.last_check: tuple | None = None
-        self.recompute_beliefs()
+        if beliefs:
+            self.recompute_beliefs()
 
     def recompute_beliefs(self) -> None:
         self._probs = None  # core probabilities (cached by core_probabilities)
@@ -213,7 +214,25 @@ def extended_state(st: MessageState, old: CompiledGraph, cg: CompiledGraph) -> M
     """The state for ``cg``, an extension of ``old`` (:func:`~semgraph.chaingraph.incremental.extend_compiled`):
     the same messages, appended edges uniform, the appended factors pending, and the seen unary of the
     new core states unknown (NaN: changed), so the next run updates exactly what the edit touched."""
-    new = MessageState(cg, np.concatenate([st.M, np.zeros(cg.n_edge_states - old.n_edge_states)]))
+    from semgraph.chaingraph.incremental import _grown
+
+    # messages appended in a buffer with spare capacity (the old state is replaced, never run again)
+    M = _grown(cg._grow, "state.M", st.M, np.zeros(cg.n_edge_states - old.n_edge_states))
+    new = MessageState(cg, M, beliefs=False)
+    n0 = st.B_fin.shape[0]
+    if (st.B_zero is None and st.M_fin is st.M and new.core_states.shape[0] >= n0
+            and np.array_equal(new.core_states[:n0], st.core_states)):  # the old core layout is a prefix
+        # appended edges carry log-0 messages: the old core variables' sums are unchanged (their unary
+        # changes are refreshed after the next run, like any evidence edit); new core variables
+        # start from their unary
+        u_new = cg.unary_log[new.core_states[n0:]]
+        if np.isneginf(u_new).any():
+            new.recompute_beliefs()
+        else:
+            new.B_fin = np.concatenate([st.B_fin, u_new])
+            new.B_zero, new.M_fin, new.M_zero, new._probs = None, new.M, None, None
+    else:
+        new.recompute_beliefs()
     new.pending = np.arange(old.factor_ids.shape[0], cg.factor_ids.shape[0])
     if st.u_core_seen is not None and st.last_converged:
         n_new = new.core_states.shape[0] - st.u_core_seen.shape[0]

@@ -181,9 +181,19 @@ def extend_compiled(cg: CompiledGraph, graph: FactorGraph, *, leaf_compilation: 
     out._grow = dict(cg._grow)
     cards_new = np.array([v.cardinality for v in new_vars], dtype=np.int64)
     S0 = cg.n_var_states
-    out.variables = cg.variables + new_vars
+    # the variable list, names and index are shared and appended to in place (every reader looks
+    # at its first num_variables entries only), unless an earlier extension already appended to them
+    if len(cg.variables) == V0:
+        out.variables = cg.variables
+        out.variables.extend(new_vars)
+    else:
+        out.variables = cg.variables[:V0] + new_vars
     var_index.update(index_of)  # shared: results of earlier runs only look at their first V0 names
-    out._names = None if cg._names is None else cg._names + new_names
+    if cg._names is not None and len(cg._names) == V0:
+        out._names = cg._names
+        out._names.extend(new_names)
+    else:
+        out._names = None if cg._names is None else cg._names[:V0] + new_names
     out.cards = _grown(out._grow, "cards", cg.cards, cards_new)
     out.var_offset = _grown(out._grow, "var_offset", cg.var_offset, S0 + np.cumsum(cards_new))
     new_state_var = np.repeat(np.arange(V0, V1, dtype=np.int64), cards_new)
@@ -281,7 +291,7 @@ def extend_compiled(cg: CompiledGraph, graph: FactorGraph, *, leaf_compilation: 
         out.edge_state_var_state = _grown(gr, "edge_state_var_state", cg.edge_state_var_state, edge_state_var_state)
         out.edge_state_edge = _grown(gr, "edge_state_edge", cg.edge_state_edge, edge_state_edge)
         became_core = [v for v in np.unique(edge_var).tolist() if degree[v] == 0]
-        degree += np.bincount(edge_var, minlength=V1)
+        np.add.at(degree, edge_var, 1)
         first_edge = E0 + np.concatenate([[0], np.cumsum(arities)[:-1]])
         lin_rows: dict[int, np.ndarray] = {}
         by_sig2: dict[tuple[int, ...], list[int]] = {}

@@ -59,6 +59,7 @@ from semgraph.chaingraph import (
 from semgraph.chaingraph.bp_results import FlatMarginals
 from semgraph.chaingraph.compiled import edges_form_forest
 from semgraph.chaingraph.distribution import Distribution, QueryError, did_you_mean
+from semgraph.chaingraph.incremental import _grown
 from semgraph.chaingraph.live_chain_graph import LiveChainGraph
 from semgraph.conceptual import mapfile
 from semgraph.conceptual.history import BeliefHistory, HistoryEvent  # noqa: F401 - HistoryEvent re-exported (mapfile, users)
@@ -821,6 +822,9 @@ class ConceptualMap:
         known = rows >= 0
         # the same rooms in the same order as at the last record (the common case): rows is the identity
         same = prev is not None and R == prev.shape[0] and bool(known.all()) and last[0] == rooms
+        # rooms were only added since (building a map room by room)
+        appended = (not same and prev is not None and R > prev.shape[0] == len(last[0])
+                    and rooms[:prev.shape[0]] == last[0])
         candidates = ~known
         if same:
             candidates |= np.abs(b_all - prev[:, :C]).sum(axis=1) > self.history_tolerance
@@ -874,6 +878,9 @@ class ConceptualMap:
         # the rooms are the same: an event costs time in the rooms it records, not in all rooms)
         if same:
             ref = prev
+        elif appended:  # grown in a buffer with spare capacity: the new rooms' rows are written below
+            ref = _grown(self.__dict__.setdefault("_history_grow", {}), "ref", prev,
+                         np.zeros((R - prev.shape[0], prev.shape[1])))
         else:
             ref = np.empty((R, stacked.shape[1]))
             if prev is not None:

@@ -127,3 +127,58 @@ def test_belief_arrays_of_a_few_rooms_equal_the_rows_of_all_rooms():
         for r, b in cmap.history[-1].rooms.items():
             assert b["category"] == pytest.approx(now[r]["category"], abs=cmap.history_tolerance)
             assert b["objects"] == pytest.approx(now[r]["objects"], abs=cmap.history_tolerance)
+
+
+def _cold_place_beliefs(cmap) -> dict[str, np.ndarray]:
+    """Place-observation marginals (leaf variables) of the map rebuilt from its data, inferred cold."""
+    from semgraph.conceptual import map_from_dict
+
+    fresh = map_from_dict(cmap.to_dict(beliefs=False, history=False))
+    fresh.exact_max_rooms = 0
+    res = fresh.infer()
+    return {v: np.array(res.marginals[v]) for v in fresh.graph.variable_names if ".p" in v}
+
+
+def test_incrementally_built_and_updated_map_equals_a_fresh_build():
+    """A map grown room by room and edited with warm updates (inference after every edit: extended
+    compilations, partial belief refreshes, in-place evidence edits) gives every marginal -- room
+    categories, room-level properties, object counts and place observations -- of the same map built
+    afresh from its file data and inferred cold; results read after later edits keep their values."""
+    from semgraph.conceptual import map_from_dict
+
+    rng = np.random.default_rng(21)
+    cmap = ConceptualMap("office")
+    cmap.exact_max_rooms = 0
+    rooms: list[str] = []
+    kept = []
+    for i in range(14):
+        room = f"r{i}"
+        add_observed_room(cmap, room, [f"{room}.p{j}" for j in range(2)], shape=SHAPES[i % 3],
+                          size=SIZES[int(rng.integers(3))], appearance=APPEARANCES[int(rng.integers(4))])
+        for other in rng.permutation(rooms)[: 1 + (i % 3 == 2)] if rooms else []:
+            cmap.connect_rooms(room, str(other))
+        if i % 4 == 1:
+            cmap.observe_objects(room, "computer", int(rng.integers(3)))
+        rooms.append(room)
+        kept.append((cmap.infer(), _cold_place_beliefs(cmap)))
+        if i >= 3:  # a warm update of an old place
+            old = rooms[int(rng.integers(len(rooms) - 1))]
+            cmap.set_place_property(f"{old}.p0", "appearance", APPEARANCES[int(rng.integers(4))])
+            kept.append((cmap.infer(), _cold_place_beliefs(cmap)))
+    assert cmap.engine.incremental_compiles >= 12
+    fresh = map_from_dict(cmap.to_dict(beliefs=False, history=False))
+    fresh.exact_max_rooms = 0
+    fresh.infer()
+    for r in rooms:
+        np.testing.assert_allclose(cmap.category(r).probabilities, fresh.category(r).probabilities, atol=1e-8)
+        for k in cmap.properties:
+            np.testing.assert_allclose(cmap.room_property(r, k).probabilities,
+                                       fresh.room_property(r, k).probabilities, atol=1e-8)
+        np.testing.assert_allclose(cmap.object_count(r, "computer").probabilities,
+                                   fresh.object_count(r, "computer").probabilities, atol=1e-8)
+        for p in cmap.rooms[r].places:
+            np.testing.assert_allclose(cmap.place_property(p, "appearance").probabilities,
+                                       fresh.place_property(p, "appearance").probabilities, atol=1e-8)
+    for res, values in kept:  # earlier results, first read now (leaves: lazily), equal a cold build of then
+        for v, p in values.items():
+            np.testing.assert_allclose(res.marginals[v], p, atol=1e-8)

@@ -269,6 +269,7 @@ def extend_compiled(cg: CompiledGraph, graph: FactorGraph, *, leaf_compilation: 
 
     # ---------------------------------------------------------------- BP factors and edges
     F0, E0, ES0 = int(cg.factor_ids.shape[0]), cg.num_edges, cg.n_edge_states
+    seq_done = False
     degree = np.concatenate([cg.degree, np.zeros(V1 - V0, dtype=np.int64)])
     out.degree = degree
     out.groups = list(cg.groups)
@@ -315,14 +316,15 @@ def extend_compiled(cg: CompiledGraph, graph: FactorGraph, *, leaf_compilation: 
         out._locations = None
         if out._sequential is not None:
             _extend_sequential(out, F0, [lin_rows[r] for r in range(len(bp))])
+            seq_done = True
     elif cg._core is not None:
         core = cg._core
         out._core = CoreLayout(core.vars, core.offset, core.states, core.state_var, core.edge_state_core,
                                core.edge_core_var, np.concatenate([core.full_to_core_var,
                                                                    np.full(V1 - V0, -1, dtype=np.int64)]))
-    if out._locations is not None and leaf_of:
+    if leaf_of:
         out._locations = None
-    elif out._sequential is not None:
+    if out._sequential is not None and not seq_done:
         _extend_sequential(out, F0, [])
     out.structure_version = graph.structure_version
     if touched_old:
@@ -334,8 +336,6 @@ def extend_compiled(cg: CompiledGraph, graph: FactorGraph, *, leaf_compilation: 
 def _extend_sequential(cg: CompiledGraph, F0: int, new_lin: list[np.ndarray]) -> None:
     """The sequential kernel's flat arrays (:meth:`CompiledGraph.sequential_arrays`, built for the
     first ``F0`` BP factors) extended by the tables ``new_lin`` of BP factors ``F0, F0 + 1, ...``."""
-    from semgraph.chaingraph.sequential_kernel import variable_edges
-
     version, old = cg._sequential
     arrays = dict(old)
     if new_lin:
@@ -349,9 +349,29 @@ def _extend_sequential(cg: CompiledGraph, F0: int, new_lin: list[np.ndarray]) ->
         np.cumsum(np.bincount(cg.edge_factor, minlength=F), out=f_edge_ptr[1:])
         arrays["f_edge_ptr"] = f_edge_ptr
     arrays["edge_var"], arrays["edge_off"], arrays["var_off"] = cg.edge_var, cg.edge_offset, cg.var_offset
-    arrays["v_ptr"], arrays["v_edges"] = variable_edges(cg)
+    arrays["v_ptr"], arrays["v_edges"] = _extend_variable_edges(old["v_ptr"], old["v_edges"], cg)
     arrays["core_vars"] = cg.core_layout().vars
     cg._sequential = (version, arrays)
+
+
+def _extend_variable_edges(v_ptr: np.ndarray, v_edges: np.ndarray, cg: CompiledGraph) -> tuple[np.ndarray, np.ndarray]:
+    """The CSR of edges per variable (:func:`~semgraph.chaingraph.sequential_kernel.variable_edges`) of
+    ``cg`` from the CSR of its first ``len(v_edges)`` edges: the appended edges (the largest indices)
+    go at the end of their variables' runs, as a stable sort by variable would put them."""
+    V, E0 = cg.num_variables, int(v_edges.shape[0])
+    new_var = cg.edge_var[E0:]
+    if v_ptr.shape[0] > V + 1 or E0 > cg.num_edges:
+        from semgraph.chaingraph.sequential_kernel import variable_edges
+
+        return variable_edges(cg)
+    ptr = np.concatenate([v_ptr, np.full(V + 1 - v_ptr.shape[0], v_ptr[-1], dtype=np.int64)])
+    if new_var.shape[0] == 0:
+        return ptr, v_edges
+    order = np.argsort(new_var, kind="stable")
+    edges = np.insert(v_edges, ptr[new_var[order] + 1], E0 + order).astype(np.int64)
+    counts = np.bincount(new_var, minlength=V)
+    ptr[1:] += np.cumsum(counts)
+    return ptr, edges
 
 
 def _extend_core(self: CompiledGraph, old: CompiledGraph, became_core: list[int], ES0: int) -> None:

@@ -235,10 +235,7 @@ def dumps_map_fast(cmap, *, beliefs: bool = True, history: bool = True) -> str:
             out.extend(lines)
             out.append("}" + end)
         else:
-            out.append(head + "[")
-            out.extend(" " + line + "," for line in lines[:-1])
-            out.append(" " + lines[-1])
-            out.append("]" + end)
+            out.append(head + "[\n " + ",\n ".join(lines) + "\n]" + end)
     out.append("}")
     return "\n".join(out) + "\n"
 
@@ -268,19 +265,63 @@ def _place_lines(cmap) -> list[str]:
     place's position and observation arrays are the same objects (observations are read-only; the
     cache keeps the arrays, so their ids are not reused)."""
     cache = cmap.__dict__.setdefault("_place_json", {})
-    lines = []
+    lines: list[str | None] = []
+    missing: list[tuple[int, Any, tuple]] = []
     for p in cmap.places.values():
         props = p.properties
         key = (p.position, tuple(props), tuple(map(id, props.values())))
         hit = cache.get(p.id)
         if hit is None or hit[0] != key:
-            hit = (key, _encode_compact(_place_entry(cmap, p)), tuple(props.values()))
-            cache[p.id] = hit
-        lines.append(hit[1])
+            missing.append((len(lines), p, key))
+            lines.append(None)
+        else:
+            lines.append(hit[1])
+    for (i, p, key), line in zip(missing, _format_places(cmap, [p for _, p, _ in missing])):
+        cache[p.id] = (key, line, tuple(p.properties.values()))
+        lines[i] = line
     if len(cache) > 2 * len(cmap.places) + 64:  # forget removed places
         for k in [k for k in cache if k not in cmap.places]:
             del cache[k]
     return lines
+
+
+def _format_places(cmap, places: list) -> list[str]:
+    """JSON lines of :func:`_place_entry` for ``places``, formatted in bulk: places with the same
+    layout (position dimension, observed properties) share a ``%`` template, and all their numbers
+    are written by one orjson call on a numeric array (shortest round-trip form). A block with a
+    non-finite number is encoded entry by entry (:func:`_encode_compact` then refuses it)."""
+    out: list[str] = [""] * len(places)
+    groups: dict[tuple, list[int]] = {}
+    for i, p in enumerate(places):
+        dim = -1 if p.position is None else len(p.position)
+        groups.setdefault((dim, tuple(p.properties)), []).append(i)
+    for (dim, props), idx in groups.items():
+        def esc(x) -> str:
+            return json.dumps(x).replace("%", "%%")
+
+        width = max(dim, 0) + sum(len(cmap._prop_values[k]) for k in props)
+        rows = np.empty((len(idx), width))
+        for r, i in enumerate(idx):
+            p = places[i]
+            parts = ([np.asarray(p.position, dtype=float)] if dim >= 0 else []) + [p.properties[k] for k in props]
+            if sum(a.shape[0] for a in parts) != width:
+                rows = None  # an observation of unexpected length: entry by entry
+                break
+            rows[r] = np.concatenate(parts) if parts else rows[r]
+        if rows is None or not np.isfinite(rows).all() or width == 0:
+            for i in idx:
+                out[i] = _encode_compact(_place_entry(cmap, places[i]))
+            continue
+        template = '{"id":%s'
+        if dim >= 0:
+            template += ',"position":[' + ",".join(["%s"] * dim) + "]"
+        template += ',"properties":{' + ",".join(
+            esc(k) + ":{" + ",".join(esc(v) + ":%s" for v in cmap._prop_values[k]) + "}" for k in props) + "}}"
+        text = orjson.dumps(rows, option=orjson.OPT_SERIALIZE_NUMPY).decode()
+        numbers = text[2:-2].split("],[")
+        for r, i in enumerate(idx):
+            out[i] = template % (_ENC.encode(places[i].id), *numbers[r].split(","))
+    return out
 
 
 def _history_lines(h) -> list[str]:

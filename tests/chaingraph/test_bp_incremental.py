@@ -265,6 +265,28 @@ def test_a_tighter_tolerance_is_checked_not_assumed():
     assert _max_diff(tight, ref, g.variable_names) < 1e-9
 
 
+def test_extended_kernel_arrays_equal_a_fresh_build():
+    """The kernels' per-variable edge lists, extended by the appended edges (no re-sort), equal the
+    lists built from scratch, step after step."""
+    from semgraph.chaingraph.sequential_kernel import variable_edges
+
+    rng = np.random.default_rng(8)
+    g = FactorGraph()
+    for step in range(4):
+        _grow(g, rng, step)
+    engine = BeliefPropagation(g)
+    for step in range(4, 20):
+        engine.run(tol=1e-10)
+        _grow(g, rng, step)
+        engine.run(tol=1e-10)
+        cg = engine.compiled
+        a = cg.sequential_arrays()
+        v_ptr, v_edges = variable_edges(cg)
+        np.testing.assert_array_equal(a["v_ptr"], v_ptr)
+        np.testing.assert_array_equal(a["v_edges"], v_edges)
+    assert engine.incremental_compiles >= 12
+
+
 def test_warm_runs_refresh_only_changed_beliefs_and_equal_a_full_recomputation():
     """After a warm local update the engine recomputes the belief sums of the variables whose unary
     or messages changed only; they equal the full recomputation bit for bit, and the cached core

@@ -237,3 +237,32 @@ def test_file_size_grows_with_events_not_rooms_times_events(tmp_path, events):
         back = load_map(tmp_path / "h.json")
         assert back.history == cmap.history
     assert growth[80] < 1.5 * growth[20]  # rooms x events would be 4x
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=40, deadline=None)
+@given(ids=st.lists(st.text(min_size=1, max_size=6), min_size=1, max_size=6, unique=True),
+       dims=st.lists(st.sampled_from([None, 2, 3]), min_size=6, max_size=6),
+       seed=st.integers(0, 2**16))
+def test_bulk_place_lines_equal_the_entries(ids, dims, seed):
+    """The bulk formatter of place lines (one orjson call per layout) gives the JSON of each place's
+    entry: the same ids (quotes, backslashes, '%', non-ASCII), positions and every digit."""
+    from semgraph.conceptual.mapfile import _format_places, _place_entry
+
+    rng = np.random.default_rng(seed)
+    cmap = ConceptualMap("office")
+    cmap.add_room("r")
+    props = ["shape", "size", "appearance"]
+    for i, pid in enumerate(ids):
+        cmap.add_place(pid, "r")
+        for k in props[: 1 + i % 3]:
+            vec = rng.random(len(cmap._prop_values[k])) ** 8 + 1e-300
+            cmap.set_place_property(pid, k, vec)
+        if dims[i] is not None:
+            cmap.set_place_position(pid, tuple(rng.normal(size=dims[i]) * 10.0 ** rng.integers(-5, 5)))
+    places = list(cmap.places.values())
+    for p, line in zip(places, _format_places(cmap, places)):
+        assert json.loads(line) == json.loads(json.dumps(_place_entry(cmap, p)))

@@ -163,6 +163,11 @@ def measure(n_rooms: int, repeats: int, events: int, seed: int, onto) -> dict:
         t_nohist, _ = _timed(lambda: save_map(cmap, path, history=False))
         size_nohist = path.stat().st_size
     n_events = len(cmap.history)
+    # bytes of each event in the file (its JSON line, formatted by the save above): the first event
+    # records every room, later ones the rooms they changed -- the file grows with events, not rooms x events
+    event_bytes = [len(line) for line in cmap.history._json_lines]
+    out.update({"first_event_bytes": event_bytes[0], "later_event_bytes_mean": float(np.mean(event_bytes[1:])),
+                "later_event_rooms_mean": float(np.mean([len(cmap.history.changes(i)) for i in range(1, n_events)]))})
     out.update({"history_events": n_events, "history_room_records": cmap.history.stored_rooms,
                 "save_s": t_save, "resave_after_event_s": t_resave, "file_bytes": size,
                 "save_no_history_s": t_nohist,
@@ -220,9 +225,30 @@ def markdown(rows: list[dict], meta: dict) -> str:
         "* targets of issue 12 at 10 000 rooms: "
         + "; ".join(_targets(r) for r in rows if r["rooms"] == 10000) + " (first save; next save in its column).",
         f"* load average (1, 5, 15 min) at the start and end of the run: {meta.get('load_start')} and "
-        f"{meta.get('load_end')} -- the machine is shared; compare columns of one row.",
+        f"{meta.get('load_end')} -- the machine is shared; compare columns of one row. Reference workload "
+        f"(`machine_probe`: a 2-million-float copy and a 200 000-step Python loop) at start and end: "
+        f"{meta.get('machine_probe_s')} s.",
+        "* file size per event: " + ", ".join(
+            f"{r['first_event_bytes'] / 1e6:.2f} MB for the first event (every room), then "
+            f"{r['later_event_bytes_mean'] / 1e3:.1f} kB per event ({r['later_event_rooms_mean']:.1f} rooms "
+            f"recorded on average) at {r['rooms']} rooms" for r in rows if "first_event_bytes" in r)
+        + " -- later events cost about the same at every map size.",
     ]
     return "\n".join(lines) + "\n"
+
+
+def machine_probe(repeats: int = 5) -> float:
+    """Median seconds of a fixed reference workload (copying a 2-million-entry float array, the size
+    of the 10 000-room map's unary array, and a 200 000-step Python loop): how fast the shared machine
+    is at the moment of the run."""
+    a = np.random.default_rng(0).random(2_000_000)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        a.copy()
+        sum(i * i for i in range(200_000))
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
 
 
 def main(argv=None) -> int:
@@ -236,6 +262,7 @@ def main(argv=None) -> int:
     onto = load_ontology("office")
     rows = []
     load_start = [round(x, 2) for x in os.getloadavg()]
+    probe_start = machine_probe()
     t_start = time.perf_counter()
     for n in args.rooms:
         row = measure(n, args.repeats, args.events, args.seed, onto)
@@ -252,6 +279,7 @@ def main(argv=None) -> int:
         "total_seconds": time.perf_counter() - t_start,
         "load_start": load_start,
         "load_end": [round(x, 2) for x in os.getloadavg()],
+        "machine_probe_s": [round(probe_start, 4), round(machine_probe(), 4)],
     }
     if not args.no_save:
         RESULTS.mkdir(parents=True, exist_ok=True)

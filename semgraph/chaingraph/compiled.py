@@ -158,6 +158,7 @@ class CompiledGraph:
     _locations: dict | None = None
     _forest: bool | None = None  # core_is_forest() cache
     _multi_degree: np.ndarray | None = None  # (V,) non-unary factors per variable (BP and leaf), cached
+    _leaf_idx: tuple | None = None  # (leaves list, V, (V,) leaf group of each variable or -1, (V,) its row)
     _grow: dict = field(default_factory=dict)  # spare-capacity buffers of appended arrays (incremental.py)
     #: compiled graphs that may share this one's evidence arrays (what-if forks and their base,
     #: :func:`semgraph.chaingraph.fork.fork_engine`): an array still held by a living sharer is
@@ -323,10 +324,12 @@ class CompiledGraph:
         deltas: list[tuple[np.ndarray, np.ndarray]] = [(states, new_ev - old_ev)] if finite else []
         affected = [vars_]  # variables whose unary_log segment changes
         if self.leaves:
-            touched = np.zeros(self.num_variables, dtype=bool)
-            touched[vars_] = True
-            for gi, lg in enumerate(self.leaves):
-                rows = np.nonzero(touched[lg.leaf_var])[0]
+            group_of, row_of = self.leaf_index()
+            hit = group_of[vars_] >= 0
+            hit_group, hit_row = group_of[vars_][hit], row_of[vars_][hit]
+            for gi in np.unique(hit_group).tolist():
+                lg = self.leaves[gi]
+                rows = np.sort(hit_row[hit_group == gi])
                 if rows.size:
                     self._own_leaf(gi)
                     lu = _gather_rows(ev_unary, self.var_offset, lg.leaf_var[rows], lg.signature[1])
@@ -358,6 +361,21 @@ class CompiledGraph:
             vars_ = np.unique(np.concatenate(affected))
             self._edits.save(unary, _segment_states(self.var_offset, self.cards, vars_))
             self._assemble_segments(unary, vars_)
+
+    def leaf_index(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(group, row)``: for every variable, the leaf group that sums it out and its row there
+        (``-1`` / 0 for variables that are not leaves); cached while the leaf groups are the same."""
+        V = self.num_variables
+        c = self._leaf_idx
+        if c is not None and c[0] is self.leaves and c[1] == V:
+            return c[2], c[3]
+        group_of = np.full(V, -1, dtype=np.int64)
+        row_of = np.zeros(V, dtype=np.int64)
+        for gi, lg in enumerate(self.leaves):
+            group_of[lg.leaf_var] = gi
+            row_of[lg.leaf_var] = np.arange(lg.size)
+        self._leaf_idx = (self.leaves, V, group_of, row_of)
+        return group_of, row_of
 
     def _assemble_segments(self, unary: np.ndarray, vars_: np.ndarray) -> None:
         """Recompute ``unary`` (the full unary_log) on the segments of ``vars_`` only: their evidence

@@ -227,6 +227,11 @@ def extend_compiled(cg: CompiledGraph, graph: FactorGraph, *, leaf_compilation: 
 
     # ---------------------------------------------------------------- leaf factors
     out.leaves = list(cg.leaves)
+    if not leaf_of and cg._leaf_idx is not None and cg._leaf_idx[0] is cg.leaves and cg._leaf_idx[1] == V0:
+        # the same leaf groups: the variables' leaf index carries over, the new variables are no leaves
+        _, _, group_of, row_of = cg._leaf_idx
+        out._leaf_idx = (out.leaves, V1, np.concatenate([group_of, np.full(V1 - V0, -1, dtype=np.int64)]),
+                         np.concatenate([row_of, np.zeros(V1 - V0, dtype=np.int64)]))
     out.leaf_unary_log = list(cg.leaf_unary_log)
     out.leaf_message_log = list(cg.leaf_message_log)
     check_vars = list(range(V0, V1))

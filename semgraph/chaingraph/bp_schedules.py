@@ -24,9 +24,20 @@ def run_parallel(st: MessageState, opts, active: np.ndarray | None, eps: float, 
     """Flooding sweeps. With the frontier, a sweep updates only factors next to a variable that
     received a message changed by more than ``eps``; a frontier sweep that changes nothing by
     ``tol`` is followed by a verification pass over every factor, and only a full pass whose
-    largest message change is below ``tol`` ends the run as converged."""
+    largest message change is below ``tol`` ends the run as converged.
+
+    Without damping the sweeps run in the compiled linear-domain kernel
+    (:func:`run_parallel_linear`) as long as that is safe; where it is not (entries too small for
+    doubles, an all-zero message) the run goes on here, in the log domain, from the kernel's last
+    complete sweep."""
     cg = st.cg
     iterations, residual = 0, np.inf
+    if opts.damping <= 0.0 and _sequential_kernel.available():
+        out = run_parallel_linear(st, opts, active, eps, deadline)
+        if out[3] != "gave up":
+            return out
+        iterations, active = out[0], None
+        st.recompute_beliefs()
     while iterations < opts.max_iter:
         change, zero = _sweep_parallel(st, opts, active)
         iterations += 1
@@ -49,6 +60,111 @@ def run_parallel(st: MessageState, opts, active: np.ndarray | None, eps: float, 
         if deadline is not None and time.perf_counter() > deadline:
             return iterations, residual, False, "time_limit"
     return iterations, residual, False, "max_iter"
+
+
+#: log of the smallest entry (relative to its row's maximum) the linear-domain kernel accepts
+LOG_TINY = float(np.log(1e-280))
+
+
+def run_parallel_linear(st: MessageState, opts, active: np.ndarray | None, eps: float, deadline: float | None):
+    """The ``parallel`` schedule without damping in the compiled linear-domain kernel
+    (:func:`semgraph.chaingraph._bp_kernels.parallel_linear`): same sweeps, frontier, change
+    measure and final verification pass as :func:`run_parallel`, with no exp/log per message
+    entry. Returns ``(iterations, residual, converged, stop reason)``; the reason ``"gave up"``
+    means the linear domain is not safe for this graph's messages (an entry below 1e-280 of its
+    row's maximum, a product that could underflow, or an all-zero message): ``st.M`` then holds
+    the messages of the last complete sweep and the caller goes on in the log domain."""
+    from semgraph.chaingraph._bp_kernels import CONVERGED, GAVE_UP, parallel_linear
+
+    cg = st.cg
+    lin = linear_domain(st)
+    if lin is None:
+        return 0, np.inf, False, "gave up"
+    kg, tmin, U, L = lin
+    F = cg.factor_ids.shape[0]
+    act = np.ones(F, dtype=np.bool_) if active is None else np.ascontiguousarray(active, dtype=np.bool_).copy()
+    iterations, residual, converged, reason = 0, np.inf, False, "max_iter"
+    chunk = 8
+    while iterations < opts.max_iter:
+        n = min(chunk, opts.max_iter - iterations)
+        t0 = time.perf_counter()
+        done, resid, status = parallel_linear(n, opts.tol, eps, opts.mode == "max", bool(opts.frontier), kg, tmin,
+                                              U, L, act, cg.core_is_forest())
+        iterations += int(done)
+        residual = float(resid)
+        if status == CONVERGED:
+            converged, reason = True, "converged"
+            break
+        if status == GAVE_UP:
+            reason = "gave up"
+            break
+        if deadline is not None and time.perf_counter() > deadline:
+            reason = "time_limit"
+            break
+        spent = time.perf_counter() - t0
+        chunk = int(min(4096, max(1, chunk * (2 if spent < 0.05 else 0.5))))
+    with np.errstate(divide="ignore"):
+        st.M = np.log(L)
+    return iterations, residual, converged, reason
+
+
+def linear_domain(st: MessageState):
+    """``(kernel graph, smallest positive table entry per factor, linear unary U, linear messages L)``
+    for the linear-domain kernels, or ``None`` when that is not safe: a finite log message or core
+    unary entry below ``LOG_TINY`` relative to its row's maximum (its exp would be a false zero or
+    lose precision). The kernel graph numbers variables in the core layout (:func:`_core_kernel_graph`);
+    ``U`` (max 1 per core variable, core state order) and ``L = exp(M)`` are fresh arrays."""
+    cg = st.cg
+    M = st.M
+    uc = cg.unary_log[st.core_states]
+    with np.errstate(invalid="ignore"):
+        if uc.size:
+            mx = np.maximum.reduceat(uc, st.core_offset[:-1])
+            mx = np.where(np.isfinite(mx), mx, 0.0)
+            uc = uc - mx[st.core_state_var]
+        if np.any((uc < LOG_TINY) & (uc > -np.inf)) or np.any((M < LOG_TINY) & (M > -np.inf)):
+            return None
+    kg, tmin = _core_kernel_graph(st)
+    return kg, tmin, np.exp(uc), np.exp(M)
+
+
+def _core_kernel_graph(st: MessageState) -> tuple[KernelGraph, np.ndarray]:
+    """The :class:`KernelGraph` of the linear kernels and the smallest positive entry of each
+    factor's table (cached on ``st``). Variables are numbered in the *core* layout (``edge_var`` =
+    core variable of each edge, ``var_off`` = core state offsets, edges per core variable), so the
+    per-variable arrays are as small as the core; a group of factors that all have the same table
+    (the conceptual map's room-room and property tables) stores it once (``tab_ptr[f]`` is where
+    factor ``f``'s table starts; the linear kernels take its size from the cardinalities), so a
+    sweep streams a few tables instead of one per factor."""
+    kg = kernel_graph(st.cg)
+    cached = getattr(st, "_core_graph", None)
+    if cached is not None and cached[0] is kg.lin_tab and cached[1] is kg.f_edge_ptr:
+        return cached[2], cached[3]
+    cg = st.cg
+    ecv = np.ascontiguousarray(st.edge_core_var, dtype=np.int64)
+    n_core = st.core_offset.shape[0] - 1
+    v_ptr = np.zeros(n_core + 1, dtype=np.int64)
+    np.cumsum(np.bincount(ecv, minlength=n_core), out=v_ptr[1:])
+    v_edges = np.argsort(ecv, kind="stable").astype(np.int64)
+    F = cg.factor_ids.shape[0]
+    tab_ptr = np.zeros(F + 1, dtype=np.int64)
+    tmin = np.ones(F)
+    pieces, n = [], 0
+    for g in cg.groups:
+        flat = g.lin.reshape(g.size, -1)
+        if g.size and np.array_equal(flat, np.broadcast_to(flat[0], flat.shape)):
+            flat = flat[:1]  # one table for the whole group
+        tab_ptr[g.rows] = n + (np.arange(g.size) * flat.shape[1] if flat.shape[0] > 1 else 0)
+        pos = np.where(flat > 0.0, flat, np.inf).min(axis=1)
+        tmin[g.rows] = np.where(np.isfinite(pos), pos, 1.0)
+        pieces.append(flat.ravel())
+        n += flat.size
+    tab_ptr[F] = n
+    lin = np.ascontiguousarray(np.concatenate(pieces)) if pieces else np.zeros(0)
+    core = kg._replace(edge_var=ecv, var_off=np.ascontiguousarray(st.core_offset, dtype=np.int64),
+                       v_ptr=v_ptr, v_edges=v_edges, tab_ptr=tab_ptr, lin_tab=lin)
+    st._core_graph = (kg.lin_tab, kg.f_edge_ptr, core, tmin)
+    return core, tmin
 
 
 def verification_pass(st: MessageState, opts) -> tuple[np.ndarray, float]:
@@ -142,11 +258,24 @@ def run_queue_kernel(st: MessageState, opts, initial: np.ndarray, deadline: floa
     queue = np.ascontiguousarray(initial, dtype=np.int64)
     chunk = 64 * F
     M_start = M.copy() if verified is not None else None
+    # without damping, the linear-domain kernels while they are safe (kept in step with M)
+    lin = linear_domain(st) if opts.damping <= 0.0 and _sequential_kernel.available() else None
+    relative = cg.core_is_forest()
     while done < budget:
-        n, emptied, resid, queue, zero_edge = run_queue(
-            queue, min(chunk, budget - done), opts.tol, opts.damping, opts.mode == "max", kg, unary, M,
-            cg.core_is_forest(),
-        )
+        if lin is not None:
+            from semgraph.chaingraph._bp_kernels import residual_queue_linear
+
+            n, emptied, resid, queue, gave_up = residual_queue_linear(
+                queue, min(chunk, budget - done), opts.tol, opts.mode == "max", lin[0], lin[1], lin[2], lin[3], M,
+                relative)
+            zero_edge = -1
+            if gave_up:
+                lin = None  # the log-domain kernel goes on from M
+        else:
+            n, emptied, resid, queue, zero_edge = run_queue(
+                queue, min(chunk, budget - done), opts.tol, opts.damping, opts.mode == "max", kg, unary, M,
+                relative,
+            )
         done += int(n)
         residual = float(resid)
         if zero_edge >= 0:
@@ -154,8 +283,7 @@ def run_queue_kernel(st: MessageState, opts, initial: np.ndarray, deadline: floa
             raise_no_support(st, int(zero_edge))
         if emptied:
             if M_start is None:
-                st.recompute_beliefs()
-                change, residual = verification_pass(st, opts)
+                scope = None
             else:
                 moved = verified.copy()
                 diff = M != M_start
@@ -165,6 +293,18 @@ def run_queue_kernel(st: MessageState, opts, initial: np.ndarray, deadline: floa
                 if appended is not None:
                     scope[appended] = True
                 scope = np.nonzero(scope)[0]
+            ok = False
+            if lin is not None:
+                from semgraph.chaingraph._bp_kernels import verify_linear
+
+                factors = np.arange(cg.factor_ids.shape[0]) if scope is None else scope
+                change, residual, ok = verify_linear(np.ascontiguousarray(factors, dtype=np.int64),
+                                                     opts.mode == "max", lin[0], lin[1], lin[2], lin[3], relative)
+                residual = float(residual)
+            if not ok and scope is None:
+                st.recompute_beliefs()
+                change, residual = verification_pass(st, opts)
+            elif not ok:
                 change, residual = verification_kernel(st, opts, kg, unary, M, scope)
             if residual < opts.tol:
                 converged, reason = True, "converged"

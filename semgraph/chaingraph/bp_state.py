@@ -45,7 +45,7 @@ class MessageState:
     ``es`` maps each edge-state entry to its core variable-state entry.
     """
 
-    def __init__(self, cg: CompiledGraph, messages: np.ndarray | None = None):
+    def __init__(self, cg: CompiledGraph, messages: np.ndarray | None = None, *, beliefs: bool = True):
         self.cg = cg
         self.M = np.zeros(cg.n_edge_states) if messages is None else messages
         core = cg.core_layout()
@@ -64,9 +64,11 @@ class MessageState:
         self.last_converged: bool = True
         self.last_residual: float = 0.0
         self.last_check: tuple | None = None
-        self.recompute_beliefs()
+        if beliefs:
+            self.recompute_beliefs()
 
     def recompute_beliefs(self) -> None:
+        self._probs = None  # core probabilities (cached by core_probabilities)
         cg = self.cg
         u_fin, u_zero = _split(cg.unary_log[self.core_states])
         m_fin, m_zero = _split(self.M)
@@ -93,8 +95,50 @@ class MessageState:
         out[self.core_states] = self.core_log_beliefs()
         return out
 
+    def refresh_beliefs(self, core_vars: np.ndarray) -> None:
+        """Exact belief sums (as :meth:`recompute_beliefs` computes them) of the core variables
+        ``core_vars`` (sorted, unique) only -- those whose unary or incoming messages changed; the others' sums are
+        left as they are. Time in the variables' edges, not in the graph. Falls back to the full
+        recomputation when some message or unary entry is zero (``-inf``)."""
+        if self.B_zero is not None or self.M_fin is not self.M:
+            self.recompute_beliefs()
+            return
+        cg = self.cg
+        off = self.core_offset
+        lo, n = off[core_vars], off[core_vars + 1] - off[core_vars]
+        states = np.repeat(lo, n) + (np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n))
+        u = cg.unary_log[self.core_states[states]]
+        # the variables' edge states, in edge order (the order in which recompute_beliefs sums them)
+        a = cg.sequential_arrays()
+        v = self.core_layout_vars[core_vars]
+        elo, en = a["v_ptr"][v], a["v_ptr"][v + 1] - a["v_ptr"][v]
+        edges = a["v_edges"][np.repeat(elo, en) + (np.arange(int(en.sum())) - np.repeat(np.cumsum(en) - en, en))]
+        edges.sort()
+        eo = cg.edge_offset
+        ec = eo[edges + 1] - eo[edges]
+        ix = np.repeat(eo[edges], ec) + (np.arange(int(ec.sum())) - np.repeat(np.cumsum(ec) - ec, ec))
+        m = self.M[ix]
+        if np.isneginf(u).any() or np.isneginf(m).any():
+            self.recompute_beliefs()
+            return
+        # states is sorted (core_vars sorted, unique): position of each edge state's variable state in it
+        sums = np.bincount(np.searchsorted(states, self.es[ix]), weights=m, minlength=states.shape[0])
+        self.B_fin[states] = u + sums
+        probs = getattr(self, "_probs", None)
+        if probs is not None:
+            if probs.shape[0] == self.B_fin.shape[0]:
+                sub_off = np.concatenate([[0], np.cumsum(n)])
+                probs[states] = _segment_probabilities(self.B_fin[states], sub_off,
+                                                       np.repeat(np.arange(core_vars.shape[0]), n))
+            else:
+                self._probs = None
+
     def core_probabilities(self) -> np.ndarray:
-        return _segment_probabilities(self.core_log_beliefs(), self.core_offset, self.core_state_var)
+        """Normalised beliefs of the core variables (flat, core order); cached, and kept up to date
+        by :meth:`refresh_beliefs` on the variables it refreshes. Callers copy before keeping it."""
+        if getattr(self, "_probs", None) is None:
+            self._probs = _segment_probabilities(self.core_log_beliefs(), self.core_offset, self.core_state_var)
+        return self._probs
 
     def var_to_factor(self, idx: np.ndarray) -> np.ndarray:
         """Log variable -> factor messages at edge-state indices ``idx`` (any shape)."""
@@ -113,6 +157,7 @@ def _apply_messages(state: MessageState, ix: np.ndarray, new: np.ndarray) -> Non
     incrementally (several indices may share a variable state)."""
     n = state.B_fin.shape[0]
     vs = state.es[ix]
+    state._probs = None
     new_neg = np.isneginf(new)
     if not new_neg.any() and state.M_zero is None:
         state.B_fin += np.bincount(vs, weights=new - state.M[ix], minlength=n)
@@ -169,7 +214,25 @@ def extended_state(st: MessageState, old: CompiledGraph, cg: CompiledGraph) -> M
     """The state for ``cg``, an extension of ``old`` (:func:`~semgraph.chaingraph.incremental.extend_compiled`):
     the same messages, appended edges uniform, the appended factors pending, and the seen unary of the
     new core states unknown (NaN: changed), so the next run updates exactly what the edit touched."""
-    new = MessageState(cg, np.concatenate([st.M, np.zeros(cg.n_edge_states - old.n_edge_states)]))
+    from semgraph.chaingraph.incremental import _grown
+
+    # messages appended in a buffer with spare capacity (the old state is replaced, never run again)
+    M = _grown(cg._grow, "state.M", st.M, np.zeros(cg.n_edge_states - old.n_edge_states))
+    new = MessageState(cg, M, beliefs=False)
+    n0 = st.B_fin.shape[0]
+    if (st.B_zero is None and st.M_fin is st.M and new.core_states.shape[0] >= n0
+            and np.array_equal(new.core_states[:n0], st.core_states)):  # the old core layout is a prefix
+        # appended edges carry log-0 messages: the old core variables' sums are unchanged (their unary
+        # changes are refreshed after the next run, like any evidence edit); new core variables
+        # start from their unary
+        u_new = cg.unary_log[new.core_states[n0:]]
+        if np.isneginf(u_new).any():
+            new.recompute_beliefs()
+        else:
+            new.B_fin = np.concatenate([st.B_fin, u_new])
+            new.B_zero, new.M_fin, new.M_zero, new._probs = None, new.M, None, None
+    else:
+        new.recompute_beliefs()
     new.pending = np.arange(old.factor_ids.shape[0], cg.factor_ids.shape[0])
     if st.u_core_seen is not None and st.last_converged:
         n_new = new.core_states.shape[0] - st.u_core_seen.shape[0]

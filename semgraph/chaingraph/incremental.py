@@ -181,9 +181,19 @@ def extend_compiled(cg: CompiledGraph, graph: FactorGraph, *, leaf_compilation: 
     out._grow = dict(cg._grow)
     cards_new = np.array([v.cardinality for v in new_vars], dtype=np.int64)
     S0 = cg.n_var_states
-    out.variables = cg.variables + new_vars
+    # the variable list, names and index are shared and appended to in place (every reader looks
+    # at its first num_variables entries only), unless an earlier extension already appended to them
+    if len(cg.variables) == V0:
+        out.variables = cg.variables
+        out.variables.extend(new_vars)
+    else:
+        out.variables = cg.variables[:V0] + new_vars
     var_index.update(index_of)  # shared: results of earlier runs only look at their first V0 names
-    out._names = None if cg._names is None else cg._names + new_names
+    if cg._names is not None and len(cg._names) == V0:
+        out._names = cg._names
+        out._names.extend(new_names)
+    else:
+        out._names = None if cg._names is None else cg._names[:V0] + new_names
     out.cards = _grown(out._grow, "cards", cg.cards, cards_new)
     out.var_offset = _grown(out._grow, "var_offset", cg.var_offset, S0 + np.cumsum(cards_new))
     new_state_var = np.repeat(np.arange(V0, V1, dtype=np.int64), cards_new)
@@ -206,7 +216,9 @@ def extend_compiled(cg: CompiledGraph, graph: FactorGraph, *, leaf_compilation: 
             ev_new[lo:lo + cards_new[i]] += out._evidence_log_vec(graph, V0 + i)
     out.static_unary_log = _grown(out._grow, "static_unary_log", cg.static_unary_log, static_new)
     out._evidence_unary = _grown(out._grow, "evidence_unary", cg._evidence_unary, ev_new)
-    unary_log = np.concatenate([cg.unary_log, ev_new])
+    # appended in place (spare capacity); later edits of the old entries go through the edit log
+    out.unary_log = _grown(out._grow, "unary_log", cg.unary_log, ev_new)
+    unary_log = out._own("unary_log")  # copied while a what-if fork still reads the shared buffer
     if unary:
         out.unary_factor_ids = _grown(out._grow, "unary_factor_ids", cg.unary_factor_ids,
                                       np.array([f for f, _ in unary], dtype=np.int64))
@@ -215,6 +227,11 @@ def extend_compiled(cg: CompiledGraph, graph: FactorGraph, *, leaf_compilation: 
 
     # ---------------------------------------------------------------- leaf factors
     out.leaves = list(cg.leaves)
+    if not leaf_of and cg._leaf_idx is not None and cg._leaf_idx[0] is cg.leaves and cg._leaf_idx[1] == V0:
+        # the same leaf groups: the variables' leaf index carries over, the new variables are no leaves
+        _, _, group_of, row_of = cg._leaf_idx
+        out._leaf_idx = (out.leaves, V1, np.concatenate([group_of, np.full(V1 - V0, -1, dtype=np.int64)]),
+                         np.concatenate([row_of, np.zeros(V1 - V0, dtype=np.int64)]))
     out.leaf_unary_log = list(cg.leaf_unary_log)
     out.leaf_message_log = list(cg.leaf_message_log)
     check_vars = list(range(V0, V1))
@@ -235,7 +252,9 @@ def extend_compiled(cg: CompiledGraph, graph: FactorGraph, *, leaf_compilation: 
             lg = LeafGroup(sig, np.array(fids, dtype=np.int64), anchors, leafs, lin, ls, np.array(axes, dtype=np.int64))
             lu = _gather_rows(out._evidence_unary, out.var_offset, leafs, sig[1])
             msg = _leaf_messages(lg, lu, out.leaf_mode)
-            np.add.at(unary_log, (out.var_offset[anchors][:, None] + np.arange(sig[0])[None, :]).ravel(), msg.ravel())
+            at = (out.var_offset[anchors][:, None] + np.arange(sig[0])[None, :]).ravel()
+            out._edits.save(unary_log, at)
+            np.add.at(unary_log, at, msg.ravel())
             out.leaves.append(lg)
             out.leaf_unary_log.append(lu)
             out.leaf_message_log.append(msg)
@@ -255,6 +274,7 @@ def extend_compiled(cg: CompiledGraph, graph: FactorGraph, *, leaf_compilation: 
 
     # ---------------------------------------------------------------- BP factors and edges
     F0, E0, ES0 = int(cg.factor_ids.shape[0]), cg.num_edges, cg.n_edge_states
+    seq_done = False
     degree = np.concatenate([cg.degree, np.zeros(V1 - V0, dtype=np.int64)])
     out.degree = degree
     out.groups = list(cg.groups)
@@ -277,7 +297,7 @@ def extend_compiled(cg: CompiledGraph, graph: FactorGraph, *, leaf_compilation: 
         out.edge_state_var_state = _grown(gr, "edge_state_var_state", cg.edge_state_var_state, edge_state_var_state)
         out.edge_state_edge = _grown(gr, "edge_state_edge", cg.edge_state_edge, edge_state_edge)
         became_core = [v for v in np.unique(edge_var).tolist() if degree[v] == 0]
-        degree += np.bincount(edge_var, minlength=V1)
+        np.add.at(degree, edge_var, 1)
         first_edge = E0 + np.concatenate([[0], np.cumsum(arities)[:-1]])
         lin_rows: dict[int, np.ndarray] = {}
         by_sig2: dict[tuple[int, ...], list[int]] = {}
@@ -301,14 +321,15 @@ def extend_compiled(cg: CompiledGraph, graph: FactorGraph, *, leaf_compilation: 
         out._locations = None
         if out._sequential is not None:
             _extend_sequential(out, F0, [lin_rows[r] for r in range(len(bp))])
+            seq_done = True
     elif cg._core is not None:
         core = cg._core
         out._core = CoreLayout(core.vars, core.offset, core.states, core.state_var, core.edge_state_core,
                                core.edge_core_var, np.concatenate([core.full_to_core_var,
                                                                    np.full(V1 - V0, -1, dtype=np.int64)]))
-    if out._locations is not None and leaf_of:
+    if leaf_of:
         out._locations = None
-    elif out._sequential is not None:
+    if out._sequential is not None and not seq_done:
         _extend_sequential(out, F0, [])
     out.structure_version = graph.structure_version
     if touched_old:
@@ -320,8 +341,6 @@ def extend_compiled(cg: CompiledGraph, graph: FactorGraph, *, leaf_compilation: 
 def _extend_sequential(cg: CompiledGraph, F0: int, new_lin: list[np.ndarray]) -> None:
     """The sequential kernel's flat arrays (:meth:`CompiledGraph.sequential_arrays`, built for the
     first ``F0`` BP factors) extended by the tables ``new_lin`` of BP factors ``F0, F0 + 1, ...``."""
-    from semgraph.chaingraph.sequential_kernel import variable_edges
-
     version, old = cg._sequential
     arrays = dict(old)
     if new_lin:
@@ -335,9 +354,29 @@ def _extend_sequential(cg: CompiledGraph, F0: int, new_lin: list[np.ndarray]) ->
         np.cumsum(np.bincount(cg.edge_factor, minlength=F), out=f_edge_ptr[1:])
         arrays["f_edge_ptr"] = f_edge_ptr
     arrays["edge_var"], arrays["edge_off"], arrays["var_off"] = cg.edge_var, cg.edge_offset, cg.var_offset
-    arrays["v_ptr"], arrays["v_edges"] = variable_edges(cg)
+    arrays["v_ptr"], arrays["v_edges"] = _extend_variable_edges(old["v_ptr"], old["v_edges"], cg)
     arrays["core_vars"] = cg.core_layout().vars
     cg._sequential = (version, arrays)
+
+
+def _extend_variable_edges(v_ptr: np.ndarray, v_edges: np.ndarray, cg: CompiledGraph) -> tuple[np.ndarray, np.ndarray]:
+    """The CSR of edges per variable (:func:`~semgraph.chaingraph.sequential_kernel.variable_edges`) of
+    ``cg`` from the CSR of its first ``len(v_edges)`` edges: the appended edges (the largest indices)
+    go at the end of their variables' runs, as a stable sort by variable would put them."""
+    V, E0 = cg.num_variables, int(v_edges.shape[0])
+    new_var = cg.edge_var[E0:]
+    if v_ptr.shape[0] > V + 1 or E0 > cg.num_edges:
+        from semgraph.chaingraph.sequential_kernel import variable_edges
+
+        return variable_edges(cg)
+    ptr = np.concatenate([v_ptr, np.full(V + 1 - v_ptr.shape[0], v_ptr[-1], dtype=np.int64)])
+    if new_var.shape[0] == 0:
+        return ptr, v_edges
+    order = np.argsort(new_var, kind="stable")
+    edges = np.insert(v_edges, ptr[new_var[order] + 1], E0 + order).astype(np.int64)
+    counts = np.bincount(new_var, minlength=V)
+    ptr[1:] += np.cumsum(counts)
+    return ptr, edges
 
 
 def _extend_core(self: CompiledGraph, old: CompiledGraph, became_core: list[int], ES0: int) -> None:

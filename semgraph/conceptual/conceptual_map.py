@@ -59,6 +59,7 @@ from semgraph.chaingraph import (
 from semgraph.chaingraph.bp_results import FlatMarginals
 from semgraph.chaingraph.compiled import edges_form_forest
 from semgraph.chaingraph.distribution import Distribution, QueryError, did_you_mean
+from semgraph.chaingraph.incremental import _grown
 from semgraph.chaingraph.live_chain_graph import LiveChainGraph
 from semgraph.conceptual import mapfile
 from semgraph.conceptual.history import BeliefHistory, HistoryEvent  # noqa: F401 - HistoryEvent re-exported (mapfile, users)
@@ -819,8 +820,15 @@ class ConceptualMap:
                 present = set(rooms)
                 removed = [r for r in last_rooms if r not in present]
         known = rows >= 0
+        # the same rooms in the same order as at the last record (the common case): rows is the identity
+        same = prev is not None and R == prev.shape[0] and bool(known.all()) and last[0] == rooms
+        # rooms were only added since (building a map room by room)
+        appended = (not same and prev is not None and R > prev.shape[0] == len(last[0])
+                    and rooms[:prev.shape[0]] == last[0])
         candidates = ~known
-        if prev is not None:
+        if same:
+            candidates |= np.abs(b_all - prev[:, :C]).sum(axis=1) > self.history_tolerance
+        elif prev is not None:
             bound = np.abs(b_all[known] - prev[rows[known], :C]).sum(axis=1)
             candidates[known] |= bound > self.history_tolerance
         # rooms with room-level evidence: checked when edited or when b moved at all since the last
@@ -828,9 +836,12 @@ class ConceptualMap:
         seen = self._history_seen
         moved = np.ones(R, dtype=bool)
         if seen is not None:
-            seen_rows = rows if last is not None and seen[0] is last[0] else _row_map(seen[0], rooms)
-            ok = seen_rows >= 0
-            moved[ok] = (seen[1][seen_rows[ok]] != b_all[ok]).any(axis=1)
+            if same and seen[0] is last[0]:
+                moved = (seen[1] != b_all).any(axis=1)
+            else:
+                seen_rows = rows if last is not None and seen[0] is last[0] else _row_map(seen[0], rooms)
+                ok = seen_rows >= 0
+                moved[ok] = (seen[1][seen_rows[ok]] != b_all[ok]).any(axis=1)
         moved_idx = np.nonzero(moved & ~candidates)[0]
         obs = self.object_observations
         asserted = {a.room for a in self.assertions.values() if a.kind != "category"}
@@ -856,18 +867,24 @@ class ConceptualMap:
         cand = np.nonzero(candidates)[0]
         cand_rooms = [rooms[i] for i in cand]
         if cand.size == 0:  # no room can have moved (and none is new)
-            self._history_last = (rooms, prev if rows.shape[0] == prev.shape[0] and (rows == np.arange(R)).all()
-                                  else prev[rows])
+            self._history_last = (rooms, prev if same else prev[rows])
             self._history_seen = (rooms, b_all)
             return {r: None for r in removed}
         arrays = self._belief_arrays(cand_rooms)
         stacked = np.concatenate([a.reshape(len(cand), -1) for a in arrays.values()], axis=1)
         old = prev[np.where(known[cand], rows[cand], 0)] if prev is not None else np.zeros_like(stacked)
         changed = ~known[cand] | (np.abs(stacked - old).max(axis=1, initial=0.0) > self.history_tolerance)
-        # the reference keeps the last *recorded* values of unchanged rooms
-        ref = np.empty((R, stacked.shape[1]))
-        if prev is not None:
-            ref[known] = prev[rows[known]]
+        # the reference keeps the last *recorded* values of unchanged rooms (updated in place when
+        # the rooms are the same: an event costs time in the rooms it records, not in all rooms)
+        if same:
+            ref = prev
+        elif appended:  # grown in a buffer with spare capacity: the new rooms' rows are written below
+            ref = _grown(self.__dict__.setdefault("_history_grow", {}), "ref", prev,
+                         np.zeros((R - prev.shape[0], prev.shape[1])))
+        else:
+            ref = np.empty((R, stacked.shape[1]))
+            if prev is not None:
+                ref[known] = prev[rows[known]]
         ref[cand[changed]] = stacked[changed]
         self._history_last = (rooms, ref)
         self._history_seen = (rooms, b_all)

@@ -203,3 +203,66 @@ def test_bad_model_settings_name_the_key(settings, key):
 
     with pytest.raises(MapFormatError, match=key.replace(".", r"\.")):
         map_from_dict({"rooms": [{"id": "a"}], "settings": settings})
+
+
+def _history_bytes(cmap, tmp_path) -> int:
+    """Bytes of the saved file's history section (file with history minus file without)."""
+    with_h, without = tmp_path / "h.json", tmp_path / "n.json"
+    save_map(cmap, with_h)
+    save_map(cmap, without, history=False)
+    return with_h.stat().st_size - without.stat().st_size
+
+
+@pytest.mark.parametrize("events", [6])
+def test_file_size_grows_with_events_not_rooms_times_events(tmp_path, events):
+    """The saved history grows with the events (the rooms each one changed), not with rooms x events:
+    the same local edits in a map four times larger add about as many bytes."""
+    growth = {}
+    for n_rooms in (20, 80):
+        cmap = ConceptualMap("office")
+        for i in range(n_rooms):
+            cmap.add_room(f"r{i}", places=[f"p{i}"])
+            cmap.set_place_property(f"p{i}", "appearance", "office" if i % 3 else "kitchen")
+            if i:
+                cmap.connect_rooms(f"r{i - 1}", f"r{i}")
+        cmap.infer()
+        first = _history_bytes(cmap, tmp_path)
+        sizes = []
+        for k in range(events):
+            cmap.set_place_property(f"p{2 + 2 * k}", "appearance", "bathroom" if k % 2 else "lab")
+            cmap.infer()
+            sizes.append(_history_bytes(cmap, tmp_path))
+        assert all(b > a for a, b in zip([first] + sizes, sizes))  # every event adds its records
+        growth[n_rooms] = sizes[-1] - first
+        back = load_map(tmp_path / "h.json")
+        assert back.history == cmap.history
+    assert growth[80] < 1.5 * growth[20]  # rooms x events would be 4x
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=40, deadline=None)
+@given(ids=st.lists(st.text(min_size=1, max_size=6), min_size=1, max_size=6, unique=True),
+       dims=st.lists(st.sampled_from([None, 2, 3]), min_size=6, max_size=6),
+       seed=st.integers(0, 2**16))
+def test_bulk_place_lines_equal_the_entries(ids, dims, seed):
+    """The bulk formatter of place lines (one orjson call per layout) gives the JSON of each place's
+    entry: the same ids (quotes, backslashes, '%', non-ASCII), positions and every digit."""
+    from semgraph.conceptual.mapfile import _format_places, _place_entry
+
+    rng = np.random.default_rng(seed)
+    cmap = ConceptualMap("office")
+    cmap.add_room("r")
+    props = ["shape", "size", "appearance"]
+    for i, pid in enumerate(ids):
+        cmap.add_place(pid, "r")
+        for k in props[: 1 + i % 3]:
+            vec = rng.random(len(cmap._prop_values[k])) ** 8 + 1e-300
+            cmap.set_place_property(pid, k, vec)
+        if dims[i] is not None:
+            cmap.set_place_position(pid, tuple(rng.normal(size=dims[i]) * 10.0 ** rng.integers(-5, 5)))
+    places = list(cmap.places.values())
+    for p, line in zip(places, _format_places(cmap, places)):
+        assert json.loads(line) == json.loads(json.dumps(_place_entry(cmap, p)))

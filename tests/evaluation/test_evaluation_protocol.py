@@ -261,6 +261,7 @@ def test_eval_quick_writes_tables_and_figures(shared_data, tmp_path, monkeypatch
     assert main(["eval", "--quick", "--workers", "1", "--quiet", "-o", str(out)]) == 0
     rep = json.loads((out / "paper_eval_quick.json").read_text())
     assert list(rep["tests"]) == ["Stockholm floor 6"] and rep["quick"] is True
+    assert rep["command"] == "semgraph eval --quick --workers 1"      # the command that reproduces the file
     assert rep["tests"]["Stockholm floor 6"]["sequences"] == 1
     assert (out / "paper_eval_quick.md").read_text().startswith("# Paper evaluation protocol")
     for name in ("paper_eval_quick_summary.png", "paper_eval_quick_floor6_cloudy_a1_semantic_map.png",

@@ -178,6 +178,13 @@ def run_evaluation(
     if not tests:
         raise ProtocolError("every evaluation job failed: " + "; ".join(f"{f['sequence']}: {f['error']}" for f in failed))
     cmd = "semgraph eval" + (" --quick" if quick else "") + f" --workers {workers}" + (f" --ray {ray_address}" if ray_address else "")
+    if not custom:  # the options that change which tests run (so the command reproduces the file)
+        cmd += (f" --saarbrucken-per-map {saarbrucken_per_map}" if saarbrucken_per_map != 2 else "") + \
+            ("" if matched_world or quick else " --no-matched-world") + \
+            (f" --sequences {' '.join(sequences)}" if sequences else "")
+    cmd += (f" --size-classes {size_classes}" if size_classes != "selected" else "") + \
+        (f" --shape-classes {shape_classes}" if shape_classes != "selected" else "") + \
+        (f" --seed {seed}" if seed else "") + (f" --max-steps {max_steps}" if max_steps and not quick else "")
     if custom:
         cmd += f" --train {train_b}" + (f" --train-floors {' '.join(train_floors)}" if train_floors else "") + \
             f" --test {' '.join(test_bs)}"

@@ -16,7 +16,8 @@ every layer up to date.
   property models (shape, size, ... -- any fitted :class:`~semgraph.properties.PropertyModel` whose
   input is the scan's geometric features), accumulated per place over viewpoints; room formation
   (places connected without crossing a doorway place) with stable room ids; placeholders on the
-  frontier every ``placeholder_every`` scans;
+  frontier every ``placeholder_every`` scans (the set at once, their properties -- associated space,
+  doorway probability, the costly part -- spread over the next scans, ``placeholder_budget`` per scan);
 * :class:`AppearanceObservation` -> the appearance property of the current place (accumulated);
 * :class:`ObjectDetections` -> object instances (temporal + spatial data association) counted per
   room; a room in which the detector ran ``searched_after`` times counts as searched;
@@ -63,6 +64,11 @@ class MapperConfig:
     separating_doorways: bool = True
     change_threshold: float = 0.05
     placeholder_every: int = 50
+    #: placeholders whose properties are (re)computed per scan after a periodic refresh, on the grid of
+    #: that refresh (each costs a 360-beam virtual scan and a visibility cast); 0: all of them in the
+    #: refresh's own scan (the former behaviour, a 0.3-0.7 s spike every ``placeholder_every`` scans).
+    #: :meth:`SemanticMapper.finish` always computes every one on the final grid.
+    placeholder_budget: int = 2
     searched_after: int = 5
     object_association: str = "full"
     object_room_radius: float = 3.0
@@ -142,6 +148,8 @@ class SemanticMapper:
         self._n_topology_changes = 0
         self.inference_events = 0
         self._merged_revision = 0
+        #: placeholder properties still to compute: (view of the refresh, place positions, [(id, xy, digest)])
+        self._placeholder_queue: tuple[Any, np.ndarray, list] | None = None
         self.place_merges: list[tuple[int, int]] = []  # (kept, absorbed) place ids after loop closures
 
     # ------------------------------------------------------------------ helpers
@@ -281,9 +289,11 @@ class SemanticMapper:
                     self._accumulate(prop, pid, dist, pose[2])
         self.scans += 1
         if self.config.placeholder_every and self.scans % self.config.placeholder_every == 0:
-            self._refresh_placeholders()
+            self._refresh_placeholders(budget=self.config.placeholder_budget)
             if self.config.room_geometry:
                 self._room_geometry()
+        elif self._placeholder_queue is not None:
+            self._evaluate_queued_placeholders(self.config.placeholder_budget)
 
     def _scan_features(self, ranges: np.ndarray, angles: np.ndarray, max_range: float) -> np.ndarray | None:
         """``(1, F)`` geometric features of the current scan (computed once per scan; None if invalid)."""
@@ -453,19 +463,45 @@ class SemanticMapper:
                 lik = dict(zip(states, conf * lik / lik.sum() + (1.0 - conf) / len(lik)))
                 self.cmap.set_room_geometry(room, prop, lik)
 
-    def _refresh_placeholders(self) -> None:
-        from semgraph.topology import GridView, refresh_placeholders
+    def _refresh_placeholders(self, budget: int = 0) -> None:
+        """Placeholders against the current grid: the set now; the properties of new or changed ones
+        now (``budget`` 0) or queued, ``budget`` per later scan (:meth:`_evaluate_queued_placeholders`,
+        on this refresh's grid).  A placeholder enters the conceptual map once its properties exist."""
+        from semgraph.topology import GridView, stale_placeholders, update_placeholder_set
 
         tmap = self.tracker.tmap
         if not tmap.places():
             return
         view = GridView.from_occupancy_grid(self.grid)
-        refresh_placeholders(tmap, self._dr, view)
+        update_placeholder_set(tmap, self._dr, view)
+        place_xy = tmap.place_positions(self._dr)[1]
+        self._placeholder_queue = (view, place_xy, stale_placeholders(tmap, self._dr, view, place_xy))
+        self._evaluate_queued_placeholders(budget)
+        self._publish_placeholders()
+
+    def _evaluate_queued_placeholders(self, budget: int) -> None:
+        """Compute the properties of up to ``budget`` queued placeholders (0: all), then publish."""
+        from semgraph.topology import evaluate_placeholder
+
+        view, place_xy, queue = self._placeholder_queue
+        n = len(queue) if budget <= 0 else min(budget, len(queue))
+        for ph_id, xy, digest in queue[:n]:
+            evaluate_placeholder(self.tracker.tmap, ph_id, xy, view, place_xy, digest=digest)
+        del queue[:n]
+        if not queue:
+            self._placeholder_queue = None
+        if n and budget > 0:
+            self._publish_placeholders()
+
+    def _publish_placeholders(self) -> None:
+        """The conceptual map's placeholders := the topological map's placeholders whose properties are
+        computed and whose source place is in a room of the map."""
+        tmap = self.tracker.tmap
         assignment = self.rooms.room_map.assignment()
         current = set()
         for ph in tmap.placeholders():
             rid = assignment.get(ph.source_place)
-            if rid is None or self.room_name(rid) not in self.cmap.rooms:
+            if ph.inputs is None or rid is None or self.room_name(rid) not in self.cmap.rooms:
                 continue
             name = f"{PLACEHOLDER_PREFIX}{ph.id}"
             current.add(name)

@@ -243,3 +243,48 @@ def test_places_that_coincide_after_a_loop_closure_are_merged_in_the_mapper():
     assert total <= sum(acc.n_observations(int(i)) for i in ids) <= total + 1
     assert all(a not in acc for _, a in merged)
     assert mapper.summary()["place_merges"] == len(merged)
+
+
+def test_placeholder_properties_are_spread_over_scans_and_end_the_same():
+    """placeholder_budget: a periodic refresh adds the placeholders at once but computes at most
+    ``budget`` of their properties per scan (no spike); finish() computes all on the final grid, so the
+    published placeholders equal those of the all-at-once refresh."""
+    from semgraph.evaluation.runs import grid_bounds_for
+    from semgraph.topology import GridView, refresh_placeholders
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        robot = demo_robot(seed=4, max_steps=120)
+    steps = list(robot.run())
+    mappers = {}
+    for budget in (0, 1):
+        mapper = SemanticMapper(MapperConfig(placeholder_every=20, placeholder_budget=budget,
+                                             grid_bounds=grid_bounds_for(robot)))
+        for msg in steps:
+            mapper.process(msg)
+            if msg.kind == "laser_scan" and mapper.scans == 80:
+                # right after the first refresh: budget 1 computed one placeholder, the rest are queued
+                tmap = mapper.tracker.tmap
+                done = [ph for ph in tmap.placeholders() if ph.inputs is not None]
+                if budget == 1:  # 7 placeholders; the 2 of the refresh at scan 60 were done in 61-62
+                    assert len(tmap.placeholders()) >= 5 and len(done) < len(tmap.placeholders())
+                    queued = len(mapper._placeholder_queue[2])
+                    queued_ids = {q[0] for q in mapper._placeholder_queue[2]}
+                    assert queued >= 3 and queued < len(tmap.placeholders())
+                    assert {ph.id for ph in tmap.placeholders() if ph.inputs is None} <= queued_ids
+                    assert len(mapper.cmap.placeholders) <= len(done)  # only computed ones are published
+                else:
+                    assert len(done) == len(tmap.placeholders()) and mapper._placeholder_queue is None
+        mapper.finish()
+        mappers[budget] = mapper
+    a, b = mappers[0].cmap.placeholders, mappers[1].cmap.placeholders
+    assert a and sorted(a) == sorted(b)
+    for name in a:
+        assert (a[name].room, a[name].doorway, a[name].associated_space) == \
+            (b[name].room, b[name].doorway, b[name].associated_space)
+    # and the final values are those of a fresh full refresh on the final grid (nothing left stale)
+    m = mappers[1]
+    tmap = m.tracker.tmap
+    before = {ph.id: (ph.doorway_probability, ph.associated_space) for ph in tmap.placeholders()}
+    refresh_placeholders(tmap, m.poses, GridView.from_occupancy_grid(m.grid))
+    assert before == {ph.id: (ph.doorway_probability, ph.associated_space) for ph in tmap.placeholders()}

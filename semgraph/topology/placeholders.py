@@ -151,10 +151,24 @@ def doorway_probability_at(view: GridView, xy: np.ndarray, params: PlaceholderPa
 
 def refresh_placeholders(tmap: TopologicalMap, poses: Poses, view: GridView,
                          params: PlaceholderParams = PlaceholderParams()) -> tuple[list[int], list[int]]:
-    """Update the placeholders of ``tmap`` against the current grid (module docstring).
+    """Update the placeholders of ``tmap`` against the current grid (module docstring): the set
+    (:func:`update_placeholder_set`), then the properties of every placeholder whose inputs changed
+    (:func:`stale_placeholders`, :func:`evaluate_placeholder`).
 
     Returns ``(added_ids, removed_ids)``.
     """
+    added, removed = update_placeholder_set(tmap, poses, view, params)
+    place_xy = tmap.place_positions(poses)[1]
+    for ph_id, xy, digest in stale_placeholders(tmap, poses, view, place_xy, params):
+        evaluate_placeholder(tmap, ph_id, xy, view, place_xy, params, digest)
+    return added, removed
+
+
+def update_placeholder_set(tmap: TopologicalMap, poses: Poses, view: GridView,
+                           params: PlaceholderParams = PlaceholderParams()) -> tuple[list[int], list[int]]:
+    """Steps 1-3 of the module docstring: drop the placeholders no longer on the frontier and add new
+    ones (their properties are not computed here: ``inputs`` stays ``None`` until
+    :func:`evaluate_placeholder`).  Returns ``(added_ids, removed_ids)``."""
     place_ids, place_xy = tmap.place_positions(poses)
     frontier = np.argwhere(frontier_mask(view, params.min_unknown_area, params.min_frontier_length))
     removed: list[int] = []
@@ -200,16 +214,36 @@ def refresh_placeholders(tmap: TopologicalMap, poses: Poses, view: GridView,
         ph = tmap.add_placeholder(src, offset)
         chosen.append(xy)
         added.append(ph.id)
-    # (Re)compute the properties of every placeholder whose inputs changed.
+    return added, removed
+
+
+def stale_placeholders(tmap: TopologicalMap, poses: Poses, view: GridView, place_xy: np.ndarray,
+                       params: PlaceholderParams = PlaceholderParams()) -> list[tuple[int, np.ndarray, bytes]]:
+    """``[(id, xy, digest)]`` of the placeholders whose properties are missing or were computed from
+    other inputs than ``view`` / ``place_xy`` ``(N, 2)`` give now (in id order); ``xy`` ``(2,)`` is the
+    placeholder's position under ``poses``.  Cheap: one digest of a local window per placeholder."""
+    out = []
     for ph in tmap.placeholders():
         xy = tmap.position(ph.id, poses)
         digest = _inputs_digest(view, xy, place_xy, params)
-        if ph.inputs == digest:
-            continue
-        ph.associated_space = associated_space(view, xy, place_xy, params.view_radius, params.assign_radius)
-        ph.doorway_probability = doorway_probability_at(view, xy, params)
-        ph.inputs = digest
-    return added, removed
+        if ph.inputs != digest:
+            out.append((ph.id, xy, digest))
+    return out
+
+
+def evaluate_placeholder(tmap: TopologicalMap, ph_id: int, xy: np.ndarray, view: GridView, place_xy: np.ndarray,
+                         params: PlaceholderParams = PlaceholderParams(), digest: bytes | None = None) -> bool:
+    """Compute the associated space and doorway probability of placeholder ``ph_id`` at ``xy`` on
+    ``view`` (steps 4-5 of the module docstring) and record ``digest`` as its inputs.  Returns False
+    (and does nothing) when ``ph_id`` is no longer a placeholder (removed, merged or promoted since)."""
+    try:
+        ph = tmap.placeholder(ph_id)
+    except KeyError:
+        return False
+    ph.associated_space = associated_space(view, xy, place_xy, params.view_radius, params.assign_radius)
+    ph.doorway_probability = doorway_probability_at(view, xy, params)
+    ph.inputs = digest if digest is not None else _inputs_digest(view, xy, place_xy, params)
+    return True
 
 
 def _inputs_digest(view: GridView, xy: np.ndarray, place_xy: np.ndarray, params: PlaceholderParams) -> bytes:

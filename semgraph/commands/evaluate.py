@@ -60,6 +60,10 @@ def register(subparsers) -> None:
     p.add_argument("--shape-classes", choices=("selected", "paper"), default="selected",
                    help="shape classes: side-ratio boundaries chosen by leave-one-floor-out on the training floors "
                    "(default) or the paper's 0.4 / 0.8 rule")
+    p.add_argument("--count-model", choices=("selected", "poisson", "histogram"), default="selected",
+                   help="object-count model of the learned ontology: Poisson rates or per-category count "
+                   "histograms, chosen with its prior weight by leave-one-floor-out on the training rooms "
+                   "(default), or forced (with the prior weight still chosen)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--history-note", default=None, metavar="TEXT",
                    help="why the figures of the results file being replaced changed (kept in its history section)")
@@ -94,7 +98,7 @@ def run(args) -> int:
                                        progress=not args.quiet, train_building=args.train,
                                        train_floors=args.train_floors, test_buildings=args.test,
                                        per_map=args.per_map or None, size_classes=args.size_classes, shape_classes=args.shape_classes,
-                                       history_note=args.history_note)
+                                       count_model=args.count_model, history_note=args.history_note)
     except ProtocolError as exc:
         raise CLIError(str(exc)) from None
     print(paths["md"].read_text())

@@ -73,7 +73,6 @@ from semgraph.conceptual.observation_models import (
     hypothesised_room_categories,
     placeholder_room_probability,
     placeholder_space_probability,
-    poisson_count_table,
 )
 
 
@@ -239,7 +238,7 @@ class ConceptualMap:
         self._prop_tables = {k: _read_only(self.ontology.property_table(k)) for k in self.properties}
         self._prop_values = {k: self.ontology.property_values(k) for k in self.properties}
         self._identity = {k: _read_only(np.eye(len(v))) for k, v in self._prop_values.items()}
-        self._count_tables = {o: _read_only(poisson_count_table(self.ontology.object_rate(o), self.max_count))
+        self._count_tables = {o: _read_only(self.ontology.object_count_table(o, self.max_count))
                               for o in self.objects}
         # state
         self.rooms: dict[str, Room] = {}

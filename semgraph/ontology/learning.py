@@ -35,6 +35,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.stats import poisson
 
 from semgraph.ontology.loader import validate_ontology
 from semgraph.ontology.schema import (
@@ -62,6 +63,9 @@ __all__ = [
     "connectivity_table",
     "count_cooccurrences",
     "learn_appearance_objects",
+    "COUNT_MODELS",
+    "count_model_heldout_loglik",
+    "select_count_model",
     "learn_connectivity",
     "learn_ontology",
     "rectangle_dims",
@@ -618,6 +622,10 @@ def learn_ontology(
 # appearance and object tables from annotated rooms
 
 
+#: object-count models of :func:`learn_appearance_objects`
+COUNT_MODELS = ("poisson", "histogram")
+
+
 @dataclass(frozen=True)
 class RoomObservation:
     """What the annotation of one training room says: its ontology ``category``, its general
@@ -629,14 +637,24 @@ class RoomObservation:
 
 
 def learn_appearance_objects(base: Ontology, rooms: Sequence[RoomObservation], *, alpha: float = 2.0,
-                             name: str | None = None, source: str = "") -> Ontology:
-    """``base`` with P(appearance | category) and the object rates re-estimated from annotated rooms.
+                             name: str | None = None, source: str = "", count_model: str = "poisson",
+                             count_alpha: float | None = None) -> Ontology:
+    """``base`` with P(appearance | category) and the object count models re-estimated from annotated rooms.
 
     Per category with ``n`` annotated rooms (conjugate updates, ``base`` acting as ``alpha`` pseudo-rooms):
-    appearance row ``(counts + alpha * base_row) / (n + alpha)``; object Poisson rate
-    ``lambda = (sum of counts + alpha * base_lambda) / (n + alpha)`` (a Gamma prior of mean ``base_lambda``
-    worth ``alpha`` rooms).  Categories without annotated rooms keep ``base``'s values.  The detector
-    models and everything else are kept.  ``source`` is recorded in the provenance.
+    appearance row ``(counts + alpha * base_row) / (n + alpha)``; objects, by ``count_model``:
+
+    * ``"poisson"``: rate ``lambda = (sum of counts + alpha * base_lambda) / (n + alpha)`` (a Gamma prior
+      of mean ``base_lambda`` worth ``alpha`` rooms);
+    * ``"histogram"``: an explicit count distribution ``P(k) = (rooms with k + alpha * base_pmf(k)) /
+      (n + alpha)`` (a Dirichlet prior of mean ``base``'s count distribution worth ``alpha`` rooms), over
+      k = 0 .. the larger of the largest count seen + 1 and the base's 99.9 % quantile (the base's mass
+      beyond goes on the last k) -- it can say "one computer per person", which a Poisson cannot
+      (its variance equals its mean); :func:`select_count_model` chooses between them on held-out rooms.
+
+    ``count_alpha`` (default ``alpha``) is the prior weight of the object models.  Categories without
+    annotated rooms keep ``base``'s values.  The detector models and everything else are kept.
+    ``source`` is recorded in the provenance.
     """
     import copy
     import math
@@ -645,6 +663,11 @@ def learn_appearance_objects(base: Ontology, rooms: Sequence[RoomObservation], *
 
     if alpha <= 0:
         raise ValueError(f"alpha (prior weight in rooms) must be > 0, got {alpha}")
+    if count_model not in COUNT_MODELS:
+        raise ValueError(f"count_model must be one of {COUNT_MODELS}, got {count_model!r}")
+    a_obj = float(alpha if count_alpha is None else count_alpha)
+    if a_obj <= 0:
+        raise ValueError(f"count_alpha (prior weight in rooms) must be > 0, got {count_alpha}")
     cats = base.category_names
     n = np.zeros(len(cats))
     for r in rooms:
@@ -675,14 +698,73 @@ def learn_appearance_objects(base: Ontology, rooms: Sequence[RoomObservation], *
         old = onto.objects[o]
         given = dict(old.given_category)
         for i, c in enumerate(cats):
-            if n[i] > 0:
-                prior = lam0[i] if math.isfinite(lam0[i]) else 10.0
-                given[c] = ObjectRate(lam=_round((tot[i] + alpha * prior) / (n[i] + alpha)))
+            if n[i] == 0:
+                continue
+            prior = lam0[i] if math.isfinite(lam0[i]) else 10.0
+            if count_model == "poisson":
+                given[c] = ObjectRate(lam=_round((tot[i] + a_obj * prior) / (n[i] + a_obj)))
+                continue
+            seen = [int(r.counts.get(o, 0)) for r in rooms if r.category == c]
+            base_rate = base._object_rates(o)[i]
+            if base_rate.counts is None:
+                base_rate = ObjectRate(lam=prior)
+            top = max(max(seen) + 1, len(base_rate.counts) - 1 if base_rate.counts is not None else
+                      int(poisson.ppf(0.999, prior)))
+            pmf = a_obj * base_rate.count_pmf(top) + np.bincount(seen, minlength=top + 1)[:top + 1]
+            pmf = pmf / pmf.sum()
+            given[c] = ObjectRate(counts=tuple(_round(float(q), 8) for q in pmf))
         onto.objects[o] = ObjectSpec(old.name, old.default, given, old.detector, old.label, list(old.synonyms),
                                      old.description)
     onto.name = name or f"{base.name}_objects"
     onto.provenance = {**base.provenance, "appearance_objects": {
         "learned_by": "semgraph.ontology.learning.learn_appearance_objects", "alpha_rooms": alpha,
+        "count_model": count_model, "count_alpha_rooms": a_obj,
         "source": source, "rooms_per_category": {c: int(k) for c, k in zip(cats, n) if k > 0}}}
     onto.clear_cache()
     return validate_ontology(onto)
+
+
+def count_model_heldout_loglik(train: Sequence[RoomObservation], test: Sequence[RoomObservation], base: Ontology,
+                               *, count_model: str, alpha: float = 2.0) -> float:
+    """Mean log P(the object counts of a ``test`` room | its category) (nats per room, all object
+    classes) under the count model of ``count_model`` learned on ``train`` from ``base``."""
+    onto = learn_appearance_objects(base, train, count_alpha=alpha, count_model=count_model)
+    tables: dict[str, np.ndarray] = {}
+    total = 0.0
+    for r in test:
+        i = onto.category_index(r.category)
+        for o in onto.object_names:
+            k = int(r.counts.get(o, 0))
+            T = tables.get(o)
+            if T is None or T.shape[1] <= k + 1:
+                T = tables[o] = onto.object_count_table(o, max(32, 2 * k + 2))
+            total += float(np.log(max(T[i, k], 1e-300)))
+    return total / max(len(test), 1)
+
+
+def select_count_model(rooms_by_floor: Mapping[str, Sequence[RoomObservation]], base: Ontology, *,
+                       alphas: Sequence[float] = (1.0, 2.0, 5.0, 10.0),
+                       models: Sequence[str] = COUNT_MODELS) -> tuple[str, float, dict[str, float]]:
+    """The count model (:data:`COUNT_MODELS`) and prior weight ``alpha`` (rooms) with the best
+    leave-one-floor-out held-out log likelihood of the rooms' object counts
+    (:func:`count_model_heldout_loglik`, averaged over the folds; on a tie the earlier candidate in
+    ``models`` x ``alphas`` order).  Needs rooms of at least two floors.  Returns
+    ``(model, alpha, scores)`` with ``scores["<model> alpha=<a>"]`` in nats per room."""
+    floors = [f for f, rs in rooms_by_floor.items() if rs]
+    if len(floors) < 2:
+        raise ValueError(f"count-model selection needs rooms of at least two floors, got {floors}")
+    scores: dict[str, float] = {}
+    best: tuple[float, str, float] | None = None
+    for model in models:
+        if model not in COUNT_MODELS:
+            raise ValueError(f"unknown count model {model!r}; known: {COUNT_MODELS}")
+        for a in alphas:
+            folds = [count_model_heldout_loglik([r for g in floors if g != f for r in rooms_by_floor[g]],
+                                                rooms_by_floor[f], base, count_model=model, alpha=float(a))
+                     for f in floors]
+            v = float(np.mean(folds))
+            scores[f"{model} alpha={a:g}"] = v
+            if best is None or v > best[0] + 1e-9:
+                best = (v, model, float(a))
+    assert best is not None
+    return best[1], best[2], scores

@@ -12,9 +12,11 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from semgraph.config import ontology_search_path
@@ -55,7 +57,9 @@ _CAT_KEYS = {"label", "is_a", "synonyms", "prior", "description"}
 _ABS_KEYS = {"label", "is_a", "synonyms", "description"}
 _PROP_KEYS = {"values", "default", "given_category", "description"}
 _OBJ_KEYS = {"label", "synonyms", "default", "given_category", "detector", "description"}
-_RATE_KEYS = {"p", "lambda"}
+_RATE_KEYS = {"p", "lambda", "counts"}
+#: longest explicit count distribution an ontology may give (counts 0 .. MAX_COUNT_STATES - 1)
+MAX_COUNT_STATES = 1000
 _DET_KEYS = {"true_positive", "true_negative"}
 _CONN_KEYS = {"default", "given_category", "description"}
 _ASSERT_KEYS = {"match", "description"}
@@ -139,8 +143,11 @@ def _distribution(v, values: list[str], kp) -> dict[str, float]:
 
 def _rate(v, kp) -> ObjectRate:
     m = _mapping(v, kp, _RATE_KEYS)
-    if ("p" in m) == ("lambda" in m):
-        raise _err("give exactly one of 'p' (existence probability) or 'lambda' (Poisson rate)", *kp)
+    if sum(k in m for k in _RATE_KEYS) != 1:
+        raise _err("give exactly one of 'p' (existence probability), 'lambda' (Poisson rate) or "
+                   "'counts' (count distribution {count: probability})", *kp)
+    if "counts" in m:
+        return ObjectRate(counts=_count_distribution(m["counts"], (*kp, "counts")))
     if "p" in m:
         _num(m["p"], (*kp, "p"), 0.0, 1.0, "probability")
         if float(m["p"]) >= 1.0:
@@ -148,6 +155,34 @@ def _rate(v, kp) -> ObjectRate:
         return ObjectRate(p=m["p"])
     _num(m["lambda"], (*kp, "lambda"), 0.0, None, "rate")
     return ObjectRate(lam=m["lambda"])
+
+
+def _count_distribution(v, kp) -> tuple[float, ...]:
+    """``{count: probability}`` (counts: integers >= 0, unlisted counts have probability 0) ->
+    ``(K,)`` probabilities of counts 0 .. K-1."""
+    if not isinstance(v, Mapping) or not v:
+        raise _err("a count distribution must be a non-empty mapping {count: probability}", *kp)
+    probs: dict[int, float] = {}
+    for k, q in v.items():
+        try:
+            n = int(k)
+            ok = str(n) == str(k).strip() and n >= 0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise _err(f"count {k!r} is not an integer >= 0", *kp)
+        if n >= MAX_COUNT_STATES:
+            raise _err(f"count {n} is above the limit {MAX_COUNT_STATES - 1}", *kp)
+        if n in probs:
+            raise _err(f"count {n} is given twice", *kp)
+        probs[n] = float(_num(q, (*kp, str(k)), 0.0, 1.0, "probability"))
+    total = sum(probs.values())
+    if abs(total - 1.0) > PROB_TOL:
+        raise _err(f"count probabilities sum to {total:.4g}, expected 1 (tolerance {PROB_TOL})", *kp)
+    out = np.zeros(max(probs) + 1)
+    for n, q in probs.items():
+        out[n] = q
+    return tuple(float(x) for x in out / total)
 
 
 def _detector(v, kp) -> Detector:

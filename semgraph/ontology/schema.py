@@ -136,14 +136,21 @@ class PropertySpec:
 
 @dataclass
 class ObjectRate:
-    """Existence model of an object class in a room: exactly one of ``p`` (probability that at least one is
-    present) or ``lam`` (Poisson rate: expected count).  ``rate = -ln(1 - p)`` when only ``p`` is given."""
+    """Existence / count model of an object class in a room: exactly one of ``p`` (probability that at
+    least one is present; Poisson with ``rate = -ln(1 - p)``), ``lam`` (Poisson rate: expected count) or
+    ``counts`` (an explicit count distribution: ``counts[k]`` = P(exactly k objects), k = 0 .. K-1,
+    summing to 1 -- e.g. learned per category, narrower than a Poisson when rooms hold one object per
+    person)."""
 
     p: float | None = None
     lam: float | None = None
+    counts: tuple[float, ...] | None = None
 
     @property
     def rate(self) -> float:
+        """Expected count (the mean of ``counts`` when given)."""
+        if self.counts is not None:
+            return float(sum(k * q for k, q in enumerate(self.counts)))
         if self.lam is not None:
             return float(self.lam)
         assert self.p is not None
@@ -151,10 +158,29 @@ class ObjectRate:
 
     @property
     def probability(self) -> float:
-        """P(at least one) = 1 - exp(-rate)."""
+        """P(at least one): ``1 - counts[0]``, else 1 - exp(-rate)."""
+        if self.counts is not None:
+            return float(1.0 - self.counts[0])
         if self.p is not None:
             return float(self.p)
         return -math.expm1(-float(self.lam))  # type: ignore[arg-type]
+
+    def count_pmf(self, max_count: int) -> np.ndarray:
+        """``(max_count + 1,)`` P(n) for n = 0 .. max_count, the last state meaning n >= max_count."""
+        if self.counts is None:
+            from scipy.stats import poisson
+
+            lam = self.rate
+            if not math.isfinite(lam):
+                raise ValueError(f"object rate {lam} has no count distribution")
+            out = np.append(poisson.pmf(np.arange(max_count), lam), poisson.sf(max_count - 1, lam))
+            return out / out.sum()
+        q = np.asarray(self.counts, dtype=float)
+        out = np.zeros(max_count + 1)
+        head = min(len(q), max_count)
+        out[:head] = q[:head]
+        out[max_count] += q[max_count:].sum()
+        return out / out.sum()
 
 
 @dataclass
@@ -410,6 +436,18 @@ class Ontology:
         """``(n_cat,)`` Poisson rates lambda (expected count of the object in a room of each category)."""
         return np.array([r.rate for r in self._object_rates(name)], dtype=float)
 
+    def object_count_table(self, name: str, max_count: int) -> np.ndarray:
+        """``(n_cat, max_count + 1)`` P(n | category) of the object's count, n = 0 .. max_count (last
+        state: n >= max_count): Poisson for ``p`` / ``lambda`` rates, the explicit distribution for
+        ``counts``."""
+        return np.stack([r.count_pmf(int(max_count)) for r in self._object_rates(name)])
+
+    def object_count_distribution(self, name: str, category: str) -> np.ndarray | None:
+        """The explicit count distribution ``(K,)`` (P(n = k), k = 0 .. K-1) of the object in rooms of
+        ``category``, or ``None`` when its model there is a Poisson rate."""
+        r = self._object_rates(name)[self.category_index(category)]
+        return None if r.counts is None else np.asarray(r.counts, dtype=float)
+
     def object_probability(self, name: str) -> np.ndarray:
         """``(n_cat,)`` P(at least one object) = 1 - exp(-lambda)."""
         return np.array([r.probability for r in self._object_rates(name)], dtype=float)
@@ -454,6 +492,8 @@ class Ontology:
 
 
 def _rate_dict(r: ObjectRate) -> dict:
+    if r.counts is not None:
+        return {"counts": {k: q for k, q in enumerate(r.counts)}}
     return {"p": r.p} if r.p is not None else {"lambda": r.lam}
 
 

@@ -31,11 +31,15 @@ def object_rate_table(onto) -> np.ndarray:
 def sample_object_counts(onto, category: str, rng: np.random.Generator, max_per_class: int | None = None,
                          rates: np.ndarray | None = None) -> dict[str, int]:
     """Object class -> count drawn from the ontology's Poisson rates for ``category`` (``rates``: a
-    precomputed :func:`object_rate_table`)."""
+    precomputed :func:`object_rate_table`), or from its explicit count distribution where it gives one."""
     table = object_rate_table(onto) if rates is None else rates
     lam = table[onto.category_index(category)]
     lam = np.where(np.isfinite(lam) & (lam > 0), lam, 0.0)
     n = rng.poisson(lam)
+    for j, o in enumerate(onto.object_names):  # explicit count distributions (ontology ``counts``)
+        pmf = onto.object_count_distribution(o, category)
+        if pmf is not None:
+            n[j] = rng.choice(len(pmf), p=pmf / pmf.sum())
     if max_per_class is not None:
         n = np.minimum(n, int(max_per_class))
     return {o: int(k) for o, k in zip(onto.object_names, n)}

@@ -38,12 +38,14 @@ from semgraph.ontology.geometry_classes import (
 )
 from semgraph.ontology.learning import (
     COLD_TO_OFFICE,
+    COUNT_MODELS,
     UnmappedCategoryError,
     annotated_maps_from_cold,
     cold_category,
     learn_appearance_objects,
     learn_ontology,
     select_connectivity_alpha,
+    select_count_model,
 )
 from semgraph.ontology.schema import PropertySpec
 from semgraph.properties.base import PropertyModelError
@@ -73,6 +75,7 @@ def train_protocol_models(
     world: str = "independent",
     world_model: str = DEFAULT_WORLD_MODEL,
     size_classes: str = "selected",
+    count_model: str = "selected",
     shape_classes: str = "selected",
     doorway_model: bool = True,
     progress: bool = False,
@@ -96,6 +99,10 @@ def train_protocol_models(
     for size, three or four classes) or, for size, ``"selected-3"`` (the same among three-class candidates)
     and ``"learned"`` (natural breaks of the training room areas).  Needs ``ontology_source="learned"``
     (otherwise the paper's rules).
+    ``count_model``: the learned ontology's object-count model in the independent world -- ``"selected"``
+    (Poisson rates or per-category count histograms, and the prior weight in rooms, by leave-one-floor-out
+    held-out log-likelihood of the training rooms' counts, :func:`~semgraph.ontology.learning.select_count_model`),
+    or ``"poisson"`` / ``"histogram"`` forced (prior weight still chosen).
     ``doorway_model``: also fit the learned doorway classifier (:class:`~semgraph.properties.DoorwayModel`,
     on all places with the COLD ``DW`` label) that the mapper then uses as its door detector.  The
     connectivity pseudo-count is chosen by leave-one-floor-out over the training floors
@@ -108,6 +115,7 @@ def train_protocol_models(
     t0 = time.perf_counter()
     office = load_ontology("office")
     conn_info: dict[str, Any] = {}
+    count_info: dict[str, Any] = {}
     joint = None
     if ontology_source == "learned":
         maps = annotated_maps_from_cold(building, floors=list(floors))
@@ -135,11 +143,29 @@ def train_protocol_models(
                                description=desc + " (joint-distribution connectivity, alpha 1)",
                                connectivity_model="joint", connectivity_alpha=1.0)
         if world == "independent":
-            rooms = training_world_rooms(building, floors, world_model, seed=seed)
+            # per floor (the draws are seeded per floor, so their union is the rooms of all floors)
+            by_floor = {f: training_world_rooms(building, [f], world_model, seed=seed) for f in floors}
+            rooms = [r for f in floors for r in by_floor[f]]
             src = (f"world model {world_model} on COLD {building} {', '.join(floors)} "
                    f"(one draw per training room, seed {seed})")
-            onto = learn_appearance_objects(onto, rooms, name=onto.name, source=src)
-            joint = learn_appearance_objects(joint, rooms, name=joint.name, source=src)
+            if count_model not in ("selected", *COUNT_MODELS):
+                raise ProtocolError(f"count_model must be 'selected' or one of {COUNT_MODELS}, got {count_model!r}")
+            if len(floors) >= 2:
+                forced = count_model
+                count_model, count_alpha, count_scores = select_count_model(
+                    by_floor, office, models=COUNT_MODELS if forced == "selected" else (forced,))
+                count_info = {"model": count_model, "alpha": count_alpha,
+                              "selected_by": "leave-one-floor-out held-out log P(room's object counts | category)"
+                                             + ("" if forced == "selected" else f" (model forced to {forced}; alpha chosen)"),
+                              "heldout_loglik": count_scores}
+            else:
+                count_model, count_alpha = ("poisson" if count_model == "selected" else count_model), 2.0
+                count_info = {"model": count_model, "alpha": count_alpha,
+                              "selected_by": "default (one training floor: no held-out floor)"}
+            onto = learn_appearance_objects(onto, rooms, name=onto.name, source=src,
+                                            count_model=count_model, count_alpha=count_alpha)
+            joint = learn_appearance_objects(joint, rooms, name=joint.name, source=src,
+                                             count_model=count_model, count_alpha=count_alpha)
     else:
         onto = office
     t_onto = time.perf_counter() - t0
@@ -181,6 +207,7 @@ def train_protocol_models(
         "doorway_model": None if door is None else {"train_scans": len(samples), "doorways": int(samples.doorway.sum()),
                                                     "classifier": classifier},
         "connectivity": conn_info,
+        "object_counts": count_info,
         "max_places_per_sequence": max_places_per_sequence,
         "n_beams": n_beams,
         "max_range_m": max_range,

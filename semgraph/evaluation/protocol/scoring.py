@@ -11,7 +11,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.stats import poisson
 
 from semgraph.evaluation.metrics import (
     accuracy_over_time,
@@ -33,7 +32,7 @@ def ceiling_posteriors(world, ontology, true_rooms: Sequence[str], *, appearance
                        geometry_classes: Mapping[str, GeometryClasses] | None = None) -> np.ndarray:
     """``(n, n_categories)`` Bayes posteriors of the categories of ``true_rooms`` given everything the
     protocol's world generated for them, observed perfectly, under the ontology's model: the room's
-    true object counts (Poisson rates), its appearance value (``"typical"`` world: the category's most
+    true object counts (its count model), its appearance value (``"typical"`` world: the category's most
     probable value, i.e. an indicator; ``"sampled"``: P(value | category)) and its outline's shape /
     size (``geometry_classes``, default the paper's rectangle rules; the ontology's tables).  Its accuracy is the protocol's Bayes ceiling: no
     classifier of the simulated evidence can do better on average when the world is drawn from this
@@ -44,13 +43,13 @@ def ceiling_posteriors(world, ontology, true_rooms: Sequence[str], *, appearance
     prior = np.asarray(ontology.category_prior(), dtype=float)
     props = ontology.property_names
     objs = ontology.object_names
-    rates = {o: np.asarray(ontology.object_rate(o), dtype=float) for o in objs}
     L = np.zeros((len(true_rooms), len(cats)))
     for i, tr in enumerate(true_rooms):
         room = world.rooms[tr]
         counts = world.object_counts(tr)
-        for o in objs:
-            L[i] += poisson.logpmf(int(counts.get(o, 0)), np.maximum(rates[o], 1e-12))
+        for o in objs:  # the ontology's count model (Poisson rates or explicit count distributions)
+            n = int(counts.get(o, 0))
+            L[i] += np.log(np.maximum(ontology.object_count_table(o, max(16, n + 1))[:, n], 1e-300))
         if room.appearance is not None and "appearance" in props:
             table = np.asarray(ontology.property_table("appearance"), dtype=float)
             k = ontology.value_index("appearance", room.appearance)

@@ -93,6 +93,7 @@ def run_evaluation(
     per_map: int | None = 2,
     size_classes: str = "selected",
     shape_classes: str = "selected",
+    count_model: str = "selected",
     history_note: str | None = None,
 ) -> tuple[dict, dict[str, Path | None]]:
     """The whole protocol: models, batch of test sequences (:func:`semgraph.evaluation.run_batch`),
@@ -129,7 +130,8 @@ def run_evaluation(
     train_places = 8 if quick else 40
     models = load_or_train_models(building=train_b, floors=tuple(floors), ontology_source=ontology_source,
                                   max_places_per_sequence=train_places, world="independent", world_model=world_model,
-                                  size_classes=size_classes, shape_classes=shape_classes, progress=progress)
+                                  size_classes=size_classes, shape_classes=shape_classes, count_model=count_model,
+                                  progress=progress)
     t_models = time.perf_counter() - t0
     indep = {"world": "independent", "world_model": world_model}
     if custom:
@@ -184,6 +186,7 @@ def run_evaluation(
             (f" --sequences {' '.join(sequences)}" if sequences else "")
     cmd += (f" --size-classes {size_classes}" if size_classes != "selected" else "") + \
         (f" --shape-classes {shape_classes}" if shape_classes != "selected" else "") + \
+        (f" --count-model {count_model}" if count_model != "selected" else "") + \
         (f" --seed {seed}" if seed else "") + (f" --max-steps {max_steps}" if max_steps and not quick else "")
     if custom:
         cmd += f" --train {train_b}" + (f" --train-floors {' '.join(train_floors)}" if train_floors else "") + \

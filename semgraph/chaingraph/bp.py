@@ -306,6 +306,13 @@ class BeliefPropagation:
         """The warm-start state (messages and what the last run proved); ``None`` before the first run."""
         return self._state
 
+    def restore(self, state: MessageState) -> None:
+        """Make ``state`` -- the :attr:`state` object of an earlier run of this engine, kept across a
+        :meth:`reset` (which starts a new one) -- the current state again."""
+        if state.cg is not self.compiled:
+            raise FactorError("restore: the state belongs to another compiled graph (the graph changed since)")
+        self._state = state
+
 
 def loopy_bp(graph: FactorGraph, *, leaf_compilation: bool = True, init: BeliefPropagation | None = None,
              **options) -> InferenceResult:

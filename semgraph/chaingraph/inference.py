@@ -33,6 +33,46 @@ AUTO_FALLBACK_MAX_TOTAL_ENTRIES = 50_000_000
 #: ``auto``'s damped retry after BP did not converge.
 AUTO_RETRY_DAMPING = 0.5
 
+#: ``auto`` on a loopy graph: after a converged BP run, BP is restarted from uniform messages with these
+#: ``(schedule, seed)`` settings (the seed sets the sequential update order) and the converged fixed point
+#: with the lowest Bethe free energy (highest Bethe ``log_z``) is returned -- loopy BP can have several
+#: fixed points, and which one a schedule reaches is an accident of its update order.
+AUTO_RESTARTS = (("sequential", 1), ("sequential", 2), ("sequential", 3), ("residual", 0))
+
+
+def has_loops(graph: FactorGraph) -> bool:
+    """Whether the factor graph (variables and factors of two or more variables as nodes) has a cycle.
+
+    >>> g = FactorGraph()
+    >>> for v in "abc":
+    ...     _ = g.add_variable(v, 2)
+    >>> _ = g.add_factor(["a", "b"], np.ones((2, 2))); _ = g.add_factor(["b", "c"], np.ones((2, 2)))
+    >>> has_loops(g)
+    False
+    >>> _ = g.add_factor(["a", "c"], np.ones((2, 2)))
+    >>> has_loops(g)
+    True
+    """
+    parent: dict = {}
+
+    def root(x):
+        while parent.setdefault(x, x) != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for fid, f in graph.iter_factors():
+        scope = [v.name if hasattr(v, "name") else str(v) for v in f.scope]
+        if len(scope) < 2:
+            continue
+        node = ("factor", fid)
+        for v in scope:
+            a, b = root(node), root(("var", v))
+            if a == b:
+                return True
+            parent[a] = b
+    return False
+
 
 def exact_is_cheap(graph: FactorGraph, max_total_entries: int = AUTO_EXACT_MAX_TOTAL_ENTRIES) -> bool:
     """Whether a junction tree of ``graph`` has at most ``max_total_entries`` table entries.
@@ -88,6 +128,10 @@ def infer(
         zero entries is possible) it retries with the sequential schedule (when the parallel one was
         asked for), then with damping :data:`AUTO_RETRY_DAMPING`, then runs exact
         inference if its junction tree has at most :data:`AUTO_FALLBACK_MAX_TOTAL_ENTRIES` entries.
+        On a loopy graph (sum-product, no ``init``) a converged BP answer is followed by restarts
+        from uniform messages (:data:`AUTO_RESTARTS`) and the fixed point with the lowest Bethe
+        free energy is returned (loopy BP can have several; which one a schedule reaches is an
+        accident of its update order).
         ``result.method`` tells which produced the answer, ``result.details["attempts"]`` what ran;
         an answer that is still not converged has ``result.converged == False``.
     schedule, damping, tol, max_iter, time_limit:
@@ -137,6 +181,33 @@ def _trusted(result: InferenceResult) -> bool:
     return result.converged and result.details.get("support") != "unverified"
 
 
+def _best_bethe_fixed_point(engine, first: InferenceResult, bp_kw: dict, attempts: list[dict]) -> InferenceResult:
+    """Restart BP (:data:`AUTO_RESTARTS`) and keep the trusted fixed point with the highest Bethe
+    ``log_z`` (``first`` unless a restart beats it by more than 1e-6 nats); the engine ends holding
+    the returned run's messages.  Each restart is recorded in ``attempts`` with its ``log_z``."""
+    best, best_z, best_state = first, float(first.log_z), engine.state
+    attempts[-1]["log_z"] = best_z
+    for sched, seed in AUTO_RESTARTS:
+        t0 = time.perf_counter()
+        engine.reset()
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", NonConvergenceWarning)
+                warnings.simplefilter("ignore", SupportWarning)
+                res = engine.run(**{**bp_kw, "schedule": sched, "seed": seed})
+        except NoSupportError as exc:
+            attempts.append(_attempt(None, f"bp (restart), {sched}, seed {seed}", str(exc), time.perf_counter() - t0))
+            continue
+        z = float(res.log_z)
+        attempts.append({**_attempt(res, f"bp (restart), {sched}, seed {seed}"), "log_z": z})
+        if _trusted(res) and np.isfinite(z) and z > best_z + 1e-6:
+            best, best_z = res, z
+            best.method = f"bp (restart {sched}, seed {seed}: lowest Bethe free energy)"
+            best_state = engine.state
+    engine.restore(best_state)
+    return best
+
+
 def _auto_with_fallback(graph: FactorGraph, init, leaf_compilation: bool, bp_kw: dict) -> InferenceResult:
     """BP; if it did not converge (or found no support, or cannot show the model is possible): BP
     again with the sequential schedule (if parallel was asked for), then with damping; then exact inference if it fits :data:`AUTO_FALLBACK_MAX_TOTAL_ENTRIES`.
@@ -171,9 +242,11 @@ def _auto_with_fallback(graph: FactorGraph, init, leaf_compilation: bool, bp_kw:
         attempts.append(_attempt(res, f"{label}, {sched}, damping {d:g}"))
         last = res
         if _trusted(res):
-            res.details["attempts"] = attempts
             if label != "bp":
                 res.method = label
+            if init is None and bp_kw.get("mode", "sum") == "sum" and has_loops(graph):
+                res = _best_bethe_fixed_point(engine, res, bp_kw, attempts)
+            res.details["attempts"] = attempts
             return res
     cost = exact_cost(graph, limit=AUTO_FALLBACK_MAX_TOTAL_ENTRIES)
     if cost.complete and cost.total_table_entries <= AUTO_FALLBACK_MAX_TOTAL_ENTRIES:

@@ -17,8 +17,9 @@ writes the marginals in the UAI ``MAR`` form (variables in the model's order; wi
 With ``--method auto`` (the default) exact inference runs when its junction tree is small; otherwise
 BP, and if BP does not converge (or finds no support for a variable) a sequential-schedule retry, a
 damped retry, then exact
-inference if it fits a budget (:func:`semgraph.chaingraph.inference.infer`); the ``method`` line
-says which method produced the answer.
+inference if it fits a budget (:func:`semgraph.chaingraph.inference.infer`); on a loopy model a
+converged BP answer is followed by a few restarts and the fixed point with the lowest Bethe free
+energy is kept.  The ``method`` line says which method produced the answer, ``tried:`` what ran.
 
 Exit status: 0 on success (a model with zero entries whose possibility BP could not show gets a
 ``warning:`` line); 3 when BP did not converge, which the summary states on a ``NOT CONVERGED``
@@ -53,7 +54,8 @@ def register(subparsers) -> None:
                    help="evidence file (UAI .evid, 2010 or 2014 form; default MODEL.evid if it exists)")
     p.add_argument("--no-evid", action="store_true", help="ignore evidence, even MODEL.evid")
     p.add_argument("--method", choices=["auto", "bp", "exact"], default="auto",
-                   help="auto: exact when cheap, loopy BP otherwise (default auto)")
+                   help="auto: exact when cheap, loopy BP otherwise (restarts on loopy models, the lowest "
+                   "Bethe free energy kept; retries and exact when BP fails) (default auto)")
     p.add_argument("--schedule", choices=["parallel", "sequential", "residual"], default="parallel",
                    help="BP message schedule (default parallel)")
     p.add_argument("--mode", choices=["sum", "max"], default="sum",

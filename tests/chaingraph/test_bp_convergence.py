@@ -231,12 +231,13 @@ def test_auto_falls_back_to_damping_then_exact(monkeypatch):
     assert not plain.converged
     res = infer(g, max_iter=200)
     attempts = res.details["attempts"]
-    labels = [a["method"].split(",")[0] for a in attempts]
+    labels = [a["method"].split(",")[0] for a in attempts if not a["method"].startswith("bp (restart)")]
     assert labels[:3] == ["bp", "bp (sequential retry)", "bp (damped retry)"][:len(labels[:3])]
     assert not attempts[0]["converged"]
     ok = [a for a in attempts if a.get("converged")]
-    if ok:
-        assert res.method == ok[0]["method"].split(",")[0] and res.converged
+    if ok:  # the first converged retry, or a restart after it with a lower Bethe free energy
+        assert res.converged
+        assert res.method == ok[0]["method"].split(",")[0] or res.method.startswith("bp (restart")
     else:
         assert res.method == "exact" and attempts[-1]["method"] == "exact (fallback)"
         assert res.max_abs_difference(exact_infer(g)) == 0.0
@@ -271,3 +272,79 @@ def test_cli_auto_on_grids_11_uses_exact(tmp_path, capsys, data_path):
     ref = read_mar(str(model) + ".MAR", g)
     got = read_mar(out, g)
     assert max(float(np.abs(a - b).max()) for a, b in zip(got, ref)) < 1e-4
+
+
+# ----------------------------------------------------------------------------- auto: several fixed points
+def test_has_loops_matches_networkx_cycle_test():
+    import networkx as nx
+
+    from semgraph.chaingraph.inference import has_loops
+
+    rng = np.random.default_rng(3)
+    for trial in range(40):
+        g = FactorGraph()
+        n = int(rng.integers(2, 9))
+        for i in range(n):
+            g.add_variable(f"v{i}", 2)
+            g.add_factor([f"v{i}"], np.ones(2))
+        for _ in range(int(rng.integers(0, n + 2))):
+            a, b = rng.choice(n, 2, replace=False)
+            g.add_factor([f"v{a}", f"v{b}"], np.ones((2, 2)))
+        bip = nx.MultiGraph()
+        for fid, f in g.iter_factors():
+            if len(f.scope) > 1:
+                for v in f.scope:
+                    bip.add_edge(("f", fid), ("v", v.name if hasattr(v, "name") else str(v)))
+        assert has_loops(g) == (len(nx.cycle_basis(nx.Graph(bip))) > 0 or bip.number_of_edges() > nx.Graph(bip).number_of_edges()), trial
+
+
+def test_auto_keeps_the_lowest_bethe_free_energy_fixed_point(monkeypatch):
+    """On a loopy graph auto restarts BP and returns the converged fixed point with the highest Bethe
+    log Z among its attempts; the engine-free result equals a direct run of that schedule / seed."""
+    import semgraph.chaingraph.inference as inference
+
+    monkeypatch.setattr(inference, "exact_is_cheap", lambda graph: False)
+    for seed in range(6):
+        g = frustrated_grid(n=4, seed=seed)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NonConvergenceWarning)
+            res = infer(g, max_iter=3000)
+        attempts = res.details["attempts"]
+        if not res.converged or res.method.startswith("exact"):
+            continue
+        restarts = [a for a in attempts if a["method"].startswith("bp (restart)")]
+        assert len(restarts) == len(inference.AUTO_RESTARTS)
+        zs = [a["log_z"] for a in attempts if a.get("converged") and "log_z" in a]
+        assert res.log_z == pytest.approx(max(zs), abs=1e-6)
+        if res.method.startswith("bp (restart"):
+            sched = res.method.split("restart ")[1].split(",")[0]
+            s = int(res.method.split("seed ")[1].split(":")[0])
+            direct = loopy_bp(g, schedule=sched, seed=s, max_iter=3000)
+            assert res.max_abs_difference(direct) < 1e-8
+    # trees: one fixed point, no restarts
+    t = FactorGraph()
+    for i in range(6):
+        t.add_variable(f"x{i}", 2)
+    for i in range(5):
+        t.add_factor([f"x{i}", f"x{i + 1}"], np.array([[2.0, 1.0], [1.0, 3.0]]))
+    tres = infer(t, method="auto")
+    assert all(not a["method"].startswith("bp (restart)") for a in tres.details["attempts"])
+    assert tres.converged and tres.max_abs_difference(exact_infer(t)) < 1e-9
+
+
+@pytest.mark.realdata
+def test_cli_auto_finds_libdai_fixed_point_on_dbn_11(tmp_path, capsys, data_path):
+    """Regression: on DBN_11 the parallel schedule converges to a fixed point 0.88 off; libDAI's best BP
+    (recorded anchor) is 0.12 off. auto's Bethe-selected restart gets libDAI's error + 0.01 or better."""
+    from semgraph.chaingraph import read_mar, read_uai
+    from semgraph.cli import main
+
+    model = data_path("uai2014", "DBN_11.uai")
+    out = tmp_path / "d.MAR"
+    assert main(["infer", str(model), "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "lowest Bethe free energy" in err
+    g = read_uai(model)
+    ref = read_mar(str(model) + ".MAR", g)
+    got = read_mar(out, g)
+    assert max(float(np.abs(a - b).max()) for a, b in zip(got, ref)) <= 0.1204 + 0.01

@@ -42,9 +42,10 @@ if TYPE_CHECKING:  # networkx is imported lazily (keeps `import semgraph.chaingr
 HEURISTICS = ("min_fill", "weighted_min_fill", "min_degree", "min_weight")
 
 #: Recommended threshold for ``infer(method="auto")``: use exact inference when the junction tree holds
-#: at most this many table entries in total (cliques + separators; 2e6 float64 = 16 MB, typically well
-#: under a second to calibrate).
-AUTO_EXACT_MAX_TOTAL_ENTRIES = 2_000_000
+#: at most this many table entries in total (cliques + separators; 1e7 float64 = 80 MB; about a second
+#: to calibrate on this project's 2-core machines -- UAI 2014 Segmentation_13 / _15, 6.9e6 entries,
+#: 0.6 s -- against loopy BP that can converge to a fixed point 0.8-1.0 off on such models).
+AUTO_EXACT_MAX_TOTAL_ENTRIES = 10_000_000
 
 
 # ---------------------------------------------------------------------------------------------- graph

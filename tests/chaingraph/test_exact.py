@@ -218,7 +218,7 @@ def test_orders_and_cost_on_known_structures():
     assert exact_cost(g).treewidth == 2  # two 2x5 strips
     # deterministic
     assert min_fill_order(g) == min_fill_order(g.copy())
-    assert AUTO_EXACT_MAX_TOTAL_ENTRIES == 2_000_000
+    assert AUTO_EXACT_MAX_TOTAL_ENTRIES == 10_000_000
     # early stop on a graph that is clearly too large: figures are lower bounds above the limit
     big = grid(12, 12, card=3)
     full = exact_cost(big)

@@ -8,13 +8,14 @@ Usage::
 
 SIMULATION (a simulated robot on recorded COLD Stockholm routes, default mapper settings), and with
 ``--logs`` real robot logs (real laser and odometry, the real-log SLAM front end).  Each stage
-(SLAM front end ``ScanSLAM.add_scan``, submap ray casting, doorway score, place tracker, room update,
+(SLAM front end ``ScanSLAM.add_scan``, submap ray casting, grid composition, doorway score, place tracker, room update,
 placeholder refresh every ``placeholder_every`` scans, the queued placeholder evaluations of the scans
 after it, conceptual inference) is wrapped with a ``time.thread_time`` timer (CPU time of the mapper's
 thread: the cost on one core, robust to other jobs on a shared machine; BLAS limited to one thread); the
 whole ``process`` call per scan is timed the same way.  Per sequence, the same message stream runs
-through mappers with ``placeholder_budget`` 0 (every placeholder's properties in the refresh's scan, the
-former behaviour) and the default budget, side by side in this process.  The first run's first inference
+through two mappers side by side in this process: the former behaviour (``placeholder_budget`` 0: every
+placeholder's properties in the refresh's scan; ``grid_updates_per_scan`` 0: the grid composed from the
+submaps only when read, i.e. at the refresh) and the defaults (both spread over the scans).  The first run's first inference
 includes numba's one-off compilation (a start-up cost: a warm-up run on a few scans comes first).
 
 Writes ``benchmarks/results/mapper_scan_cost.{json,md}`` (atomically).
@@ -54,6 +55,7 @@ def _run(messages, cfg, np):
         setattr(obj, name, timed)
 
     for obj, name, label in ((m.slam, "add_scan", "SLAM front end"), (m._submaps, "add_scan", "submap ray casting"),
+                             (m._submaps, "compose", "grid compose"),
                              (m, "_doorway_score", "doorway score"), (m.tracker, "observe", "place tracker"),
                              (m, "_update_rooms", "rooms"), (m, "_refresh_placeholders", "placeholder refresh"),
                              (m, "_evaluate_queued_placeholders", "queued placeholder evaluation"),
@@ -116,12 +118,13 @@ def main(argv=None) -> int:
         xmin, ymin, xmax, ymax = log.extent(margin=12.0)
         r = max(abs(xmin), abs(xmax), abs(ymin), abs(ymax))  # as semgraph.log_run.run_log
         inputs.append((f"REAL LOG {Path(path).name}", log.messages, {"grid_bounds": (-r, -r, r, r), "slam": real_log_config()}))
+    default_updates = MapperConfig().grid_updates_per_scan
     for seq, messages, extra in inputs:
-        for budget in (0, default_budget):
-            row = _run(messages, MapperConfig(**extra, placeholder_budget=budget), np)
-            row.update(sequence=seq, placeholder_budget=budget)
+        for budget, updates in ((0, 0), (default_budget, default_updates)):
+            row = _run(messages, MapperConfig(**extra, placeholder_budget=budget, grid_updates_per_scan=updates), np)
+            row.update(sequence=seq, placeholder_budget=budget, grid_updates_per_scan=updates)
             rows.append(row)
-            print(f"{seq}, placeholder_budget {budget}: {row['scans']} scans, whole mapper per scan p50 "
+            print(f"{seq}, placeholder_budget {budget}, grid_updates_per_scan {updates}: {row['scans']} scans, whole mapper per scan p50 "
                   f"{row['p50_ms']:.1f} ms, p99 {row['p99_ms']:.1f} ms, max {row['max_ms']:.1f} ms")
             for label, st in row["stages"].items():
                 print(f"  {label:30s} calls {st['calls']:4d}  p50 {st['p50_ms']:7.1f}  p99 {st['p99_ms']:7.1f}  "
@@ -149,9 +152,10 @@ def _markdown(rep: dict) -> str:
              + (f" --logs {' '.join(rep['logs'])}" if rep["logs"] else "") + f"` on {rep['machine']}, {rep['date']}; "
              f"load average (1, 5, 15 min) at start / end {rep['load_start_end'][0]} / {rep['load_start_end'][1]}. "
              f"{rep['world']}, default mapper settings; each sequence's messages go through two mappers side by side: "
-             "`placeholder_budget` 0 (every placeholder's properties computed in the refresh's scan, the former "
-             "behaviour) and the default budget (properties spread over the following scans). CPU time, not wall time.", "",
-             "| sequence | placeholder budget | scans | whole mapper p50 / p99 / max ms | goal p99 <= 100 ms | "
+             "the former behaviour (`placeholder_budget` 0: every placeholder's properties computed in the refresh's "
+             "scan; `grid_updates_per_scan` 0: the grid composed from its submaps only when read, i.e. at the "
+             "refresh) and the defaults (both spread over the scans). CPU time, not wall time.", "",
+             "| sequence | placeholder budget / grid updates per scan | scans | whole mapper p50 / p99 / max ms | goal p99 <= 100 ms | "
              "placeholder refresh p99 / max ms | SLAM front end p99 ms | doorway score p99 ms | inference p99 ms |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in rep["runs"]:
@@ -162,13 +166,13 @@ def _markdown(rep: dict) -> str:
 
         ph = st.get("placeholder refresh")
         ph_text = f"{ph['p99_ms']:.0f} / {ph['max_ms']:.0f}" if ph else "-"
-        lines.append(f"| {r['sequence']} | {r['placeholder_budget']} | {r['scans']} | {r['p50_ms']:.1f} / {r['p99_ms']:.1f} / "
+        lines.append(f"| {r['sequence']} | {r['placeholder_budget']} / {r.get('grid_updates_per_scan', 0)} | {r['scans']} | {r['p50_ms']:.1f} / {r['p99_ms']:.1f} / "
                      f"{r['max_ms']:.0f} | {'met' if r['p99_ms'] <= rep['goal_p99_ms'] else 'NOT met'} | "
                      f"{ph_text} | {p99('SLAM front end')} | "
                      f"{p99('doorway score')} | {p99('inference')} |")
     lines += ["", "Slowest scans per run (stages of that scan and the one before):", ""]
     for r in rep["runs"]:
-        lines.append(f"* {r['sequence']}, budget {r['placeholder_budget']}: " +
+        lines.append(f"* {r['sequence']}, budget {r['placeholder_budget']} / {r.get('grid_updates_per_scan', 0)}: " +
                      "; ".join(f"scan {s['scan']} {s['ms']:.0f} ms {s['stages']}" for s in r["slowest"][:3]))
     return "\n".join(lines) + "\n"
 

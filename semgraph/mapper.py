@@ -55,6 +55,11 @@ class MapperConfig:
     grid_bounds: tuple[float, float, float, float] | None = None  # (xmin, ymin, xmax, ymax); default +-40 m
     #: keyframes per local grid (submap) of the occupancy grid (:mod:`semgraph.slam.submaps`)
     grid_submap_keyframes: int = 10
+    #: submaps re-placed / re-ray-cast into the global grid per scan (newest first), so that the work
+    #: after a loop closure or a long stretch without a grid read is spread over the scans; the
+    #: placeholder refresh then reads the grid as composed so far.  0: the grid is composed in full
+    #: when it is read (the former behaviour).  :attr:`SemanticMapper.grid` is always composed in full.
+    grid_updates_per_scan: int = 1
     doorway_threshold: float = 0.5
     #: a scan's doorway score raises only the place the robot is at (False) or also every place within
     #: 0.5 m (True, the former behaviour, which grows doors into the rooms around them)
@@ -288,6 +293,8 @@ class SemanticMapper:
                     dist = dict(zip([str(c) for c in model.classes_], proba))
                     self._accumulate(prop, pid, dist, pose[2])
         self.scans += 1
+        if self.config.grid_updates_per_scan:
+            self._submaps.compose(self._dr, max_updates=self.config.grid_updates_per_scan)
         if self.config.placeholder_every and self.scans % self.config.placeholder_every == 0:
             self._refresh_placeholders(budget=self.config.placeholder_budget)
             if self.config.room_geometry:
@@ -472,7 +479,10 @@ class SemanticMapper:
         tmap = self.tracker.tmap
         if not tmap.places():
             return
-        view = GridView.from_occupancy_grid(self.grid)
+        # periodic refresh with incremental composition: the grid as composed so far (its backlog is
+        # being worked off scan by scan); otherwise (and at the end of a run) composed in full
+        grid = self._submaps.grid if budget > 0 and self.config.grid_updates_per_scan else self.grid
+        view = GridView.from_occupancy_grid(grid)
         update_placeholder_set(tmap, self._dr, view)
         place_xy = tmap.place_positions(self._dr)[1]
         self._placeholder_queue = (view, place_xy, stale_placeholders(tmap, self._dr, view, place_xy))

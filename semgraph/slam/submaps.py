@@ -102,6 +102,8 @@ class SubmapGrid:
         self._dirty: tuple[int, int, int, int] | None = None  # global cell box changed since the last compose
         self.n_placements = 0
         self.n_rebuilds = 0
+        #: whether the last :meth:`compose` left submaps to update (``max_updates`` reached)
+        self.pending = False
 
     # ------------------------------------------------------------------ input
     def add_scan(self, key: int, pose, ranges, angles, model: InverseSensorModel) -> None:
@@ -124,10 +126,16 @@ class SubmapGrid:
         sub.changed = True
 
     # ------------------------------------------------------------------ output
-    def compose(self, poses) -> OccupancyGrid:
-        """The global grid at the current ``poses`` (``{key: (x, y, theta)}``), updated in place."""
+    def compose(self, poses, max_updates: int | None = None) -> OccupancyGrid:
+        """The global grid at the current ``poses`` (``{key: (x, y, theta)}``), updated in place.
+
+        ``max_updates``: re-ray-cast or re-place at most this many submaps (newest first) and leave the
+        rest for a later call -- the grid is then only partly up to date (:attr:`pending` is True), which
+        spreads the work of a loop closure over several calls; ``None``: all of them."""
         tol_t, tol_a = self.translation_tolerance, self.angle_tolerance
         subs = self.submaps
+        budget = None if max_updates is None else max(0, int(max_updates))
+        self.pending = False
         if subs:  # the checks of every submap at once
             sizes = np.array([len(sub.scans) for sub in subs])
             starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
@@ -138,9 +146,16 @@ class SubmapGrid:
             # bent inside (a keyframe moved relative to its anchor): re-ray-cast that submap
             dt, da = _moved_by(_between(now[starts][owner], now), _between(built[starts][owner], built))
             bent = np.maximum.reduceat(((dt > tol_t) | (da > tol_a)).astype(np.int8), starts) > 0
-            for i in np.flatnonzero(bent):
+            todo_bent = np.flatnonzero(bent)
+            if budget is not None and len(todo_bent) > budget:  # newest first: where the robot is
+                todo_bent, self.pending = todo_bent[::-1][:budget], True
+            for i in todo_bent:
                 self._rebuild(subs[i], poses)
                 built[starts[i]] = subs[i].built[subs[i].anchor]
+            if budget is not None:
+                budget -= len(todo_bent)
+            skip = np.zeros(len(subs), dtype=bool)
+            skip[np.setdiff1d(np.flatnonzero(bent), todo_bent)] = True  # bent, not rebuilt yet: not placed either
             anchor_now, anchor_built = now[starts], built[starts]
             dt, da = _moved_by(anchor_now, anchor_built)
             unmoved = (dt <= tol_t) & (da <= tol_a)
@@ -148,7 +163,10 @@ class SubmapGrid:
             placed = np.array([np.full(3, np.nan) if sub.placed_pose is None else sub.placed_pose for sub in subs])
             dt, da = _moved_by(target, placed)
             stay = (dt <= tol_t) & (da <= tol_a)  # (False where never placed: NaN)
-            for i in np.flatnonzero(~stay | np.array([sub.changed for sub in subs])):
+            todo = np.flatnonzero((~stay | np.array([sub.changed for sub in subs])) & ~skip)
+            if budget is not None and len(todo) > budget:
+                todo, self.pending = todo[::-1][:budget], True
+            for i in todo:
                 sub = subs[i]
                 self._place(sub, sub.built[sub.anchor] if unmoved[i] else anchor_now[i])
         if self._dirty is not None:  # refresh the cells of the re-placed submaps only

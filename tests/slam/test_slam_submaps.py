@@ -142,3 +142,33 @@ def test_moving_poses_and_back_restores_the_grid(moves):
     after = sg.compose(poses).log_odds
     np.testing.assert_array_equal(after == 0.0, before == 0.0)
     np.testing.assert_allclose(after, before, atol=1e-9)
+
+
+def test_budgeted_composition_works_off_the_backlog_newest_first_and_ends_equal():
+    """compose(max_updates=1): one submap re-placed / re-ray-cast per call, the newest first,
+    ``pending`` until the backlog is gone; then the grid equals a full composition of another
+    SubmapGrid built from the same scans (an independent copy, composed in one call)."""
+    sg, poses, scans = _mapped()
+    sg.compose(poses)
+    moved = {k: p + np.array([0.3, -0.2, 0.0]) for k, p in poses.items()}  # every submap moves
+    bent = dict(moved)
+    bent[7] = moved[7] + np.array([0.0, 0.4, 0.0])  # and the second one bends
+    placed_before = [sub.placed_pose.copy() for sub in sg.submaps]
+    n_rebuilds, n_placed = sg.n_rebuilds, sg.n_placements
+    sg.compose(bent, max_updates=1)  # the bent submap is re-ray-cast first; nothing placed yet
+    assert sg.pending and sg.n_rebuilds == n_rebuilds + 1 and sg.n_placements == n_placed
+    sg.compose(bent, max_updates=1)
+    changed = [i for i, sub in enumerate(sg.submaps) if not np.array_equal(sub.placed_pose, placed_before[i])]
+    assert changed == [len(sg.submaps) - 1]  # then the newest submap
+    calls = 2
+    while sg.pending:
+        sg.compose(bent, max_updates=1)
+        calls += 1
+        assert calls < 20
+    assert calls >= len(sg.submaps)  # 5 placements + 1 re-ray-cast, one per call
+    ref, _, _ = _mapped()
+    ref.compose(poses)
+    want = ref.compose(bent).log_odds
+    np.testing.assert_array_equal(sg.grid.log_odds == 0.0, want == 0.0)
+    np.testing.assert_allclose(sg.grid.log_odds, want, rtol=0, atol=1e-12)
+    assert sg.compose(bent, max_updates=0) is sg.grid  # a zero budget changes nothing

@@ -71,6 +71,7 @@ from semgraph.conceptual.observation_models import (
     count_values,
     detection_likelihood,
     hypothesised_room_categories,
+    next_room_categories,
     placeholder_room_probability,
     placeholder_space_probability,
 )
@@ -1000,6 +1001,16 @@ class ConceptualMap:
         anchor = self.category(h.room).probabilities
         p_one, p_two = hypothesised_room_categories(anchor, self._connectivity, self._prior)
         probs = 0.5 * p_r * p_one + 0.5 * p_r * p_two
+        return {c: float(p) for c, p in zip(self.categories, probs)}
+
+    def placeholder_next_room(self, ph: str) -> dict[str, float]:
+        """P(the first new room behind the placeholder is of category c | it leads to a new room), summing
+        to 1: the room a robot crossing that frontier would enter first
+        (:func:`~semgraph.conceptual.observation_models.next_room_categories`);
+        :meth:`placeholder_categories` instead counts a category found in either hypothesised room."""
+        h = self._placeholder(ph)
+        anchor = self.category(h.room).probabilities
+        probs = next_room_categories(anchor, self._connectivity, self._prior)
         return {c: float(p) for c, p in zip(self.categories, probs)}
 
     def snapshot(self) -> dict[str, dict]:

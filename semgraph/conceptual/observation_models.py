@@ -196,6 +196,22 @@ def placeholder_room_probability(p_doorway: float, p_space: float) -> float:
     return p_space * (1.0 - p_doorway) + p_doorway
 
 
+def next_room_categories(anchor_cavity: np.ndarray, connectivity: np.ndarray, prior: np.ndarray) -> np.ndarray:
+    """``(n_categories,)`` P(the first new room behind a placeholder, ``H1``, is of category c | the
+    placeholder leads to a new room): configurations (2) and (3) of
+    :func:`hypothesised_room_categories` weighted equally (as ``p(r)`` splits between them), the ``H1``
+    marginal of each -- the room a robot crossing that frontier enters first (``H2`` of configuration
+    (3) lies beyond it)."""
+    b = np.asarray(anchor_cavity, dtype=float)
+    b = b / b.sum()
+    pi = np.asarray(prior, dtype=float)
+    w1 = (b @ connectivity) * pi
+    p_one = w1 / w1.sum()
+    joint = w1[:, None] * connectivity * pi[None, :]
+    p_h1 = joint.sum(axis=1) / joint.sum()
+    return 0.5 * p_one + 0.5 * p_h1
+
+
 def hypothesised_room_categories(anchor_cavity: np.ndarray, connectivity: np.ndarray, prior: np.ndarray):
     """Category distributions of the rooms hypothesised behind a placeholder of a room.
 

@@ -143,3 +143,48 @@ def test_hypothesised_room_categories_match_enumeration():
     np.testing.assert_allclose(p_two, b_two, atol=1e-12)
     assert p_one.sum() == pytest.approx(1.0)
     assert 1.0 - 1e-12 <= p_two.sum() <= 2.0 + 1e-12
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(2, 5), st.integers(0, 10_000))
+def test_next_room_categories_is_the_h1_marginal_by_enumeration(n, seed):
+    """Enumerate the extended model: room X ~ b, configuration (2) X - H1 with weight
+    phi(x, h1) pi(h1), configuration (3) X - H1 - H2 with phi(x, h1) pi(h1) phi(h1, h2) pi(h2); each
+    configuration normalised and weighted 1/2; the marginal of H1."""
+    import itertools
+
+    from semgraph.conceptual.observation_models import next_room_categories
+
+    rng = np.random.default_rng(seed)
+    b = rng.dirichlet(np.ones(n))
+    phi = rng.uniform(0.1, 3.0, (n, n))
+    phi = 0.5 * (phi + phi.T)
+    pi = rng.dirichlet(np.ones(n))
+    two = np.zeros(n)
+    for x, h1 in itertools.product(range(n), repeat=2):
+        two[h1] += b[x] * phi[x, h1] * pi[h1]
+    three = np.zeros(n)
+    for x, h1, h2 in itertools.product(range(n), repeat=3):
+        three[h1] += b[x] * phi[x, h1] * pi[h1] * phi[h1, h2] * pi[h2]
+    want = 0.5 * two / two.sum() + 0.5 * three / three.sum()
+    got = next_room_categories(b, phi, pi)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
+    assert got.sum() == pytest.approx(1.0)
+
+
+def test_conceptual_map_next_room_sums_to_one_and_follows_the_anchor():
+    from semgraph.conceptual import ConceptualMap
+
+    cmap = ConceptualMap("office")
+    cmap.add_room("h")
+    cmap.assert_category("h", "hallway")
+    cmap.set_placeholder("ph", "h", 0.9, 4.0)
+    cmap.infer()
+    nxt = cmap.placeholder_next_room("ph")
+    assert sum(nxt.values()) == pytest.approx(1.0) and set(nxt) == set(cmap.categories)
+    C, pi = cmap._connectivity, cmap._prior
+    b = cmap.category("h").probabilities
+    w = (b @ C) * pi
+    joint = w[:, None] * C * pi[None, :]
+    want = 0.5 * w / w.sum() + 0.5 * joint.sum(axis=1) / joint.sum()
+    np.testing.assert_allclose([nxt[c] for c in cmap.categories], want, atol=1e-12)

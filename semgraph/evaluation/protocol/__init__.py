@@ -45,8 +45,10 @@ Protocol (:func:`train_protocol_models` + :func:`evaluate_sequence`):
 6. **Placeholder prediction** (probes during the run): whenever the robot is about to enter a
    categorised true room for the first time, the map *truncated at that moment* (placeholders
    refreshed) is asked for the category of the room behind the placeholder nearest to where the robot
-   will be 1 m later; the normalised ``ConceptualMap.placeholder_categories`` is scored against the
-   true category, next to the prior-only baseline (the ontology's category prior).
+   will be 1 m later; ``ConceptualMap.placeholder_next_room`` (the category of the first new room
+   behind it) is scored against the true category, next to the prior-only baseline (the ontology's
+   category prior) and the former score (the normalised ``placeholder_categories``, a category found
+   in either hypothesised room).
 7. **Speed**: wall time of every inference event, of the whole run, and the peak resident memory of
    the process (``resource.getrusage``; in worker processes it includes earlier jobs of that worker).
 

@@ -57,7 +57,10 @@ def _placeholder_scores(probes: list[dict], classes: list[str], prior: np.ndarra
     y = np.array([classes.index(p["true_category"]) for p in scored])
     Q = np.tile(prior / prior.sum(), (len(scored), 1))
     onehot = np.eye(len(classes))[y]
-    for name, M in (("map", P), ("prior", Q)):
+    preds = [("map", P), ("prior", Q)]
+    if all(p.get("categories_any_room") for p in scored):  # the former score: a category in either hypothesised room
+        preds.append(("map_any_room", np.array([[p["categories_any_room"][c] for c in classes] for p in scored])))
+    for name, M in preds:
         out[f"accuracy_{name}"] = float((M.argmax(axis=1) == y).mean())
         out[f"p_true_mean_{name}"] = float(M[np.arange(len(y)), y].mean())
         out[f"log_loss_{name}"] = float(-np.log(np.maximum(M[np.arange(len(y)), y], 1e-15)).mean())

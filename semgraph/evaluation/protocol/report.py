@@ -144,6 +144,12 @@ def report_markdown(report: Mapping[str, Any]) -> str:
                       "| predictor | top-1 accuracy | mean P(true) | log loss | Brier |", "|---|---|---|---|---|",
                       f"| chain graph | {_pct(ph['accuracy_map'])} | {_num(ph['p_true_mean_map'])} | {_num(ph['log_loss_map'])} | {_num(ph['brier_map'])} |",
                       f"| prior only | {_pct(ph['accuracy_prior'])} | {_num(ph['p_true_mean_prior'])} | {_num(ph['log_loss_prior'])} | {_num(ph['brier_prior'])} |"]
+            if "accuracy_map_any_room" in ph:
+                lines.append(f"| chain graph, either hypothesised room (the former score) | {_pct(ph['accuracy_map_any_room'])} | "
+                             f"{_num(ph['p_true_mean_map_any_room'])} | {_num(ph['log_loss_map_any_room'])} | {_num(ph['brier_map_any_room'])} |")
+            lines += ["", "Chain graph: `ConceptualMap.placeholder_next_room` -- P(the first new room behind the placeholder "
+                      "is of category c), the room the robot enters; the former score normalised "
+                      "`placeholder_categories`, which also counts the room beyond it."]
         else:
             lines.append(f"no frontier crossing had a placeholder nearby ({ph.get('probes', 0)} probes).")
         s = agg["speed"]

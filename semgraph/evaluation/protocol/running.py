@@ -69,10 +69,10 @@ def _probe_placeholder(mapper, robot, k_next: int, probe_distance: float, max_di
     cmap.infer()
     raw = cmap.placeholder_categories(best)
     total = sum(raw.values())
-    pred = {c: v / total for c, v in raw.items()} if total > 0 else None
+    pred_any = {c: v / total for c, v in raw.items()} if total > 0 else None
     return {"step": int(k_next), "true_room": rid, "true_category": robot.world.rooms[rid].category,
             "placeholder": best, "distance_m": best_d, "p_room": cmap.placeholder_room_probability(best),
-            "categories": pred}
+            "categories": cmap.placeholder_next_room(best), "categories_any_room": pred_any}
 
 
 def run_sequence(

@@ -11,7 +11,8 @@ compared on the same rooms:
   category (N places count N times);
 * ``evidence_per_room`` -- each reading a child of the room's one property value (identity link);
 * ``evidence_per_room_no_connectivity`` -- the same without the room-room potentials;
-* ``full`` / ``no_connectivity`` -- the map as the mapper built it, with / without connectivity.
+* ``full`` / ``no_connectivity`` / ``with_connectivity`` -- the map as the mapper built it, without the
+  connections, and with phi_rc on every connection.
 
 Size classes: ``--size-classes selected`` (three or four classes chosen on the two training floors)
 and, with ``--compare-size``, ``selected-3`` as a second run per fold.  Pooled over the folds:
@@ -35,7 +36,8 @@ import numpy as np
 
 RESULTS = Path(__file__).resolve().parent / "results"
 FLOORS = ("floor4", "floor5", "floor7")
-VARIANTS = ("full", "no_connectivity", "evidence_per_place", "evidence_per_room", "evidence_per_room_no_connectivity")
+VARIANTS = ("full", "no_connectivity", "with_connectivity", "evidence_per_place", "evidence_per_room",
+            "evidence_per_room_no_connectivity")
 
 
 def run_fold(held: str, sequences: list[str], size_classes: str, out: Path, workers: int) -> Path:

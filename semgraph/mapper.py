@@ -94,6 +94,12 @@ class MapperConfig:
     #: room's one property value, so a room's places count as one room-level observation) or ``"place"``
     #: (the paper's per-place links: N places, N independent draws; docs/model_factors.md)
     place_evidence: str = "room"
+    #: whether connected rooms' categories are linked by the connectivity potential phi_rc
+    #: (:attr:`semgraph.conceptual.ConceptualMap.connectivity_factors`; False: connections are topology
+    #: only).  On by default: on held-out training floors (Stockholm 4/5/7,
+    #: ``benchmarks/heldout_floor_selection.py``, 2026-12-24) the map with them has the lower log loss
+    #: (0.674 vs 0.708 nats) and accuracy 77.3 vs 75.0 %, though a higher ECE (0.216 vs 0.176).
+    room_connectivity_factors: bool = True
     #: a fitted doorway classifier on scan features (e.g. :class:`semgraph.properties.DoorwayModel`)
     #: used instead of the hand-designed laser template of :func:`semgraph.topology.detect_doorway`
     doorway_model: Any = None
@@ -124,7 +130,7 @@ class SemanticMapper:
             setattr(cfg, k, v)
         self.config = cfg
         self.cmap = ConceptualMap(cfg.ontology, change_threshold=cfg.change_threshold,
-                                  place_evidence=cfg.place_evidence)
+                                  place_evidence=cfg.place_evidence, connectivity_factors=cfg.room_connectivity_factors)
         self._geometry_skipped: set[str] = set()  # properties the room-geometry rule cannot express
         self.ontology = self.cmap.ontology
         self.slam = ScanSLAM(cfg.slam if cfg.slam is not None else ScanSLAMConfig())

@@ -199,6 +199,7 @@ class ConceptualMap:
         history_tolerance: float = 1e-3,
         category_prior: str = "ontology",
         place_evidence: str = "place",
+        connectivity_factors: bool = True,
     ) -> None:
         from semgraph.ontology import Ontology, load_ontology
 
@@ -231,6 +232,11 @@ class ConceptualMap:
         #: reading of the room's own property variable (identity link), so the places of a room jointly
         #: measure its one shape / size / appearance and together count as one room-level observation
         self.place_evidence = place_evidence
+        #: whether a connection between two rooms adds the connectivity potential phi_rc between their
+        #: categories (the paper's chain graph); False: connections are topology only (neighbours,
+        #: navigation, map files) and the rooms' categories are inferred independently -- the ontology's
+        #: connectivity still predicts the rooms behind placeholders
+        self.connectivity_factors = bool(connectivity_factors)
         # read-only copies: the model checks each table once and shares it between the rooms' factors
         self._prior = _read_only(self.ontology.category_prior())
         if category_prior == "uniform":
@@ -482,17 +488,19 @@ class ConceptualMap:
         if key in self.connections:
             return
         self.connections.add(key)
-        self._conn_factors[key] = self.model.add_potential(
-            [self.category_var(a), self.category_var(b)], self._connectivity, name=f"phi_rc({a},{b})")
-        self._mark(f"rooms {a} and {b} connected")
+        if self.connectivity_factors:
+            self._conn_factors[key] = self.model.add_potential(
+                [self.category_var(a), self.category_var(b)], self._connectivity, name=f"phi_rc({a},{b})")
+            self._mark(f"rooms {a} and {b} connected")
 
     def disconnect_rooms(self, a: str, b: str) -> None:
         key = frozenset((a, b))
         if key not in self.connections:
             raise QueryError(f"rooms {a!r} and {b!r} are not connected")
         self.connections.remove(key)
-        self.model.remove_factor(self._conn_factors.pop(key))
-        self._mark(f"rooms {a} and {b} disconnected")
+        if key in self._conn_factors:
+            self.model.remove_factor(self._conn_factors.pop(key))
+            self._mark(f"rooms {a} and {b} disconnected")
 
     def neighbours(self, room: str) -> list[str]:
         self._room(room)

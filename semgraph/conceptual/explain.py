@@ -102,6 +102,7 @@ def explain(cmap, room: str) -> Explanation:
             fid, _ = cmap._assert_factors[aid]
             add(f"{aid}: '{a.value}'", "assertion", engine.message(fid, cat_var))
     for n in cmap.neighbours(room):
-        fid = cmap._conn_factors[frozenset((room, n))]
-        add(f"neighbour {n}", "connectivity", engine.message(fid, cat_var))
+        fid = cmap._conn_factors.get(frozenset((room, n)))
+        if fid is not None:  # (no factor: connections are topology only, connectivity_factors=False)
+            add(f"neighbour {n}", "connectivity", engine.message(fid, cat_var))
     return Explanation(room, cats[best], cats[second], post.as_dict(), tuple(rows))

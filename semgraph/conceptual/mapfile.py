@@ -108,15 +108,17 @@ def map_to_dict(cmap, *, beliefs: bool = True, history: bool = True, places: boo
 
 
 def _settings_entry(cmap) -> dict:
-    """Model settings; ``category_prior``, ``place_evidence`` and ``object_classes`` only when they differ
-    from the defaults (the ontology's prior, the paper's per-place links, every object class of the
-    ontology), so default maps stay as before."""
+    """Model settings; ``category_prior``, ``place_evidence``, ``connectivity_factors`` and ``object_classes``
+    only when they differ from the defaults (the ontology's prior, the paper's per-place links, phi_rc on
+    every connection, every object class of the ontology), so default maps stay as before."""
     settings: dict[str, Any] = {"max_count": cmap.max_count, "change_threshold": cmap.change_threshold,
                                 "placeholder_space_scale": cmap.placeholder_space_scale}
     if getattr(cmap, "category_prior", "ontology") != "ontology":
         settings["category_prior"] = cmap.category_prior
     if getattr(cmap, "place_evidence", "place") != "place":
         settings["place_evidence"] = cmap.place_evidence
+    if not getattr(cmap, "connectivity_factors", True):
+        settings["connectivity_factors"] = False
     if list(cmap.objects) != list(cmap.ontology.object_names):
         settings["object_classes"] = list(cmap.objects)
     return settings
@@ -421,7 +423,7 @@ def build_map(data: dict, cls, *, path=None, ontology=None, bp_options=None):
         raise _err(path, "version", f"file version {version} is newer than this semgraph ({VERSION})")
     settings = dict(_as_obj(data.get("settings", {}), path, "settings",
                             allowed=("max_count", "change_threshold", "placeholder_space_scale", "category_prior",
-                                     "place_evidence", "object_classes")))
+                                     "place_evidence", "object_classes", "connectivity_factors")))
     model_options: dict[str, Any] = {}
     if "category_prior" in settings:
         prior = settings.pop("category_prior")
@@ -433,6 +435,11 @@ def build_map(data: dict, cls, *, path=None, ontology=None, bp_options=None):
         if how not in ("place", "room"):
             raise _err(path, "settings.place_evidence", f"expected 'place' or 'room', got {how!r}")
         model_options["place_evidence"] = how
+    if "connectivity_factors" in settings:
+        flag = settings.pop("connectivity_factors")
+        if not isinstance(flag, bool):
+            raise _err(path, "settings.connectivity_factors", f"expected true or false, got {flag!r}")
+        model_options["connectivity_factors"] = flag
     if "object_classes" in settings:
         classes = settings.pop("object_classes")
         if not isinstance(classes, list) or not all(isinstance(c, str) for c in classes):

@@ -14,11 +14,12 @@ from semgraph.evaluation.naive_bayes import BernoulliRoomClassifier
 
 def rebuild_map(cmap, *, connectivity: bool = True, properties: Sequence[str] | None = None, objects: bool = True,
                 assertions: bool = True, skip_objects_of: Sequence[str] = (), category_prior: str | None = None,
-                place_evidence: str | None = None, ontology=None):
+                place_evidence: str | None = None, ontology=None, connectivity_factors: bool | None = None):
     """A fresh :class:`~semgraph.conceptual.ConceptualMap` over ``cmap``'s ontology with the same rooms,
     places and evidence, minus what is switched off: room connections (``connectivity=False``:
     independent rooms), place property observations and room geometry not in ``properties`` (None:
     all), object observations (all, or those of the rooms in ``skip_objects_of``), human assertions.
+    ``connectivity_factors`` (phi_rc on the connections or not, default: as ``cmap``),
     ``category_prior`` ("ontology" / "uniform", default: as ``cmap``), ``place_evidence`` ("place" /
     "room", default: as ``cmap``) and ``ontology`` (same categories, e.g. another connectivity table)
     swap the room prior factor, the links of the place readings or the tables.  Not yet inferred.
@@ -43,6 +44,8 @@ def rebuild_map(cmap, *, connectivity: bool = True, properties: Sequence[str] | 
         data["settings"]["category_prior"] = category_prior
     if place_evidence is not None:
         data["settings"]["place_evidence"] = place_evidence
+    if connectivity_factors is not None:
+        data["settings"]["connectivity_factors"] = bool(connectivity_factors)
     return map_from_dict(data, ontology=ontology if ontology is not None else cmap.ontology,
                          bp_options=cmap.bp_options)
 
@@ -71,7 +74,9 @@ def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None) -> d
     out = {"full": _category_matrix(cmap, rooms),
            "no_connectivity": _category_matrix(rebuild_map(cmap, connectivity=False), rooms),
            "uniform_prior": _category_matrix(rebuild_map(cmap, category_prior="uniform"), rooms),
-           "joint_connectivity": _category_matrix(rebuild_map(cmap, ontology=joint_ontology), rooms),
+           "with_connectivity": _category_matrix(rebuild_map(cmap, connectivity_factors=True), rooms),
+           "joint_connectivity": _category_matrix(rebuild_map(cmap, ontology=joint_ontology, connectivity_factors=True),
+                                                  rooms),
            "no_appearance": _category_matrix(rebuild_map(cmap, properties=props_no_app), rooms),
            "no_objects": _category_matrix(rebuild_map(cmap, objects=False), rooms),
            # the two links of the place readings (one of them is the map's own, i.e. "full")

@@ -55,6 +55,12 @@ def report_markdown(report: Mapping[str, Any]) -> str:
     if mapper.get("place_evidence"):
         lines += [f"Place readings linked per `{mapper['place_evidence']}` (`MapperConfig.place_evidence`; "
                   "`evidence_per_place` / `evidence_per_room` in the ablations score both links on the same maps).", ""]
+    if "room_connectivity_factors" in mapper:
+        on = mapper["room_connectivity_factors"]
+        lines += [f"Room-room connectivity potentials phi_rc {'on' if on else 'off'} in the mapped maps "
+                  "(`MapperConfig.room_connectivity_factors`, chosen on held-out training floors); the ablations "
+                  "`with_connectivity` / `no_connectivity` re-infer the same maps with phi_rc on every connection / "
+                  "without the connections.", ""]
     lines.append(f"Paper (floor 6): {PAPER_FLOOR6}.")
     lines += ["", "How rooms are scored: a *mapped room* (the pipeline's own segmentation, so the corridor comes out in "
               "several pieces) gets the category of the true room most of its places lie in; *true rooms* are judged "
@@ -213,7 +219,7 @@ def _headline(report: Mapping[str, Any]) -> dict:
     out = {}
     for name, agg in (report.get("tests") or {}).items():
         v = agg.get("variants", {})
-        row = {k: v[k]["accuracy"] for k in ("full", "no_connectivity") if k in v}
+        row = {k: v[k]["accuracy"] for k in ("full", "no_connectivity", "with_connectivity") if k in v}
         if "full" in v:
             row["ece"] = v["full"].get("ece")
         rl = agg.get("room_level") or {}

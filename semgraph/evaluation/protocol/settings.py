@@ -32,7 +32,7 @@ PAPER_APPEARANCE_RATE = 0.849
 
 
 #: Map variants scored on the same final rooms (see the module docstring).
-ABLATIONS = ("full", "no_connectivity", "uniform_prior", "joint_connectivity", "no_appearance", "no_objects",
+ABLATIONS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "joint_connectivity", "no_appearance", "no_objects",
              "evidence_per_place", "evidence_per_room", "evidence_per_room_no_connectivity",
              "objects_naive_bayes", "prior")
 

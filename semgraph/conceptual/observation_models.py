@@ -196,20 +196,25 @@ def placeholder_room_probability(p_doorway: float, p_space: float) -> float:
     return p_space * (1.0 - p_doorway) + p_doorway
 
 
+def _hypothesised_rooms(anchor_cavity: np.ndarray, connectivity: np.ndarray, prior: np.ndarray):
+    """``(p_one, joint)``: configuration (2)'s ``H1`` distribution, P(H1 = c) ∝ sum_x b(x) phi(x, c) pi(c),
+    and configuration (3)'s normalised joint of ``(H1, H2)`` ∝ w1(c1) phi(c1, c2) pi(c2)."""
+    b = np.asarray(anchor_cavity, dtype=float)
+    b = b / b.sum()
+    pi = np.asarray(prior, dtype=float)
+    w1 = (b @ connectivity) * pi
+    joint = w1[:, None] * connectivity * pi[None, :]
+    return w1 / w1.sum(), joint / joint.sum()
+
+
 def next_room_categories(anchor_cavity: np.ndarray, connectivity: np.ndarray, prior: np.ndarray) -> np.ndarray:
     """``(n_categories,)`` P(the first new room behind a placeholder, ``H1``, is of category c | the
     placeholder leads to a new room): configurations (2) and (3) of
     :func:`hypothesised_room_categories` weighted equally (as ``p(r)`` splits between them), the ``H1``
     marginal of each -- the room a robot crossing that frontier enters first (``H2`` of configuration
     (3) lies beyond it)."""
-    b = np.asarray(anchor_cavity, dtype=float)
-    b = b / b.sum()
-    pi = np.asarray(prior, dtype=float)
-    w1 = (b @ connectivity) * pi
-    p_one = w1 / w1.sum()
-    joint = w1[:, None] * connectivity * pi[None, :]
-    p_h1 = joint.sum(axis=1) / joint.sum()
-    return 0.5 * p_one + 0.5 * p_h1
+    p_one, joint = _hypothesised_rooms(anchor_cavity, connectivity, prior)
+    return 0.5 * p_one + 0.5 * joint.sum(axis=1)
 
 
 def hypothesised_room_categories(anchor_cavity: np.ndarray, connectivity: np.ndarray, prior: np.ndarray):
@@ -221,16 +226,5 @@ def hypothesised_room_categories(anchor_cavity: np.ndarray, connectivity: np.nda
     distribution of ``H1``; for configuration (3) -- ``H1`` connected to a further new room ``H2`` --
     the probability, per category, that ``H1`` or ``H2`` is of that category.
     """
-    b = np.asarray(anchor_cavity, dtype=float)
-    b = b / b.sum()
-    pi = np.asarray(prior, dtype=float)
-    # configuration (2): P(H1 = c) ∝ sum_x b(x) phi(x, c) pi(c)
-    w1 = (b @ connectivity) * pi
-    p_one = w1 / w1.sum()
-    # configuration (3): joint of (H1, H2) ∝ w1(c1) phi(c1, c2) pi(c2)
-    joint = w1[:, None] * connectivity * pi[None, :]
-    joint = joint / joint.sum()
-    p_h1 = joint.sum(axis=1)
-    p_h2 = joint.sum(axis=0)
-    p_two_any = p_h1 + p_h2 - np.diag(joint)
-    return p_one, p_two_any
+    p_one, joint = _hypothesised_rooms(anchor_cavity, connectivity, prior)
+    return p_one, joint.sum(axis=1) + joint.sum(axis=0) - np.diag(joint)

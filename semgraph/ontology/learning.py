@@ -705,11 +705,9 @@ def learn_appearance_objects(base: Ontology, rooms: Sequence[RoomObservation], *
                 given[c] = ObjectRate(lam=_round((tot[i] + a_obj * prior) / (n[i] + a_obj)))
                 continue
             seen = [int(r.counts.get(o, 0)) for r in rooms if r.category == c]
-            base_rate = base._object_rates(o)[i]
-            if base_rate.counts is None:
-                base_rate = ObjectRate(lam=prior)
-            top = max(max(seen) + 1, len(base_rate.counts) - 1 if base_rate.counts is not None else
-                      int(poisson.ppf(0.999, prior)))
+            base_pmf = base.object_count_distribution(o, c)
+            base_rate = ObjectRate(lam=prior) if base_pmf is None else ObjectRate(counts=tuple(base_pmf))
+            top = max(max(seen) + 1, len(base_pmf) - 1 if base_pmf is not None else int(poisson.ppf(0.999, prior)))
             pmf = a_obj * base_rate.count_pmf(top) + np.bincount(seen, minlength=top + 1)[:top + 1]
             pmf = pmf / pmf.sum()
             given[c] = ObjectRate(counts=tuple(_round(float(q), 8) for q in pmf))

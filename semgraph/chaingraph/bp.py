@@ -61,7 +61,13 @@ from semgraph.chaingraph.bp_schedules import (
     run_queue_kernel,
     run_sequential_kernel,
 )
-from semgraph.chaingraph.bp_state import MessageState, _factors_touching, carry_messages, extended_state
+from semgraph.chaingraph.bp_state import (
+    MessageState,
+    _factors_touching,
+    carry_messages,
+    extended_state,
+    factor_marginal_messages,
+)
 from semgraph.chaingraph.bp_updates import LOG_FLOOR, _sweep_parallel  # noqa: F401 - re-exported
 from semgraph.chaingraph.compiled import CompiledGraph, compile_graph
 from semgraph.chaingraph.factor import FactorError
@@ -104,6 +110,10 @@ class BPOptions:
             raise ValueError(f"time_limit must be > 0 seconds, got {self.time_limit}")
         if self.frontier_eps is not None and not self.frontier_eps >= 0:
             raise ValueError(f"frontier_eps must be >= 0, got {self.frontier_eps}")
+
+
+#: Cold starts of :meth:`BeliefPropagation.reset`.
+RESET_STARTS = ("uniform", "factor_marginals")
 
 
 class BeliefPropagation:
@@ -157,9 +167,17 @@ class BeliefPropagation:
             self.compiled, self._state = cg, MessageState(cg, messages)
         self.compile_seconds = time.perf_counter() - t0
 
-    def reset(self) -> None:
-        """Forget the messages (next run is a cold start)."""
-        if self.compiled is not None:
+    def reset(self, start: str = "uniform") -> None:
+        """Forget the messages: the next run is a cold start from ``start`` (:data:`RESET_STARTS`) --
+        ``"uniform"`` messages, or ``"factor_marginals"``: each factor's table summed over its other
+        variables, i.e. the first flooding sweep without the unary potentials (libDAI's start, see
+        :func:`~semgraph.chaingraph.bp_state.factor_marginal_messages`)."""
+        if start not in RESET_STARTS:
+            raise ValueError(f"start must be one of {RESET_STARTS}, got {start!r}")
+        if start == "factor_marginals":
+            self._ensure_compiled(self.options.mode if self.compiled is None else self.compiled.leaf_mode)
+            self._state = MessageState(self.compiled, factor_marginal_messages(self.compiled))
+        elif self.compiled is not None:
             self._state = MessageState(self.compiled)
 
     def run(self, **overrides) -> InferenceResult:

@@ -14,7 +14,7 @@ import numpy as np
 from semgraph.chaingraph.bp import BeliefPropagation
 from semgraph.chaingraph.compiled import compile_graph
 from semgraph.chaingraph.elimination import AUTO_EXACT_MAX_TOTAL_ENTRIES, exact_cost
-from semgraph.chaingraph.exact import exact_infer
+from semgraph.chaingraph.exact import ExactInferenceTooLarge, exact_infer
 from semgraph.chaingraph.factor import FactorError
 from semgraph.chaingraph.factor_graph import FactorGraph
 from semgraph.chaingraph.result import InferenceResult, NonConvergenceWarning, NoSupportError, SupportWarning
@@ -26,18 +26,29 @@ METHODS = ("auto", "bp", "exact")
 #: inference when even that core is larger than this.
 AUTO_COST_MAX_VARIABLES = 3000
 
-#: ``auto``'s fallback: when BP fails (no convergence, no support), exact inference is run if its
-#: junction tree has at most this many table entries (8 bytes each: 400 MB).
-AUTO_FALLBACK_MAX_TOTAL_ENTRIES = 50_000_000
+#: ``auto``'s default exact budget (``exact_budget`` of :func:`infer`): when BP fails (no convergence, no
+#: support) *or* converges on a loopy graph (a fixed point of an approximation, with no error bound),
+#: exact inference replaces BP's answer if its junction tree has at most this many table entries.
+#: Peak memory measured with ``semgraph infer`` on UAI 2014 instances: 9.5 to 14.5 bytes per entry
+#: (ObjectDetection_12, 1.27e8 entries: 1.2 GB, 6 s on one core; ObjectDetection_28, 2.83e8 entries with
+#: one clique of 2.1e8: 4.1 GB, 17 s), so this default may need about 5 GB; ``semgraph infer
+#: --exact-budget`` lowers it (0: never replace BP's answer).
+AUTO_FALLBACK_MAX_TOTAL_ENTRIES = 350_000_000
 
 #: ``auto``'s damped retry after BP did not converge.
 AUTO_RETRY_DAMPING = 0.5
 
-#: ``auto`` on a loopy graph: after a converged BP run, BP is restarted from uniform messages with these
-#: ``(schedule, seed)`` settings (the seed sets the sequential update order) and the converged fixed point
-#: with the lowest Bethe free energy (highest Bethe ``log_z``) is returned -- loopy BP can have several
-#: fixed points, and which one a schedule reaches is an accident of its update order.
-AUTO_RESTARTS = (("sequential", 1), ("sequential", 2), ("sequential", 3), ("residual", 0))
+#: ``auto`` on a loopy graph: after a converged BP run, BP is restarted with these ``(schedule, seed,
+#: start)`` settings (the seed sets the sequential update order; ``start`` is the cold start of
+#: :meth:`~semgraph.chaingraph.bp.BeliefPropagation.reset`: uniform messages, or the factors' own
+#: marginals -- libDAI's start, whose first sweep does not yet see the unary potentials) and the
+#: converged fixed point with the lowest Bethe free energy (highest Bethe ``log_z``) is returned --
+#: loopy BP can have several fixed points, and which one a run reaches is an accident of its update
+#: order and start (on UAI 2014's ObjectDetection_20 / _46 the two starts end 0.10 / 0.82 apart, and
+#: the higher Bethe ``log_z`` is the closer one on both).
+AUTO_RESTARTS = (("sequential", 1, "uniform"), ("sequential", 2, "uniform"), ("sequential", 3, "uniform"),
+                 ("residual", 0, "uniform"), ("parallel", 0, "factor_marginals"),
+                 ("sequential", 1, "factor_marginals"))
 
 
 def has_loops(graph: FactorGraph) -> bool:
@@ -115,6 +126,7 @@ def infer(
     time_limit: float | None = None,
     init: BeliefPropagation | None = None,
     leaf_compilation: bool = True,
+    exact_budget: int | None = None,
     **bp_options,
 ) -> InferenceResult:
     """Posterior marginals (``mode="sum"``) or max-marginals and a MAP decoding (``mode="max"``).
@@ -129,7 +141,7 @@ def infer(
         asked for), then with damping :data:`AUTO_RETRY_DAMPING`, then runs exact
         inference if its junction tree has at most :data:`AUTO_FALLBACK_MAX_TOTAL_ENTRIES` entries.
         On a loopy graph (sum-product, no ``init``) a converged BP answer is followed by restarts
-        from uniform messages (:data:`AUTO_RESTARTS`) and the fixed point with the lowest Bethe
+        from other starts and update orders (:data:`AUTO_RESTARTS`) and the fixed point with the lowest Bethe
         free energy is returned (loopy BP can have several; which one a schedule reaches is an
         accident of its update order).
         ``result.method`` tells which produced the answer, ``result.details["attempts"]`` what ran;
@@ -141,6 +153,10 @@ def infer(
         from (its messages are updated in place). Implies BP unless ``method="exact"``.
     leaf_compilation:
         Sum leaf variables into unary messages before BP (exact; much faster on conceptual maps).
+    exact_budget:
+        ``auto`` only: the largest junction tree (table entries) exact inference may build to replace
+        a failed BP run or a converged one on a loopy graph (default
+        :data:`AUTO_FALLBACK_MAX_TOTAL_ENTRIES`; 0: BP's answer is kept).
     """
     if not isinstance(graph, FactorGraph):
         raise FactorError(f"infer expects a FactorGraph, got {type(graph).__name__}")
@@ -153,7 +169,11 @@ def infer(
             result = _run_exact(graph, mode)
             result.details["attempts"] = [_attempt(result, "exact (cheap)")]
             return result
-        return _auto_with_fallback(graph, init, leaf_compilation, bp_kw)
+        if exact_budget is None:
+            exact_budget = AUTO_FALLBACK_MAX_TOTAL_ENTRIES
+        if int(exact_budget) < 0:
+            raise ValueError(f"exact_budget must be >= 0, got {exact_budget}")
+        return _auto_with_fallback(graph, init, leaf_compilation, bp_kw, int(exact_budget))
     if method == "exact":
         return _run_exact(graph, mode)
     engine = init if init is not None else BeliefPropagation(graph, leaf_compilation=leaf_compilation)
@@ -187,32 +207,67 @@ def _best_bethe_fixed_point(engine, first: InferenceResult, bp_kw: dict, attempt
     the returned run's messages.  Each restart is recorded in ``attempts`` with its ``log_z``."""
     best, best_z, best_state = first, float(first.log_z), engine.state
     attempts[-1]["log_z"] = best_z
-    for sched, seed in AUTO_RESTARTS:
+    for sched, seed, start in AUTO_RESTARTS:
         t0 = time.perf_counter()
-        engine.reset()
+        engine.reset(start)
+        label = f"bp (restart), {sched}, seed {seed}" + ("" if start == "uniform" else f", start {start}")
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", NonConvergenceWarning)
                 warnings.simplefilter("ignore", SupportWarning)
                 res = engine.run(**{**bp_kw, "schedule": sched, "seed": seed})
         except NoSupportError as exc:
-            attempts.append(_attempt(None, f"bp (restart), {sched}, seed {seed}", str(exc), time.perf_counter() - t0))
+            attempts.append(_attempt(None, label, str(exc), time.perf_counter() - t0))
             continue
         z = float(res.log_z)
-        attempts.append({**_attempt(res, f"bp (restart), {sched}, seed {seed}"), "log_z": z})
+        attempts.append({**_attempt(res, label), "log_z": z})
         if _trusted(res) and np.isfinite(z) and z > best_z + 1e-6:
             best, best_z = res, z
-            best.method = f"bp (restart {sched}, seed {seed}: lowest Bethe free energy)"
+            best.method = (f"bp (restart {sched}, seed {seed}" + ("" if start == "uniform" else f", start {start}")
+                           + ": lowest Bethe free energy)")
             best_state = engine.state
     engine.restore(best_state)
     return best
 
 
-def _auto_with_fallback(graph: FactorGraph, init, leaf_compilation: bool, bp_kw: dict) -> InferenceResult:
+def _exact_fits(graph: FactorGraph, budget: int) -> tuple[bool, float]:
+    """(whether a junction tree of at most ``budget`` entries was found, its size or inf)."""
+    if budget <= 0:
+        return False, float("inf")
+    cost = exact_cost(graph, limit=budget)
+    size = float(cost.total_table_entries) if cost.complete else float("inf")
+    return cost.complete and cost.total_table_entries <= budget, size
+
+
+def _exact_instead(graph: FactorGraph, mode: str, attempts: list[dict], reason: str,
+                   budget: int) -> InferenceResult | None:
+    """Exact inference replacing a BP answer, with its largest clique and its whole junction tree held to
+    ``budget`` entries (``None`` when it does not fit or memory runs out: the caller keeps BP's answer)."""
+    try:
+        result = _run_exact(graph, mode, max_table_entries=budget, max_total_entries=budget)
+    except ExactInferenceTooLarge as exc:
+        attempts.append({"method": "exact", "skipped": True, "reason": str(exc)})
+        return None
+    except MemoryError:
+        attempts.append({"method": "exact", "skipped": True, "reason": "out of memory"})
+        return None
+    attempts.append(_attempt(result, f"exact ({reason})"))
+    result.details["attempts"] = attempts
+    result.details["fallback_reason"] = reason
+    return result
+
+
+def _auto_with_fallback(graph: FactorGraph, init, leaf_compilation: bool, bp_kw: dict,
+                        exact_budget: int | None = None) -> InferenceResult:
     """BP; if it did not converge (or found no support, or cannot show the model is possible): BP
-    again with the sequential schedule (if parallel was asked for), then with damping; then exact inference if it fits :data:`AUTO_FALLBACK_MAX_TOTAL_ENTRIES`.
+    again with the sequential schedule (if parallel was asked for), then with damping; then exact
+    inference if it fits ``exact_budget`` entries.  A converged answer on a loopy graph (sum-product,
+    no warm start) is replaced by exact inference when that fits the budget, else followed by the
+    Bethe restarts (:func:`_best_bethe_fixed_point`).  ``exact_budget`` None: :data:`AUTO_FALLBACK_MAX_TOTAL_ENTRIES`.
     Returns the first trusted answer, else exact, else the last BP answer (``converged=False``; a
     :class:`NonConvergenceWarning` says so) -- or re-raises BP's :class:`NoSupportError`."""
+    if exact_budget is None:
+        exact_budget = AUTO_FALLBACK_MAX_TOTAL_ENTRIES
     engine = init if init is not None else BeliefPropagation(graph, leaf_compilation=leaf_compilation)
     if engine.graph is not graph:
         raise FactorError("init: the warm-start engine is bound to a different factor graph")
@@ -245,20 +300,27 @@ def _auto_with_fallback(graph: FactorGraph, init, leaf_compilation: bool, bp_kw:
             if label != "bp":
                 res.method = label
             if init is None and bp_kw.get("mode", "sum") == "sum" and has_loops(graph):
+                fits, size = _exact_fits(graph, exact_budget)
+                if fits:
+                    exact = _exact_instead(graph, "sum", attempts,
+                                           f"BP converged on a loopy graph, an approximation; junction tree "
+                                           f"{size:.3g} entries fits the exact budget", exact_budget)
+                    if exact is not None:
+                        return exact
                 res = _best_bethe_fixed_point(engine, res, bp_kw, attempts)
             res.details["attempts"] = attempts
             return res
-    cost = exact_cost(graph, limit=AUTO_FALLBACK_MAX_TOTAL_ENTRIES)
-    if cost.complete and cost.total_table_entries <= AUTO_FALLBACK_MAX_TOTAL_ENTRIES:
-        result = _run_exact(graph, bp_kw.get("mode", "sum"))
-        attempts.append(_attempt(result, "exact (fallback)"))
-        result.details["attempts"] = attempts
-        result.details["fallback_reason"] = ("BP found no support" if last is None
-                                             else "BP did not converge" if not last.converged
-                                             else "BP could not show the model is possible")
-        return result
-    attempts.append({"method": "exact (fallback)", "skipped": True,
-                     "reason": f"junction tree needs more than {AUTO_FALLBACK_MAX_TOTAL_ENTRIES:,} entries"})
+    fits, _ = _exact_fits(graph, exact_budget)
+    if fits:
+        reason = ("BP found no support" if last is None else "BP did not converge" if not last.converged
+                  else "BP could not show the model is possible")
+        result = _exact_instead(graph, bp_kw.get("mode", "sum"), attempts, reason, exact_budget)
+        if result is not None:
+            result.details["attempts"][-1]["method"] = "exact (fallback)"
+            return result
+    else:
+        attempts.append({"method": "exact (fallback)", "skipped": True,
+                         "reason": f"junction tree needs more than {exact_budget:,} entries (the exact budget)"})
     if last is None:
         raise failure
     last.details["attempts"] = attempts

@@ -18,8 +18,10 @@ With ``--method auto`` (the default) exact inference runs when its junction tree
 BP, and if BP does not converge (or finds no support for a variable) a sequential-schedule retry, a
 damped retry, then exact
 inference if it fits a budget (:func:`semgraph.chaingraph.inference.infer`); on a loopy model a
-converged BP answer is followed by a few restarts and the fixed point with the lowest Bethe free
-energy is kept.  The ``method`` line says which method produced the answer, ``tried:`` what ran.
+converged BP answer -- a fixed point of an approximation -- is replaced by exact inference when that
+fits the same budget (``--exact-budget``, table entries of the junction tree; 10 to 15 bytes each at
+the peak), otherwise followed by a few restarts and the fixed point with the lowest Bethe free energy
+is kept.  The ``method`` line says which method produced the answer, ``tried:`` what ran.
 
 Exit status: 0 on success (a model with zero entries whose possibility BP could not show gets a
 ``warning:`` line); 3 when BP did not converge, which the summary states on a ``NOT CONVERGED``
@@ -65,6 +67,10 @@ def register(subparsers) -> None:
                    help="BP tolerance on the max change of any belief (default 1e-9)")
     p.add_argument("--max-iter", type=int, default=10000, help="BP iteration limit (default 10000)")
     p.add_argument("--time-limit", type=float, default=None, help="BP time limit in seconds (default none)")
+    p.add_argument("--exact-budget", type=float, default=None, metavar="ENTRIES",
+                   help="--method auto: largest junction tree (table entries; 3.5e8 may need ~5 GB) exact "
+                   "inference may build to replace a failed BP run or an approximate one on a loopy model "
+                   "(default 3.5e8; 0: keep BP's answer)")
     p.add_argument("--allow-nonconvergence", action="store_true",
                    help="exit 0 even when the answer written did not converge (default: exit 3)")
     p.set_defaults(func=handler)
@@ -85,6 +91,8 @@ def _check_options(args) -> None:
         raise CLIError(f"--max-iter must be >= 1, got {args.max_iter}")
     if args.time_limit is not None and not (args.time_limit > 0):
         raise CLIError(f"--time-limit must be a positive number of seconds, got {args.time_limit}")
+    if args.exact_budget is not None and not (math.isfinite(args.exact_budget) and 0 <= args.exact_budget <= 1e15):
+        raise CLIError(f"--exact-budget must be a number of table entries in [0, 1e15], got {args.exact_budget}")
     if args.evid is not None and args.no_evid:
         raise CLIError("give either --evid or --no-evid, not both")
 
@@ -106,6 +114,7 @@ def _evidence_path(args) -> Path | None:
 def handler(args) -> int:
     import warnings
 
+    from semgraph.atomicio import atomic_write_text
     from semgraph.chaingraph.formats import load_model, mar_text, read_uai_evidence_samples
     from semgraph.chaingraph.result import (
         InconsistentEvidenceError,
@@ -155,6 +164,7 @@ def handler(args) -> int:
                 tol=args.tol,
                 max_iter=args.max_iter,
                 time_limit=args.time_limit,
+                **({} if args.exact_budget is None else {"exact_budget": int(args.exact_budget)}),
             )
         except InconsistentEvidenceError as exc:
             raise CLIError(f"the evidence has zero probability under the model: {exc}") from exc
@@ -174,7 +184,7 @@ def handler(args) -> int:
     if args.output == "-":
         sys.stdout.write(text)
     else:
-        Path(args.output).write_text(text)
+        atomic_write_text(args.output, text)
 
     method = result.method or args.method
     chosen = ", chosen by --method auto" if args.method == "auto" else ""
@@ -189,6 +199,8 @@ def handler(args) -> int:
     else:
         _say(f"method {method} (mode {args.mode}{chosen})")
     attempts = result.details.get("attempts") or []
+    if method.startswith("exact") and result.details.get("fallback_reason"):
+        _say(f"exact instead of BP: {result.details['fallback_reason']}")
     if len(attempts) > 1:
         _say("tried: " + "; ".join(_describe_attempt(a) for a in attempts))
     _say(f"time {t_read + t_inf:.3f} s (read {t_read:.3f} s, inference {t_inf:.3f} s)")
@@ -204,6 +216,16 @@ def handler(args) -> int:
             f"NOT CONVERGED: BP stopped after {result.iterations} iterations with message change "
             f"{result.residual:.3g} >= tol {args.tol:g}; the marginals written are the last iterate"
         )
+    if result.converged and method.startswith("bp") and args.mode == "sum":
+        try:
+            from semgraph.chaingraph.inference import has_loops
+        except ImportError:  # an engine without the helper: say nothing rather than guess
+            has_loops = None
+        if has_loops is not None and has_loops(graph):
+            why = ("exact inference needs more than the exact budget" if args.method == "auto"
+                   else "--method bp")
+            _say(f"approximate: loopy BP fixed point on a model with cycles ({why}); its marginals carry no "
+                 "error bound")
     if support == "unverified":
         _say("warning: the model has zero entries and BP's decoding has zero probability: BP could not "
              "show that the model with its evidence is possible (--method exact decides)")

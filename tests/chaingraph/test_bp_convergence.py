@@ -231,13 +231,17 @@ def test_auto_falls_back_to_damping_then_exact(monkeypatch):
     assert not plain.converged
     res = infer(g, max_iter=200)
     attempts = res.details["attempts"]
-    labels = [a["method"].split(",")[0] for a in attempts if not a["method"].startswith("bp (restart)")]
+    labels = [a["method"].split(",")[0] for a in attempts
+              if not a["method"].startswith(("bp (restart)", "exact"))]
     assert labels[:3] == ["bp", "bp (sequential retry)", "bp (damped retry)"][:len(labels[:3])]
     assert not attempts[0]["converged"]
-    ok = [a for a in attempts if a.get("converged")]
-    if ok:  # the first converged retry, or a restart after it with a lower Bethe free energy
+    ok = [a for a in attempts if a.get("converged") and a["method"].startswith("bp")]
+    if ok:  # the first converged retry -- replaced by exact (it fits the budget: BP on a loop approximates)
         assert res.converged
-        assert res.method == ok[0]["method"].split(",")[0] or res.method.startswith("bp (restart")
+        assert res.method == "exact" and "loopy graph" in res.details["fallback_reason"]
+        assert res.max_abs_difference(exact_infer(g)) == 0.0
+        kept = infer(g, max_iter=200, exact_budget=0)  # or, with no exact budget, that BP answer
+        assert kept.converged and kept.method.startswith("bp")
     else:
         assert res.method == "exact" and attempts[-1]["method"] == "exact (fallback)"
         assert res.max_abs_difference(exact_infer(g)) == 0.0
@@ -247,7 +251,7 @@ def test_auto_without_affordable_exact_returns_flagged_bp(monkeypatch):
     import semgraph.chaingraph.inference as inference
 
     monkeypatch.setattr(inference, "exact_is_cheap", lambda graph: False)
-    monkeypatch.setattr(inference, "AUTO_FALLBACK_MAX_TOTAL_ENTRIES", 1)
+    monkeypatch.setattr(inference, "AUTO_FALLBACK_MAX_TOTAL_ENTRIES", 1)  # the default budget
     g = frustrated_grid()
     with pytest.warns(NonConvergenceWarning, match="exact inference is too large"):
         res = infer(g, max_iter=5)
@@ -308,18 +312,22 @@ def test_auto_keeps_the_lowest_bethe_free_energy_fixed_point(monkeypatch):
         g = frustrated_grid(n=4, seed=seed)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", NonConvergenceWarning)
-            res = infer(g, max_iter=3000)
+            res = infer(g, max_iter=3000, exact_budget=0)  # keep BP's answer: the restarts are tested
         attempts = res.details["attempts"]
-        if not res.converged or res.method.startswith("exact"):
+        if not res.converged:
             continue
+        assert not res.method.startswith("exact")
         restarts = [a for a in attempts if a["method"].startswith("bp (restart)")]
         assert len(restarts) == len(inference.AUTO_RESTARTS)
         zs = [a["log_z"] for a in attempts if a.get("converged") and "log_z" in a]
         assert res.log_z == pytest.approx(max(zs), abs=1e-6)
         if res.method.startswith("bp (restart"):
             sched = res.method.split("restart ")[1].split(",")[0]
-            s = int(res.method.split("seed ")[1].split(":")[0])
-            direct = loopy_bp(g, schedule=sched, seed=s, max_iter=3000)
+            s = int(res.method.split("seed ")[1].split(":")[0].split(",")[0])
+            start = res.method.split("start ")[1].split(":")[0] if ", start " in res.method else "uniform"
+            engine = BeliefPropagation(g)
+            engine.reset(start)
+            direct = engine.run(schedule=sched, seed=s, max_iter=3000)
             assert res.max_abs_difference(direct) < 1e-8
     # trees: one fixed point, no restarts
     t = FactorGraph()
@@ -341,10 +349,81 @@ def test_cli_auto_finds_libdai_fixed_point_on_dbn_11(tmp_path, capsys, data_path
 
     model = data_path("uai2014", "DBN_11.uai")
     out = tmp_path / "d.MAR"
-    assert main(["infer", str(model), "-o", str(out)]) == 0
+    # --exact-budget 0: BP's answer is kept (by default exact inference, 6.2e7 entries, replaces it)
+    assert main(["infer", str(model), "-o", str(out), "--exact-budget", "0"]) == 0
     err = capsys.readouterr().err
     assert "lowest Bethe free energy" in err
     g = read_uai(model)
     ref = read_mar(str(model) + ".MAR", g)
     got = read_mar(out, g)
     assert max(float(np.abs(a - b).max()) for a, b in zip(got, ref)) <= 0.1204 + 0.01
+
+
+@pytest.mark.realdata
+def test_cli_auto_finds_libdai_start_fixed_point_on_object_detection_20(tmp_path, capsys, data_path):
+    """Regression: on ObjectDetection_20 every start with the unary potentials folded in from the first
+    sweep ends at a fixed point 0.247 off; libDAI (unary factors as factors, uniform messages: recorded
+    anchor 0.142) reaches another one with a higher Bethe log Z. auto's factor-marginal restart finds it."""
+    from semgraph.chaingraph import read_mar, read_uai
+    from semgraph.cli import main
+
+    model = data_path("uai2014", "ObjectDetection_20.uai")
+    out = tmp_path / "o.MAR"
+    assert main(["infer", str(model), "-o", str(out), "--exact-budget", "0"]) == 0
+    err = capsys.readouterr().err
+    assert "start factor_marginals: lowest Bethe free energy" in err
+    g = read_uai(model)
+    ref = read_mar(str(model) + ".MAR", g)
+    got = read_mar(out, g)
+    assert max(float(np.abs(a - b).max()) for a, b in zip(got, ref)) <= 0.1424 + 0.01
+
+
+def test_factor_marginal_start_is_the_first_sweep_without_unaries():
+    """reset("factor_marginals"): each factor sends its table summed over the other variables (the first
+    flooding sweep of a graph whose unary factors still send uniform messages), checked against a
+    direct sum; on a tree BP from that start still ends at the exact marginals."""
+    rng = np.random.default_rng(0)
+    g = FactorGraph()
+    for v, k in (("a", 2), ("b", 3), ("c", 4)):
+        g.add_variable(v, k)
+        g.add_factor([v], rng.random(k) + 0.1)
+    tab_ab = rng.random((2, 3))
+    tab_bc = rng.random((3, 4))
+    tab_bc[0, :] = 0.0  # b = 0 has no support through this factor
+    f_ab = g.add_factor(["a", "b"], tab_ab)
+    f_bc = g.add_factor(["b", "c"], tab_bc)
+    engine = BeliefPropagation(g, leaf_compilation=False)
+    engine.reset("factor_marginals")
+    from semgraph.chaingraph.bp_state import factor_marginal_messages
+
+    cg = engine.compiled
+    assert np.array_equal(engine.state.M, factor_marginal_messages(cg))
+    for fid, var, axis, tab in ((f_ab, "a", 1, tab_ab), (f_ab, "b", 0, tab_ab), (f_bc, "b", 1, tab_bc), (f_bc, "c", 0, tab_bc)):
+        want = tab.sum(axis=axis)
+        want = want / want.max()
+        kind, gi, r = cg.factor_location(fid)
+        grp = cg.groups[gi]
+        pos = [int(grp.var_idx[i][r]) for i in range(grp.arity)].index(cg.var_index[var])
+        with np.errstate(divide="ignore"):
+            assert np.allclose(engine.state.M[grp.edge_idx[pos][r]], np.log(want)), (fid, var)
+    res = engine.run()
+    assert res.converged and res.max_abs_difference(exact_infer(g)) < 1e-9
+    with pytest.raises(ValueError, match="start must be one of"):
+        engine.reset("random")
+
+
+def test_auto_replaces_converged_loopy_bp_by_affordable_exact(monkeypatch):
+    """A converged BP answer on a loopy graph is an approximation: auto returns exact inference when its
+    junction tree fits the budget (and says why), BP's answer when the budget is 0."""
+    import semgraph.chaingraph.inference as inference
+
+    monkeypatch.setattr(inference, "exact_is_cheap", lambda graph: False)  # skip the cheap-exact path
+    g = frustrated_grid(n=3, seed=1)
+    res = infer(g)
+    assert res.method == "exact" and "loopy graph" in res.details["fallback_reason"]
+    assert res.max_abs_difference(exact_infer(g)) == 0.0
+    assert any(a["method"].startswith("bp") for a in res.details["attempts"])
+    kept = infer(g, exact_budget=0)
+    assert kept.method.startswith("bp")
+    with pytest.raises(ValueError, match="exact_budget"):
+        infer(g, exact_budget=-1)

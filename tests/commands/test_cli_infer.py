@@ -187,6 +187,12 @@ def test_bad_options(tmp_path, capsys, option, value, fragment):
     _assert_one_line_error(rc, err, fragment)
 
 
+@pytest.mark.parametrize("value", ["-1", "inf", "nan", "1e30"])
+def test_bad_exact_budget(tmp_path, capsys, value):
+    rc, _, err = _run(capsys, "infer", _model(tmp_path), "--exact-budget", value, "-o", tmp_path / "o.MAR")
+    _assert_one_line_error(rc, err, "--exact-budget")
+
+
 def test_evid_and_no_evid_conflict(tmp_path, capsys):
     model = _model(tmp_path)
     (tmp_path / "e").write_text("0")
@@ -365,3 +371,24 @@ def test_engine_inconsistent_evidence_is_exit_2(tmp_path, capsys, engine, method
     rc, _, err = _run(capsys, "infer", model, "--evid", tmp_path / "e", "--method", method, "-o", tmp_path / "o.MAR")
     _assert_one_line_error(rc, err, "zero probability")
     assert not (tmp_path / "o.MAR").exists()
+
+
+# A binary 3-cycle with weak couplings: loopy BP converges, to an approximation.
+WEAK_LOOP_UAI = LOOP_UAI.replace("4 0.01 1 1 0.01", "4 1.2 1 1 1.2")
+
+
+def test_engine_loopy_bp_answer_is_labelled_approximate(tmp_path, capsys, engine):
+    """A converged BP answer on a model with cycles says it is an approximation; on a tree it does not;
+    auto on the small loop answers exactly (no such line)."""
+    model = _model(tmp_path, WEAK_LOOP_UAI, "weak.uai")
+    rc, _, err = _run(capsys, "infer", model, "--method", "bp", "-o", tmp_path / "o.MAR")
+    assert rc == 0 and "converged yes" in err, err
+    assert "approximate: loopy BP fixed point on a model with cycles (--method bp)" in err
+    g = read_uai(model)
+    ref = brute_force(g)
+    got = read_mar(tmp_path / "o.MAR", g)
+    assert max(float(np.abs(p - ref[n]).max()) for n, p in zip(g.variable_names, got)) > 1e-6  # not exact
+    rc, _, err = _run(capsys, "infer", model, "-o", tmp_path / "a.MAR")
+    assert rc == 0 and "method exact" in err and "approximate" not in err, err
+    rc, _, err = _run(capsys, "infer", _model(tmp_path), "--method", "bp", "-o", tmp_path / "t.MAR")
+    assert rc == 0 and "approximate" not in err, err

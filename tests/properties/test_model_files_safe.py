@@ -121,18 +121,28 @@ def test_protocol_models_round_trip_and_cache_key(tmp_path, monkeypatch):
     from semgraph.evaluation import protocol as ep
     from semgraph.ontology import load_ontology
     from semgraph.properties.laser_features import FEATURE_NAMES
+    from semgraph.properties.doorway import DoorwayModel
     from semgraph.properties.shape_size import ShapeModel, SizeModel
 
     rng = np.random.default_rng(1)
     X = rng.normal(size=(60, len(FEATURE_NAMES)))
     shape = ShapeModel(cv=3).fit(X, ["elongated", "square", "rectangular"] * 20)
     size = SizeModel(cv=3).fit(X, ["small", "medium", "large"] * 20)
-    models = ep.ProtocolModels(load_ontology("office"), {"shape": shape, "size": size}, {"n_beams": 180})
+    door = DoorwayModel(cv=3).fit(X, np.arange(60) % 3 == 0)
+    joint = load_ontology("office")
+    models = ep.ProtocolModels(load_ontology("office"), {"shape": shape, "size": size}, {"n_beams": 180},
+                               doorway_model=door, joint_connectivity=joint)
     path = ep.save_protocol_models(models, tmp_path / "m.skops")
     back = ep.load_protocol_models(path)
     assert back.ontology == models.ontology and back.info == {"n_beams": 180}
     for k in ("shape", "size"):
         assert np.allclose(back.laser_models[k].predict_proba(X), models.laser_models[k].predict_proba(X))
+    # regression: a cached copy used to lose the doorway model (the mapper then fell back to its rule-based
+    # door detector) and the joint-connectivity ontology, so a cache hit ran a different pipeline
+    assert back.doorway_model is not None and back.joint_connectivity == joint
+    assert np.allclose(back.doorway_model.predict_proba(X), door.predict_proba(X))
+    bare = ep.load_protocol_models(ep.save_protocol_models(ep.ProtocolModels(joint, {}, {}), tmp_path / "b.skops"))
+    assert bare.doorway_model is None and bare.joint_connectivity is None
     # the cache key changes with the arguments and with the training data
     p1 = ep.protocol_models_cache_path(tmp_path, ontology_source="office")
     assert p1 != ep.protocol_models_cache_path(tmp_path, ontology_source="learned")

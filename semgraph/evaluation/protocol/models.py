@@ -220,7 +220,7 @@ def train_protocol_models(
 
 
 #: bump when what :func:`train_protocol_models` produces changes (old cache entries are then not used)
-_MODELS_VERSION = 4
+_MODELS_VERSION = 5  # 5: the doorway model and the joint-connectivity ontology are saved too
 
 
 def _geometry_classes(building: str, floors: Sequence[str], maps, *, shape: str, size: str,
@@ -334,8 +334,12 @@ def protocol_models_cache_path(cache: str | Path | None = None, **kwargs) -> Pat
 
 def save_protocol_models(models: ProtocolModels, path: str | Path) -> Path:
     """Write ``models`` as a skops file (ontology as its YAML data in JSON, estimators as arrays; atomic)."""
-    payload = {"format": MODELS_FORMAT, "version": 1, "ontology_json": json.dumps(ontology_to_dict(models.ontology)),
-               "laser_models": dict(models.laser_models), "info_json": json.dumps(models.info, default=str)}
+    joint = models.joint_connectivity
+    payload = {"format": MODELS_FORMAT, "version": 2, "ontology_json": json.dumps(ontology_to_dict(models.ontology)),
+               "laser_models": dict(models.laser_models), "info_json": json.dumps(models.info, default=str),
+               # every part of the models: a cached copy must run exactly like the trained one
+               "doorway_model": {} if models.doorway_model is None else {"doorway": models.doorway_model},
+               "joint_ontology_json": "" if joint is None else json.dumps(ontology_to_dict(joint))}
     return write_model_file(payload, path)
 
 
@@ -346,10 +350,13 @@ def load_protocol_models(path: str | Path, *, trusted: Sequence[str] = (), allow
     obj = read_model_file(path, trusted=trusted, allow_pickle=allow_pickle)
     if allow_pickle and isinstance(obj, ProtocolModels):
         return obj
-    if not isinstance(obj, dict) or obj.get("format") != MODELS_FORMAT or obj.get("version") != 1:
-        raise ModelFileError(f"{path}: not a semgraph protocol-models file (format {MODELS_FORMAT!r} version 1)")
+    if not isinstance(obj, dict) or obj.get("format") != MODELS_FORMAT or obj.get("version") != 2:
+        raise ModelFileError(f"{path}: not a semgraph protocol-models file (format {MODELS_FORMAT!r} version 2)")
     onto = ontology_from_dict(json.loads(obj["ontology_json"]))
-    return ProtocolModels(onto, dict(obj["laser_models"]), json.loads(obj["info_json"]))
+    joint = obj.get("joint_ontology_json") or ""
+    door = dict(obj.get("doorway_model") or {}).get("doorway")
+    return ProtocolModels(onto, dict(obj["laser_models"]), json.loads(obj["info_json"]), doorway_model=door,
+                          joint_connectivity=ontology_from_dict(json.loads(joint)) if joint else None)
 
 
 def load_or_train_models(cache: str | Path | None = None, **kwargs) -> ProtocolModels:

@@ -64,13 +64,6 @@ class MapperConfig:
     #: a scan's doorway score raises only the place the robot is at (False) or also every place within
     #: 0.5 m (True, the former behaviour, which grows doors into the rooms around them)
     doorway_spread: bool = False
-    #: a scan's doorway score counts only when the narrowest passage through the robot
-    #: (:func:`semgraph.topology.doorways.passage_width`, metres) is at most this: a robot beside a side
-    #: door in a corridor is not in a doorway (None: no such test, the former behaviour).  1.4 m: the
-    #: door template's widest door (1.2 m) plus a margin, fixed beforehand; on held-out training floors
-    #: (Stockholm 4/5/7, ``benchmarks/heldout_floor_selection.py``) it changed neither accuracy (66.7 % of
-    #: 45 visited rooms) nor over-segmentation (5 rooms split), and merged one under-segmented room fewer
-    doorway_max_width: float | None = 1.4
     #: only door chains that separate two regions split rooms (the paper's rule); False: every
     #: doorway candidate cuts the place graph
     separating_doorways: bool = True
@@ -135,9 +128,6 @@ class SemanticMapper:
             if not hasattr(cfg, k):
                 raise TypeError(f"unknown mapper setting {k!r}")
             setattr(cfg, k, v)
-        w = cfg.doorway_max_width
-        if w is not None and not (isinstance(w, (int, float)) and np.isfinite(w) and w > 0):
-            raise ValueError(f"doorway_max_width must be a positive width in metres or None, got {w!r}")
         self.config = cfg
         self.cmap = ConceptualMap(cfg.ontology, change_threshold=cfg.change_threshold,
                                   place_evidence=cfg.place_evidence, connectivity_factors=cfg.room_connectivity_factors)
@@ -336,12 +326,6 @@ class SemanticMapper:
         from semgraph.topology import detect_doorway
 
         model = self.config.doorway_model
-        wmax = self.config.doorway_max_width
-        if wmax is not None:
-            from semgraph.topology.doorways import passage_width
-
-            if passage_width(ranges, angles, max_range) > wmax:
-                return 0.0
         if model is None:
             return float(detect_doorway(ranges, angles, max_range=max_range).probability)
         feats = self._scan_features(ranges, angles, max_range)

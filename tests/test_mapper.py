@@ -120,36 +120,13 @@ def test_mapper_uses_a_configured_doorway_model():
         warnings.simplefilter("ignore", UserWarning)
         robot = demo_robot(seed=2, max_steps=60)
     run = run_mapper(robot, MapperConfig(doorway_model=_AlwaysDoorway(), placeholder_every=0,
-                                        separating_doorways=False, doorway_max_width=None))
+                                        separating_doorways=False))
     probs = run.mapper.tracker.tmap.doorway_probabilities()
     assert probs and min(probs.values()) >= 0.9 - 1e-9  # every place scored by the model
     assert run.mapper.rooms.room_map.doorway_places  # and they became doorway places
     # with the paper's rule a "door" that separates nothing (every place) is no door at all
-    run = run_mapper(demo_robot(seed=2, max_steps=60), MapperConfig(doorway_model=_AlwaysDoorway(), placeholder_every=0,
-                                                                    doorway_max_width=None))
+    run = run_mapper(demo_robot(seed=2, max_steps=60), MapperConfig(doorway_model=_AlwaysDoorway(), placeholder_every=0))
     assert not run.mapper.rooms.room_map.doorway_places and len(run.mapper.rooms.room_map.rooms) == 1
-
-
-def test_doorway_width_gate_keeps_door_scores_off_wide_passages():
-    """doorway_max_width: a scan whose free width across the direction of travel exceeds it scores 0,
-    whatever the door model says (checked against passage_width of the same scans)."""
-    from semgraph.topology.doorways import passage_width
-
-    mapper = SemanticMapper(MapperConfig(doorway_model=_AlwaysDoorway(), doorway_max_width=1.0))
-    ungated = SemanticMapper(MapperConfig(doorway_model=_AlwaysDoorway(), doorway_max_width=None))
-    a = np.radians(np.arange(-180, 180, 2.0))
-    narrow = np.full(a.size, 4.0)
-    narrow[np.abs(np.abs(a) - np.pi / 2) < 0.2] = 0.45
-    wide = np.full(a.size, 4.0)
-    wide[np.abs(np.abs(a) - np.pi / 2) < 0.2] = 1.1
-    assert passage_width(narrow, a, 10.0) <= 0.9  # a lower bound of the 0.9 m gap
-    assert 1.9 <= passage_width(wide, a, 10.0) <= 2.2
-    assert mapper._doorway_score(narrow, a, 10.0) == pytest.approx(0.9)
-    assert mapper._doorway_score(wide, a, 10.0) == 0.0
-    assert ungated._doorway_score(wide, a, 10.0) == pytest.approx(0.9)
-    for bad in (0.0, -1.0, float("nan"), "1"):
-        with pytest.raises(ValueError, match="doorway_max_width"):
-            SemanticMapper(MapperConfig(doorway_max_width=bad))
 
 
 class _FixedLaserModel:

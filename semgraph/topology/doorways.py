@@ -94,45 +94,6 @@ def _nearest_beam(bearing: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, 
     return order[cands[rows, best]], diffs[rows, best]
 
 
-def passage_width(ranges: np.ndarray, angles: np.ndarray, max_range: float, slab: float = 0.35,
-                  cone: float = np.radians(35.0), n_dirs: int = 90) -> float:
-    """Width of the narrowest passage through the robot (metres), whatever its heading: for each of
-    ``n_dirs`` directions ``t`` in ``[0, pi)``, among the scan's end points within ``slab`` metres of the
-    line through the robot across ``t`` and within ``cone`` radians of it as seen from the robot
-    (``|along t| <= min(slab, tan(cone) |across|)``), the nearest on either side of it, summed;
-    the minimum over the directions.  A side without such a point counts ``max_range``.  A robot in a
-    door -- within ``slab`` of its jambs -- measures the door (0.7-1.2 m); one in a corridor beside a
-    side door measures about the corridor's width.  Lines slanted within the slab can make the figure up
-    to ``2 * slab`` shorter than the true width (it is a lower bound), never longer.
-
-    >>> a = np.radians(np.arange(-180, 180, 1.0))
-    >>> c, s = np.abs(np.cos(a)), np.abs(np.sin(a))
-    >>> corridor = np.minimum(1.0 / np.maximum(s, 1e-9), 10.0)       # walls 1 m to either side
-    >>> w = passage_width(corridor, a + 0.3, 10.0)                     # any heading
-    >>> bool(1.7 < w <= 2.0)
-    True
-    >>> door = np.minimum(np.where(s > 0.9, 0.45 / np.maximum(s, 1e-9), 3.0 / np.maximum(c, 1e-9)), 10.0)
-    >>> bool(passage_width(door, a, 10.0) <= 0.9)                      # jambs 0.45 m to either side
-    True
-    """
-    r = np.asarray(ranges, dtype=np.float64)
-    a = np.asarray(angles, dtype=np.float64)
-    if r.shape != a.shape or r.ndim != 1 or r.size == 0:
-        raise ValueError(f"ranges and angles must be matching non-empty 1-D arrays, got {r.shape} and {a.shape}")
-    valid = np.isfinite(r) & (r > 0) & (r < max_range)
-    if not valid.any():
-        return 2.0 * float(max_range)
-    x, y = (r * np.cos(a))[valid], (r * np.sin(a))[valid]
-    t = np.linspace(0.0, np.pi, int(n_dirs), endpoint=False)[:, None]
-    along = x[None, :] * np.cos(t) + y[None, :] * np.sin(t)        # (n_dirs, n_points)
-    across = -x[None, :] * np.sin(t) + y[None, :] * np.cos(t)
-    near = np.abs(along) <= np.minimum(slab, np.tan(cone) * np.abs(across))
-    big = float(max_range)
-    left = np.where(near & (across > 0), across, big).min(axis=1)
-    right = np.where(near & (across < 0), -across, big).min(axis=1)
-    return float((left + right).min())
-
-
 def detect_doorway(ranges: np.ndarray, angles: np.ndarray, template: DoorwayTemplate = DoorwayTemplate(),
                    max_range: float = 30.0, min_range: float = 0.02, max_candidates: int = 300) -> DoorwayDetection:
     """Doorway score of one laser scan (see the module docstring for the template).

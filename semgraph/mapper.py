@@ -416,9 +416,10 @@ class SemanticMapper:
             ra, rb = assignment.get(a), assignment.get(b)
             if ra is not None and rb is not None and ra != rb:
                 wanted.add(frozenset((self.room_name(ra), self.room_name(rb))))
-        for c in list(cmap.connections - wanted):
+        # in sorted order: the factor graph (and the history's triggers) must not depend on string hashing
+        for c in sorted(cmap.connections - wanted, key=sorted):
             cmap.disconnect_rooms(*sorted(c))
-        for c in wanted - cmap.connections:
+        for c in sorted(wanted - cmap.connections, key=sorted):
             cmap.connect_rooms(*sorted(c))
         self._n_topology_changes += 1
 

@@ -288,3 +288,25 @@ def test_placeholder_properties_are_spread_over_scans_and_end_the_same():
     before = {ph.id: (ph.doorway_probability, ph.associated_space) for ph in tmap.placeholders()}
     refresh_placeholders(tmap, m.poses, GridView.from_occupancy_grid(m.grid))
     assert before == {ph.id: (ph.doorway_probability, ph.associated_space) for ph in tmap.placeholders()}
+
+
+def test_same_seed_gives_the_same_map_whatever_the_string_hashing(tmp_path):
+    """Reproducibility: two processes with different PYTHONHASHSEED build the same map, history included
+    (wall-clock times aside); room connections used to be applied in set order, so the history's
+    triggers (and the factor order) depended on string hashing."""
+    import os
+    import subprocess
+    import sys
+
+    maps = []
+    for h in ("1", "2"):
+        out = tmp_path / f"h{h}"
+        env = {**os.environ, "PYTHONHASHSEED": h}
+        subprocess.run([sys.executable, "-m", "semgraph", "demo", "-o", str(out), "--max-steps", "200",
+                        "--no-figures", "--quiet"], check=True, env=env, capture_output=True, timeout=600)
+        data = json.loads((out / "semantic_map.json").read_text())
+        for event in data.get("history", []):
+            event.pop("time", None)
+        maps.append(data)
+    assert maps[0]["rooms"] and maps[0]["connections"]
+    assert maps[0] == maps[1]

@@ -369,7 +369,7 @@ class ConceptualMap:
         r = self._room(room)
         for p in list(r.places):
             self._detach_place(p)
-        for conn in [c for c in self.connections if room in c]:
+        for conn in sorted((c for c in self.connections if room in c), key=sorted):
             self.disconnect_rooms(*sorted(conn))
         for aid in [a for a, s in self.assertions.items() if s.room == room]:
             self.retract_assertion(aid)

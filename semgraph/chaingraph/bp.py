@@ -114,6 +114,13 @@ class BPOptions:
 
 #: Cold starts of :meth:`BeliefPropagation.reset`.
 RESET_STARTS = ("uniform", "factor_marginals")
+#: The cold start of a new engine and of :meth:`BeliefPropagation.reset`: libDAI's (every factor's first
+#: message is its table marginal, before any unary potential takes part).  On trees every start gives
+#: the same (exact) answer; on the 83 UAI 2014 instances (sequential schedule, seed 0, measured
+#: 2026-12-24) it reached a different fixed point than uniform messages on 8, closer to the exact
+#: marginals on 6 (ObjectDetection_18/20/40/46/48/50: e.g. 0.80 -> 0.035 off) and farther on 2
+#: (ObjectDetection_70/72), and where libDAI's error is recorded it is now libDAI's.
+DEFAULT_START = "factor_marginals"
 
 
 class BeliefPropagation:
@@ -163,22 +170,24 @@ class BeliefPropagation:
             self.incremental_compiles += 1
         else:
             cg = compile_graph(g, leaf_compilation=self.leaf_compilation, mode=mode)
-            messages = carry_messages(old, st.M, cg) if st is not None and old is not None else None
+            if st is not None and old is not None:
+                messages = carry_messages(old, st.M, cg)
+            else:  # a cold start
+                messages = factor_marginal_messages(cg, mode) if DEFAULT_START == "factor_marginals" else None
             self.compiled, self._state = cg, MessageState(cg, messages)
         self.compile_seconds = time.perf_counter() - t0
 
-    def reset(self, start: str = "uniform") -> None:
+    def reset(self, start: str = DEFAULT_START) -> None:
         """Forget the messages: the next run is a cold start from ``start`` (:data:`RESET_STARTS`) --
-        ``"uniform"`` messages, or ``"factor_marginals"``: each factor's table summed over its other
+        ``"factor_marginals"`` (default, :data:`DEFAULT_START`): each factor's table summed over its other
         variables, i.e. the first flooding sweep without the unary potentials (libDAI's start, see
-        :func:`~semgraph.chaingraph.bp_state.factor_marginal_messages`)."""
+        :func:`~semgraph.chaingraph.bp_state.factor_marginal_messages`), or ``"uniform"`` messages."""
         if start not in RESET_STARTS:
             raise ValueError(f"start must be one of {RESET_STARTS}, got {start!r}")
-        if start == "factor_marginals":
-            self._ensure_compiled(self.options.mode if self.compiled is None else self.compiled.leaf_mode)
-            self._state = MessageState(self.compiled, factor_marginal_messages(self.compiled))
-        elif self.compiled is not None:
-            self._state = MessageState(self.compiled)
+        self._ensure_compiled(self.options.mode if self.compiled is None else self.compiled.leaf_mode)
+        cg = self.compiled
+        self._state = MessageState(cg, factor_marginal_messages(cg, cg.leaf_mode) if start == "factor_marginals"
+                                   else None)
 
     def run(self, **overrides) -> InferenceResult:
         """Run BP to convergence (or a limit) from the current messages; see :class:`BPOptions`."""

@@ -204,19 +204,19 @@ def carry_messages(old: CompiledGraph, M_old: np.ndarray, new: CompiledGraph) ->
     return M
 
 
-def factor_marginal_messages(cg: CompiledGraph) -> np.ndarray:
+def factor_marginal_messages(cg: CompiledGraph, mode: str = "sum") -> np.ndarray:
     """Flat log messages ``(n_edge_states,)`` in which every BP factor sends each of its variables its
-    table summed over the other variables (max entry 1): the messages after a first flooding sweep from
-    uniform messages with the unary potentials *not yet* applied -- the start of libDAI's BP, which
-    keeps unary factors as factors with uniform initial messages.  A start for a BP restart: on a loopy
-    graph it can lead to another fixed point than the usual start (unary potentials folded into the
-    variables from the first sweep on).  A state that no configuration supports gets log 0 (``-inf``)."""
+    table summed (``mode="max"``: maximised) over the other variables, max entry 1: the messages after a
+    first flooding sweep from uniform messages with the unary potentials *not yet* applied -- the start
+    of libDAI's BP, which keeps unary factors as factors with uniform initial messages.  On a loopy graph
+    it can lead to another fixed point than uniform messages with the unary potentials folded into the
+    variables from the first sweep on.  A state that no configuration supports gets log 0 (``-inf``)."""
     M = np.zeros(cg.n_edge_states)
     for g in cg.groups:
         k = g.lin.shape[0]
         for i in range(len(g.signature)):
             axes = tuple(a for a in range(1, g.lin.ndim) if a != i + 1)
-            m = g.lin.sum(axis=axes) if axes else g.lin
+            m = (g.lin.max(axis=axes) if mode == "max" else g.lin.sum(axis=axes)) if axes else g.lin
             mx = m.max(axis=1, keepdims=True)
             with np.errstate(divide="ignore", invalid="ignore"):
                 logm = np.log(np.where(mx > 0, m / np.where(mx > 0, mx, 1.0), 1.0))

@@ -360,22 +360,33 @@ def test_cli_auto_finds_libdai_fixed_point_on_dbn_11(tmp_path, capsys, data_path
 
 
 @pytest.mark.realdata
-def test_cli_auto_finds_libdai_start_fixed_point_on_object_detection_20(tmp_path, capsys, data_path):
-    """Regression: on ObjectDetection_20 every start with the unary potentials folded in from the first
-    sweep ends at a fixed point 0.247 off; libDAI (unary factors as factors, uniform messages: recorded
-    anchor 0.142) reaches another one with a higher Bethe log Z. auto's factor-marginal restart finds it."""
+def test_libdai_start_reaches_libdais_fixed_point_on_object_detection_20(tmp_path, capsys, data_path):
+    """Regression: on ObjectDetection_20 uniform messages with the unary potentials folded in from the
+    first sweep end at a fixed point 0.247 off; libDAI's start (factor marginals, now the default cold
+    start) reaches libDAI's (recorded anchor 0.142), which also has the higher Bethe log Z -- so auto keeps
+    it whatever it ran first."""
     from semgraph.chaingraph import read_mar, read_uai
     from semgraph.cli import main
 
     model = data_path("uai2014", "ObjectDetection_20.uai")
-    out = tmp_path / "o.MAR"
-    assert main(["infer", str(model), "-o", str(out), "--exact-budget", "0"]) == 0
-    err = capsys.readouterr().err
-    assert "start factor_marginals: lowest Bethe free energy" in err
     g = read_uai(model)
     ref = read_mar(str(model) + ".MAR", g)
-    got = read_mar(out, g)
-    assert max(float(np.abs(a - b).max()) for a, b in zip(got, ref)) <= 0.1424 + 0.01
+
+    def err(marginals):
+        rows = [marginals[v] for v in g.variable_names] if hasattr(marginals, "keys") else marginals
+        return max(float(np.abs(np.asarray(p) - q).max()) for p, q in zip(rows, ref))
+
+    engine = BeliefPropagation(g)
+    default = engine.run()
+    engine.reset("uniform")
+    uniform = engine.run()
+    assert default.converged and uniform.converged
+    assert err(default.marginals) <= 0.1424 + 0.01 < 0.2 < err(uniform.marginals)
+    assert default.log_z > uniform.log_z
+    out = tmp_path / "o.MAR"
+    assert main(["infer", str(model), "-o", str(out), "--exact-budget", "0"]) == 0
+    capsys.readouterr()
+    assert err(read_mar(out, g)) <= 0.1424 + 0.01
 
 
 def test_factor_marginal_start_is_the_first_sweep_without_unaries():

@@ -114,13 +114,22 @@ class BPOptions:
 
 #: Cold starts of :meth:`BeliefPropagation.reset`.
 RESET_STARTS = ("uniform", "factor_marginals")
-#: The cold start of a new engine and of :meth:`BeliefPropagation.reset`: libDAI's (every factor's first
-#: message is its table marginal, before any unary potential takes part).  On trees every start gives
-#: the same (exact) answer; on the 83 UAI 2014 instances (sequential schedule, seed 0, measured
-#: 2026-12-24) it reached a different fixed point than uniform messages on 8, closer to the exact
-#: marginals on 6 (ObjectDetection_18/20/40/46/48/50: e.g. 0.80 -> 0.035 off) and farther on 2
-#: (ObjectDetection_70/72), and where libDAI's error is recorded it is now libDAI's.
+#: The cold start of a new engine and of :meth:`BeliefPropagation.reset` on a graph with loops: libDAI's
+#: (every factor's first message is its table marginal, before any unary potential takes part).  On the
+#: 83 UAI 2014 instances (sequential schedule, seed 0, measured 2026-12-24) it reached another fixed
+#: point than uniform messages on 8, closer to the exact marginals on 6 (ObjectDetection_18/20/40/46/48/50:
+#: e.g. 0.80 -> 0.035 off) and farther on 2 (ObjectDetection_70/72), and where libDAI's error is recorded
+#: it is now libDAI's.  On a forest every start ends at the same exact answer and uniform messages
+#: converge in fewer sweeps (conceptual map, 1 000 rooms: 54 vs 63), so forests start uniform.
 DEFAULT_START = "factor_marginals"
+
+
+def _cold_messages(cg: CompiledGraph, mode: str, start: str | None = None) -> np.ndarray | None:
+    """Initial messages of a cold start (None: uniform); ``start`` None: :data:`DEFAULT_START` on a
+    graph with loops, uniform on a forest."""
+    if start is None:
+        start = "uniform" if cg.core_is_forest() else DEFAULT_START
+    return factor_marginal_messages(cg, mode) if start == "factor_marginals" else None
 
 
 class BeliefPropagation:
@@ -173,21 +182,20 @@ class BeliefPropagation:
             if st is not None and old is not None:
                 messages = carry_messages(old, st.M, cg)
             else:  # a cold start
-                messages = factor_marginal_messages(cg, mode) if DEFAULT_START == "factor_marginals" else None
+                messages = _cold_messages(cg, mode)
             self.compiled, self._state = cg, MessageState(cg, messages)
         self.compile_seconds = time.perf_counter() - t0
 
-    def reset(self, start: str = DEFAULT_START) -> None:
+    def reset(self, start: str | None = None) -> None:
         """Forget the messages: the next run is a cold start from ``start`` (:data:`RESET_STARTS`) --
-        ``"factor_marginals"`` (default, :data:`DEFAULT_START`): each factor's table summed over its other
-        variables, i.e. the first flooding sweep without the unary potentials (libDAI's start, see
-        :func:`~semgraph.chaingraph.bp_state.factor_marginal_messages`), or ``"uniform"`` messages."""
-        if start not in RESET_STARTS:
+        ``"factor_marginals"``: each factor's table summed over its other variables, i.e. the first
+        flooding sweep without the unary potentials (libDAI's start, see
+        :func:`~semgraph.chaingraph.bp_state.factor_marginal_messages`), or ``"uniform"`` messages;
+        None (default): :data:`DEFAULT_START` on a graph with loops, uniform on a forest."""
+        if start is not None and start not in RESET_STARTS:
             raise ValueError(f"start must be one of {RESET_STARTS}, got {start!r}")
         self._ensure_compiled(self.options.mode if self.compiled is None else self.compiled.leaf_mode)
-        cg = self.compiled
-        self._state = MessageState(cg, factor_marginal_messages(cg, cg.leaf_mode) if start == "factor_marginals"
-                                   else None)
+        self._state = MessageState(self.compiled, _cold_messages(self.compiled, self.compiled.leaf_mode, start))
 
     def run(self, **overrides) -> InferenceResult:
         """Run BP to convergence (or a limit) from the current messages; see :class:`BPOptions`."""

@@ -120,8 +120,8 @@ def test_protocol_cache_and_models_path_refuse_pickles(tmp_path, monkeypatch):
 def test_protocol_models_round_trip_and_cache_key(tmp_path, monkeypatch):
     from semgraph.evaluation import protocol as ep
     from semgraph.ontology import load_ontology
-    from semgraph.properties.laser_features import FEATURE_NAMES
     from semgraph.properties.doorway import DoorwayModel
+    from semgraph.properties.laser_features import FEATURE_NAMES
     from semgraph.properties.shape_size import ShapeModel, SizeModel
 
     rng = np.random.default_rng(1)

@@ -277,6 +277,8 @@ class BeliefPropagation:
         result.set_state_names(self.graph.variables_by_name)
         support = _support_status(cg, st, probs)
         result.details["support"] = support
+        # whether BP ran on a graph with loops (its answer is then an approximation, even converged)
+        result.details["loopy"] = not cg.core_is_forest()
         if support == "unverified":
             result.log_z = float("nan")
             warnings.warn(

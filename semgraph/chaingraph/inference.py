@@ -85,25 +85,21 @@ def has_loops(graph: FactorGraph) -> bool:
     return False
 
 
-def exact_is_cheap(graph: FactorGraph, max_total_entries: int = AUTO_EXACT_MAX_TOTAL_ENTRIES) -> bool:
-    """Whether a junction tree of ``graph`` has at most ``max_total_entries`` table entries.
-
-    For large graphs the estimate is made on the loopy core (leaves summed out), which has the same
-    treewidth; graphs whose core has more than :data:`AUTO_COST_MAX_VARIABLES` variables are deemed
-    too expensive without running the (quadratic) ordering heuristic.
-    """
-    def cheap(g: FactorGraph) -> bool:
-        cost = exact_cost(g, limit=max_total_entries)
-        return cost.complete and cost.total_table_entries <= max_total_entries
+def _junction_tree_entries(graph: FactorGraph, limit: float) -> float:
+    """Table entries of the junction tree exact inference would build on ``graph``, or ``inf`` when it
+    has more than ``limit`` (or is deemed too large to estimate; see :func:`exact_is_cheap`)."""
+    def size(g: FactorGraph) -> float:
+        cost = exact_cost(g, limit=limit)
+        return float(cost.total_table_entries) if cost.complete and cost.total_table_entries <= limit else float("inf")
 
     if graph.num_variables <= AUTO_COST_MAX_VARIABLES:
-        return cheap(graph)
+        return size(graph)
     cg = compile_graph(graph, leaf_compilation=True)
     core_vars = np.nonzero(cg.degree > 0)[0]
     if core_vars.size == 0:
-        return True
+        return 0.0
     if core_vars.size > AUTO_COST_MAX_VARIABLES:
-        return False
+        return float("inf")
     core = FactorGraph()
     for fid in cg.factor_ids.tolist():
         f = graph.factor(fid)
@@ -111,7 +107,17 @@ def exact_is_cheap(graph: FactorGraph, max_total_entries: int = AUTO_EXACT_MAX_T
     for name in graph.evidence:
         if name in core:
             core.set_evidence(name, graph.evidence[name])
-    return cheap(core)
+    return size(core)
+
+
+def exact_is_cheap(graph: FactorGraph, max_total_entries: int = AUTO_EXACT_MAX_TOTAL_ENTRIES) -> bool:
+    """Whether a junction tree of ``graph`` has at most ``max_total_entries`` table entries.
+
+    For large graphs the estimate is made on the loopy core (leaves summed out), which has the same
+    treewidth; graphs whose core has more than :data:`AUTO_COST_MAX_VARIABLES` variables are deemed
+    too expensive without running the (quadratic) ordering heuristic.
+    """
+    return _junction_tree_entries(graph, max_total_entries) <= max_total_entries
 
 
 def infer(
@@ -231,18 +237,19 @@ def _best_bethe_fixed_point(engine, first: InferenceResult, bp_kw: dict, attempt
 
 
 def _exact_fits(graph: FactorGraph, budget: int) -> tuple[bool, float]:
-    """(whether a junction tree of at most ``budget`` entries was found, its size or inf)."""
+    """(whether a junction tree of at most ``budget`` entries was found, its size or inf); the same
+    estimate as :func:`exact_is_cheap` (on the loopy core of a large graph)."""
     if budget <= 0:
         return False, float("inf")
-    cost = exact_cost(graph, limit=budget)
-    size = float(cost.total_table_entries) if cost.complete else float("inf")
-    return cost.complete and cost.total_table_entries <= budget, size
+    size = _junction_tree_entries(graph, budget)
+    return size <= budget, size
 
 
-def _exact_instead(graph: FactorGraph, mode: str, attempts: list[dict], reason: str,
-                   budget: int) -> InferenceResult | None:
-    """Exact inference replacing a BP answer, with its largest clique and its whole junction tree held to
-    ``budget`` entries (``None`` when it does not fit or memory runs out: the caller keeps BP's answer)."""
+def _exact_instead(graph: FactorGraph, mode: str, attempts: list[dict], reason: str, budget: int,
+                   label: str) -> InferenceResult | None:
+    """Exact inference replacing a BP answer (recorded in ``attempts`` as ``label``), with its largest
+    clique and its whole junction tree held to ``budget`` entries (``None`` when it does not fit or memory
+    runs out: the caller keeps BP's answer)."""
     try:
         result = _run_exact(graph, mode, max_table_entries=budget, max_total_entries=budget)
     except ExactInferenceTooLarge as exc:
@@ -251,7 +258,7 @@ def _exact_instead(graph: FactorGraph, mode: str, attempts: list[dict], reason: 
     except MemoryError:
         attempts.append({"method": "exact", "skipped": True, "reason": "out of memory"})
         return None
-    attempts.append(_attempt(result, f"exact ({reason})"))
+    attempts.append(_attempt(result, label))
     result.details["attempts"] = attempts
     result.details["fallback_reason"] = reason
     return result
@@ -299,12 +306,12 @@ def _auto_with_fallback(graph: FactorGraph, init, leaf_compilation: bool, bp_kw:
         if _trusted(res):
             if label != "bp":
                 res.method = label
-            if init is None and bp_kw.get("mode", "sum") == "sum" and has_loops(graph):
+            if init is None and bp_kw.get("mode", "sum") == "sum" and res.details.get("loopy"):
                 fits, size = _exact_fits(graph, exact_budget)
                 if fits:
-                    exact = _exact_instead(graph, "sum", attempts,
-                                           f"BP converged on a loopy graph, an approximation; junction tree "
-                                           f"{size:.3g} entries fits the exact budget", exact_budget)
+                    reason = (f"BP converged on a loopy graph, an approximation; junction tree {size:.3g} "
+                              "entries fits the exact budget")
+                    exact = _exact_instead(graph, "sum", attempts, reason, exact_budget, f"exact ({reason})")
                     if exact is not None:
                         return exact
                 res = _best_bethe_fixed_point(engine, res, bp_kw, attempts)
@@ -314,9 +321,8 @@ def _auto_with_fallback(graph: FactorGraph, init, leaf_compilation: bool, bp_kw:
     if fits:
         reason = ("BP found no support" if last is None else "BP did not converge" if not last.converged
                   else "BP could not show the model is possible")
-        result = _exact_instead(graph, bp_kw.get("mode", "sum"), attempts, reason, exact_budget)
+        result = _exact_instead(graph, bp_kw.get("mode", "sum"), attempts, reason, exact_budget, "exact (fallback)")
         if result is not None:
-            result.details["attempts"][-1]["method"] = "exact (fallback)"
             return result
     else:
         attempts.append({"method": "exact (fallback)", "skipped": True,

@@ -216,16 +216,10 @@ def handler(args) -> int:
             f"NOT CONVERGED: BP stopped after {result.iterations} iterations with message change "
             f"{result.residual:.3g} >= tol {args.tol:g}; the marginals written are the last iterate"
         )
-    if result.converged and method.startswith("bp") and args.mode == "sum":
-        try:
-            from semgraph.chaingraph.inference import has_loops
-        except ImportError:  # an engine without the helper: say nothing rather than guess
-            has_loops = None
-        if has_loops is not None and has_loops(graph):
-            why = ("exact inference needs more than the exact budget" if args.method == "auto"
-                   else "--method bp")
-            _say(f"approximate: loopy BP fixed point on a model with cycles ({why}); its marginals carry no "
-                 "error bound")
+    if result.converged and method.startswith("bp") and args.mode == "sum" and result.details.get("loopy"):
+        why = "exact inference needs more than the exact budget" if args.method == "auto" else "--method bp"
+        _say(f"approximate: loopy BP fixed point on a model with cycles ({why}); its marginals carry no "
+             "error bound")
     if support == "unverified":
         _say("warning: the model has zero entries and BP's decoding has zero probability: BP could not "
              "show that the model with its evidence is possible (--method exact decides)")

@@ -168,13 +168,12 @@ class ObjectRate:
     def count_pmf(self, max_count: int) -> np.ndarray:
         """``(max_count + 1,)`` P(n) for n = 0 .. max_count, the last state meaning n >= max_count."""
         if self.counts is None:
-            from scipy.stats import poisson
+            from semgraph.ontology.counts import poisson_count_table
 
             lam = self.rate
             if not math.isfinite(lam):
                 raise ValueError(f"object rate {lam} has no count distribution")
-            out = np.append(poisson.pmf(np.arange(max_count), lam), poisson.sf(max_count - 1, lam))
-            return out / out.sum()
+            return poisson_count_table(np.array([lam]), max_count)[0]
         q = np.asarray(self.counts, dtype=float)
         out = np.zeros(max_count + 1)
         head = min(len(q), max_count)

@@ -8,6 +8,7 @@ message stops the run with :class:`~semgraph.chaingraph.result.NoSupportError` (
 
 from __future__ import annotations
 
+import sys
 import time
 
 import numpy as np
@@ -19,6 +20,11 @@ from semgraph.chaingraph.compiled import CompiledGraph
 from semgraph.chaingraph.result import InconsistentEvidenceError, NoSupportError
 from semgraph.chaingraph.sequential_kernel import KernelGraph, kernel_graph
 
+#: Graphs with at most this many message entries run the parallel schedule in numpy while numba is not yet
+#: loaded: importing it and loading the compiled kernels costs ~0.3 s, more than BP on such a graph (a
+#: map file queried from the command line), and the numpy sweeps reach the same fixed point.
+SMALL_GRAPH_EDGE_STATES = 5000
+
 
 def run_parallel(st: MessageState, opts, active: np.ndarray | None, eps: float, deadline: float | None):
     """Flooding sweeps. With the frontier, a sweep updates only factors next to a variable that
@@ -26,13 +32,14 @@ def run_parallel(st: MessageState, opts, active: np.ndarray | None, eps: float, 
     ``tol`` is followed by a verification pass over every factor, and only a full pass whose
     largest message change is below ``tol`` ends the run as converged.
 
-    Without damping the sweeps run in the compiled linear-domain kernel
-    (:func:`run_parallel_linear`) as long as that is safe; where it is not (entries too small for
+    Without damping (and beyond :data:`SMALL_GRAPH_EDGE_STATES`) the sweeps run in the compiled
+    linear-domain kernel (:func:`run_parallel_linear`) as long as that is safe; where it is not (entries too small for
     doubles, an all-zero message) the run goes on here, in the log domain, from the kernel's last
     complete sweep."""
     cg = st.cg
     iterations, residual = 0, np.inf
-    if opts.damping <= 0.0 and _sequential_kernel.available():
+    small = cg.n_edge_states <= SMALL_GRAPH_EDGE_STATES and "numba" not in sys.modules
+    if opts.damping <= 0.0 and not small and _sequential_kernel.available():
         out = run_parallel_linear(st, opts, active, eps, deadline)
         if out[3] != "gave up":
             return out

@@ -334,12 +334,14 @@ class JunctionTree:
         return max((self.clique_entries(i) for i in range(len(self.cliques))), default=0)
 
     @property
+    def separator_entries(self) -> int:
+        """Entries of all separator tables."""
+        return sum(math.prod(self.cardinalities[n] for n in self.separator(i, j)) for i, j in self.edges)
+
+    @property
     def total_table_entries(self) -> int:
         """Entries of all clique tables plus all separator tables."""
-        total = sum(self.clique_entries(i) for i in range(len(self.cliques)))
-        for i, j in self.edges:
-            total += math.prod(self.cardinalities[n] for n in self.separator(i, j))
-        return total
+        return sum(self.clique_entries(i) for i in range(len(self.cliques))) + self.separator_entries
 
     def check_running_intersection(self) -> None:
         """Raise ``AssertionError`` unless every variable's cliques form a connected subtree."""
@@ -442,7 +444,8 @@ class ExactCost:
     table; ``total_table_entries``: entries of all clique and separator tables (float64 each);
     ``heuristic``: the ordering heuristic that gave these figures. ``complete`` is False when the
     computation stopped early at a ``limit`` (:func:`exact_cost`): the three figures are then lower
-    bounds and exceed the limit.
+    bounds and exceed the limit. ``separator_entries``: the separator tables' share of
+    ``total_table_entries`` (what streamed exact inference keeps in memory; 0 when not complete).
     """
 
     treewidth: int
@@ -450,6 +453,12 @@ class ExactCost:
     total_table_entries: int
     heuristic: str = "min_fill"
     complete: bool = True
+    separator_entries: int = 0
+
+    @property
+    def clique_entries(self) -> int:
+        """Entries of all clique tables (the work of one pass of exact inference)."""
+        return self.total_table_entries - self.separator_entries
 
     @property
     def feasible_for_auto(self) -> bool:
@@ -457,12 +466,13 @@ class ExactCost:
         return self.complete and self.total_table_entries <= AUTO_EXACT_MAX_TOTAL_ENTRIES
 
 
-def _tree_cost(adj: list[set[int]], cards: list[int], order: list[int]) -> tuple[int, int, int]:
+def _tree_cost(adj: list[set[int]], cards: list[int], order: list[int]) -> tuple[int, int, int, int]:
+    """(treewidth, largest clique entries, all clique + separator entries, separator entries)."""
     cl, edges = _elimination_tree(adj, order)
     sizes = [math.prod(cards[i] for i in c) for c in cl]
     sep = sum(math.prod(cards[i] for i in (cl[a] & cl[b])) for a, b in edges)
     tw = max((len(c) for c in cl), default=0) - 1
-    return tw, max(sizes, default=0), sum(sizes) + sep
+    return tw, max(sizes, default=0), sum(sizes) + sep, sep
 
 
 def best_junction_tree(
@@ -498,8 +508,8 @@ def best_order(
             if bound is None or lb.total_table_entries < bound.total_table_entries:
                 bound = lb
             continue
-        tw, mx, total = _tree_cost(adj, cards, order)
-        cost = ExactCost(tw, mx, total, h)
+        tw, mx, total, sep = _tree_cost(adj, cards, order)
+        cost = ExactCost(tw, mx, total, h, separator_entries=sep)
         if best is None or cost.total_table_entries < best[1].total_table_entries:
             best = (order, cost)
     if best is None:

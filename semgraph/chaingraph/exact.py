@@ -22,7 +22,11 @@ nor NaN; ``-inf - -inf`` never occurs (the Hugin division uses ``0/0 = 0``). In 
 final clique is exponentiated once, shifted by its maximum, and that table gives both its outputs and its
 messages to the children; entries below ~1e-308 of the clique's maximum (posterior probability below
 that) flush to zero there. Products inside a clique are vectorised numpy broadcasting; Python loops run
-over cliques and factors only. Memory: all clique tables plus one or two clique-sized temporaries.
+over cliques and factors only. Memory: all clique tables plus one or two clique-sized temporaries --
+or, *streamed* (sum mode, the default above :data:`STREAM_ABOVE_ENTRIES` entries or when the stored
+tables exceed ``max_total_entries``), only the separator messages: each clique is rebuilt slab by slab
+from its factor tables and messages in both passes and never allocated whole
+(:mod:`~semgraph.chaingraph.exact_streamed`); the time is then bounded by ``max_work_entries``.
 
 Cost
 ----
@@ -41,11 +45,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from semgraph.chaingraph import exact_streamed
 from semgraph.chaingraph.elimination import (
     JunctionTree,
     best_junction_tree,
     junction_tree,
 )
+from semgraph.chaingraph.exact_streamed import SLAB_TEMPORARIES, _expand, _logsumexp, stream_reduce
 from semgraph.chaingraph.factor_graph import FactorGraph
 from semgraph.chaingraph.result import InconsistentEvidenceError, InferenceResult
 
@@ -53,6 +59,13 @@ from semgraph.chaingraph.result import InconsistentEvidenceError, InferenceResul
 DEFAULT_MAX_TABLE_ENTRIES = 2**25
 #: Default limit on the entries of all clique and separator tables together (1 GB of float64).
 DEFAULT_MAX_TOTAL_ENTRIES = 2**27
+#: Sum-product on a junction tree of more entries than this is streamed by default (no clique tables;
+#: as fast on the UAI 2014 models measured -- CSP_11 9.6 s against 9.9 s stored, ObjectDetection_32
+#: 2.2 s against 2.4 s -- with the memory of the separators only).
+STREAM_ABOVE_ENTRIES = 2**24
+#: Default limit on the entries of all clique tables together (the work of one pass: about a minute of
+#: streamed calibration on this project's machines at 2**31).
+DEFAULT_MAX_WORK_ENTRIES = 2**31
 
 
 class ExactInferenceTooLarge(ValueError):
@@ -63,18 +76,6 @@ class ExactInferenceTooLarge(ValueError):
 def _log(table: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore"):
         return np.log(table)
-
-
-def _logsumexp(x: np.ndarray, axes: tuple[int, ...]) -> np.ndarray:
-    """``log(sum(exp(x), axes))`` with ``-inf`` for all-zero slices and no NaN."""
-    if not axes:
-        return x
-    m = np.max(x, axis=axes, keepdims=True)
-    m[~np.isfinite(m)] = 0.0
-    t = x - m
-    np.exp(t, out=t)
-    s = np.sum(t, axis=axes)
-    return _log(s) + np.squeeze(m, axis=axes)
 
 
 def _reduce(x: np.ndarray, axes: tuple[int, ...], mode: str) -> np.ndarray:
@@ -160,15 +161,6 @@ def _prepare(graph: FactorGraph) -> _Prepared:
     return _Prepared(free, index, cards, tables, owner, factor_scope, log_const)
 
 
-def _expand(scope: Sequence[int], table: np.ndarray, target: Sequence[int]) -> np.ndarray:
-    """View of ``table`` (axes ``scope``, sorted) broadcastable against ``target`` (sorted superset)."""
-    pos = {v: k for k, v in enumerate(target)}
-    shape = [1] * len(target)
-    for v, n in zip(scope, table.shape):
-        shape[pos[v]] = n
-    return table.reshape(shape)
-
-
 def _axes_out(clique: Sequence[int], keep: Sequence[int]) -> tuple[int, ...]:
     ks = set(keep)
     return tuple(k for k, v in enumerate(clique) if v not in ks)
@@ -182,6 +174,8 @@ def exact_infer(
     max_total_entries: int = DEFAULT_MAX_TOTAL_ENTRIES,
     order: Sequence[str] | None = None,
     factor_beliefs: bool = True,
+    max_work_entries: int = DEFAULT_MAX_WORK_ENTRIES,
+    streamed: bool | None = None,
 ) -> InferenceResult:
     """Exact marginals, factor beliefs, log Z and (``mode="max"``) a MAP assignment; see the module docs.
 
@@ -193,8 +187,16 @@ def exact_infer(
     mode:
         ``"sum"`` (marginals) or ``"max"`` (max-marginals and MAP).
     max_table_entries, max_total_entries:
-        Size limits (float64 entries) on the largest clique and on all tables together;
+        Size limits (float64 entries) on the largest clique and on the tables held in memory at once
+        (all clique and separator tables; streamed: the separators twice and a few slabs);
         :class:`ExactInferenceTooLarge` is raised before any allocation when exceeded.
+    max_work_entries:
+        Limit on the entries of all clique tables together (the work of a pass; bounds the time).
+    streamed:
+        Sum mode only: calibrate without clique tables, each clique rebuilt slab by slab in both
+        passes (:mod:`~semgraph.chaingraph.exact_streamed`; about 1.5x the time, memory of the
+        separators only). ``None`` (default): streamed exactly when the stored tables exceed
+        ``max_total_entries`` (or :data:`STREAM_ABOVE_ENTRIES`) and the streamed ones do not. ``details["streamed"]`` says which ran.
     order:
         Elimination order of the free variables (names); default: the best of min-fill and weighted
         min-fill.
@@ -217,7 +219,12 @@ def exact_infer(
         jt, _ = best_junction_tree(graph)
     else:
         jt = junction_tree(graph, order)
-    _check_size(jt, max_table_entries, max_total_entries)
+    if streamed and mode != "sum":
+        raise ValueError("exact_infer: streamed calibration is for mode='sum' only")
+    if streamed is None:
+        streamed = (mode == "sum" and jt.total_table_entries > min(max_total_entries, STREAM_ABOVE_ENTRIES)
+                    and streamed_entries(jt) <= max_total_entries)
+    _check_size(jt, max_table_entries, max_total_entries, max_work_entries, bool(streamed))
 
     cliques = [tuple(prep.index[n] for n in c) for c in jt.cliques]
     ncl = len(cliques)
@@ -237,8 +244,8 @@ def exact_infer(
     assigned: list[list[int]] = [[] for _ in range(ncl)]
     for t_id, (scope, _) in enumerate(prep.tables):
         assigned[smallest_holder(scope)].append(t_id)
-    pot: list[np.ndarray] = []
-    for k, c in enumerate(cliques):
+    pieces: list[list[tuple[tuple[int, ...], np.ndarray]]] = []
+    for k in range(ncl):
         buckets: list[tuple[tuple[int, ...], np.ndarray]] = []
         for t_id in sorted(assigned[k], key=lambda i: (-len(prep.tables[i][0]), i)):
             scope, tab = prep.tables[t_id]
@@ -248,10 +255,7 @@ def exact_infer(
                     break
             else:
                 buckets.append((scope, np.array(tab, dtype=np.float64)))
-        arr = np.zeros(tuple(prep.cards[v] for v in c))
-        for bscope, btab in buckets:
-            arr += _expand(bscope, btab, c)
-        pot.append(arr)
+        pieces.append(buckets)
 
     # --- rooted forest: BFS from the lowest clique index of each tree
     nbrs: list[list[int]] = [[] for _ in range(ncl)]
@@ -281,29 +285,10 @@ def exact_infer(
         if parent[k] >= 0:
             ps = set(cliques[parent[k]])
             sep[k] = tuple(v for v in cliques[k] if v in ps)
-
-    # --- collect (leaves to roots)
-    msg: list[np.ndarray | None] = [None] * ncl  # upward separator messages (log)
-    for k in reversed(bfs):
-        p = parent[k]
-        if p < 0:
-            continue
-        m = _reduce(pot[k], _axes_out(cliques[k], sep[k]), mode)
-        msg[k] = m
-        pot[p] += _expand(sep[k], m, cliques[p])
-
-    log_comp = []
-    for r in roots:
-        lz = _total(pot[r], mode)
-        if lz == -math.inf:
-            names = [prep.free[v] for v in _component_vars(r, bfs, parent, cliques, roots)]
-            raise InconsistentEvidenceError(
-                "the evidence has probability 0: the partition function of the component with variables "
-                f"{names[:12]}{' ...' if len(names) > 12 else ''} is zero "
-                f"(hard evidence {dict(list(graph.evidence.items())[:12])})"
-            )
-        log_comp.append(lz)
-    log_total = prep.log_const + float(sum(log_comp))
+    children: list[list[int]] = [[] for _ in range(ncl)]
+    for k in bfs:
+        if parent[k] >= 0:
+            children[parent[k]].append(k)
 
     # --- which clique serves each output: the smallest clique holding the scope
     homes: list[list[tuple[str, object]]] = [[] for _ in range(ncl)]
@@ -314,40 +299,14 @@ def exact_infer(
         for fid in graph.factor_ids:
             if prep.factor_scope[fid]:
                 homes[smallest_holder(prep.factor_scope[fid])].append(("factor", fid))
-    children: list[list[int]] = [[] for _ in range(ncl)]
-    for k in bfs:
-        if parent[k] >= 0:
-            children[parent[k]].append(k)
 
-    # --- distribute (roots to leaves), Hugin update with 0/0 = 0. A clique is final once its parent's
-    # message is in; its max-shifted linear table e = exp(b - max b) then serves its outputs and (sum
-    # mode) its messages to the children, and is dropped.
-    free_tables: dict[tuple[str, object], np.ndarray] = {}
-    down: dict[int, np.ndarray] = {}
-    for k in bfs:
-        if parent[k] >= 0:
-            new = down.pop(k)
-            old = msg[k]
-            old_safe = np.where(np.isfinite(old), old, 0.0)
-            pot[k] += _expand(sep[k], new - old_safe, cliques[k])
-            msg[k] = None
-        if not homes[k] and not children[k]:
-            continue
-        top = float(np.max(pot[k]))
-        e = pot[k] - top
-        np.exp(e, out=e)
-        for key in homes[k]:
-            scope = (prep.index[key[1]],) if key[0] == "var" else prep.factor_scope[key[1]]
-            axes = _axes_out(cliques[k], scope)
-            m = (np.max(e, axis=axes) if mode == "max" else np.sum(e, axis=axes)) if axes else e
-            free_tables[key] = m / m.sum()
-        for c in children[k]:
-            axes = _axes_out(cliques[k], sep[c])
-            if mode == "max":
-                down[c] = _reduce(pot[k], axes, "max")
-            else:
-                down[c] = _log(np.sum(e, axis=axes) if axes else e) + top
-        del e
+    if streamed:
+        log_comp, free_tables = _streamed_calibration(
+            graph, prep, cliques, pieces, bfs, parent, roots, sep, children, homes)
+    else:
+        log_comp, free_tables, pot = _stored_calibration(
+            graph, prep, cliques, pieces, bfs, parent, roots, sep, children, homes, mode)
+    log_total = prep.log_const + float(sum(log_comp))
 
     marginals: dict[str, np.ndarray] = {}
     for name in graph.variable_names:
@@ -372,6 +331,7 @@ def exact_infer(
         "max_clique_states": jt.max_clique_states,
         "total_table_entries": jt.total_table_entries,
         "num_cliques": ncl,
+        "streamed": bool(streamed),
     }
     if mode == "max":
         assignment = _decode(graph, prep, cliques, pot, bfs, parent)
@@ -395,7 +355,132 @@ def exact_infer(
     )
 
 
-def _check_size(jt: JunctionTree, max_table_entries: int, max_total_entries: int) -> None:
+# ---------------------------------------------------------------------------------------------- calibration
+def _zero_component(graph, prep: _Prepared, r, bfs, parent, cliques, roots) -> InconsistentEvidenceError:
+    names = [prep.free[v] for v in _component_vars(r, bfs, parent, cliques, roots)]
+    return InconsistentEvidenceError(
+        "the evidence has probability 0: the partition function of the component with variables "
+        f"{names[:12]}{' ...' if len(names) > 12 else ''} is zero "
+        f"(hard evidence {dict(list(graph.evidence.items())[:12])})"
+    )
+
+
+def _output_scope(prep: _Prepared, key: tuple[str, object]) -> tuple[int, ...]:
+    return (prep.index[key[1]],) if key[0] == "var" else prep.factor_scope[key[1]]
+
+
+def _stored_calibration(graph, prep, cliques, pieces, bfs, parent, roots, sep, children, homes, mode):
+    """Hugin on stored clique tables: (log Z per component, normalised output tables, clique tables)."""
+    ncl = len(cliques)
+    pot: list[np.ndarray] = []
+    for k, c in enumerate(cliques):
+        arr = np.zeros(tuple(prep.cards[v] for v in c))
+        for bscope, btab in pieces[k]:
+            arr += _expand(bscope, btab, c)
+        pot.append(arr)
+
+    # --- collect (leaves to roots)
+    msg: list[np.ndarray | None] = [None] * ncl  # upward separator messages (log)
+    for k in reversed(bfs):
+        p = parent[k]
+        if p < 0:
+            continue
+        m = _reduce(pot[k], _axes_out(cliques[k], sep[k]), mode)
+        msg[k] = m
+        pot[p] += _expand(sep[k], m, cliques[p])
+
+    log_comp = []
+    for r in roots:
+        lz = _total(pot[r], mode)
+        if lz == -math.inf:
+            raise _zero_component(graph, prep, r, bfs, parent, cliques, roots)
+        log_comp.append(lz)
+
+    # --- distribute (roots to leaves), Hugin update with 0/0 = 0. A clique is final once its parent's
+    # message is in; its max-shifted linear table e = exp(b - max b) then serves its outputs and (sum
+    # mode) its messages to the children, and is dropped.
+    free_tables: dict[tuple[str, object], np.ndarray] = {}
+    down: dict[int, np.ndarray] = {}
+    for k in bfs:
+        if parent[k] >= 0:
+            new = down.pop(k)
+            old = msg[k]
+            old_safe = np.where(np.isfinite(old), old, 0.0)
+            pot[k] += _expand(sep[k], new - old_safe, cliques[k])
+            msg[k] = None
+        if not homes[k] and not children[k]:
+            continue
+        top = float(np.max(pot[k]))
+        e = pot[k] - top
+        np.exp(e, out=e)
+        for key in homes[k]:
+            axes = _axes_out(cliques[k], _output_scope(prep, key))
+            m = (np.max(e, axis=axes) if mode == "max" else np.sum(e, axis=axes)) if axes else e
+            free_tables[key] = m / m.sum()
+        for c in children[k]:
+            axes = _axes_out(cliques[k], sep[c])
+            if mode == "max":
+                down[c] = _reduce(pot[k], axes, "max")
+            else:
+                down[c] = _log(np.sum(e, axis=axes) if axes else e) + top
+        del e
+    return log_comp, free_tables, pot
+
+
+def _streamed_calibration(graph, prep, cliques, pieces, bfs, parent, roots, sep, children, homes):
+    """Sum-product Hugin without clique tables (:mod:`~semgraph.chaingraph.exact_streamed`): each clique
+    is rebuilt slab by slab from its factor tables and separator messages, once per pass."""
+    ncl = len(cliques)
+    shapes = [tuple(prep.cards[v] for v in c) for c in cliques]
+    msg: list[np.ndarray | None] = [None] * ncl
+    comp: dict[int, float] = {}
+    for k in reversed(bfs):
+        own = list(pieces[k]) + [(sep[c], msg[c]) for c in children[k]]
+        target = sep[k] if parent[k] >= 0 else ()
+        (out,) = stream_reduce(shapes[k], cliques[k], own, [target], rows="exact")
+        if parent[k] >= 0:
+            msg[k] = out
+        else:
+            lz = float(out)
+            if lz == -math.inf:
+                raise _zero_component(graph, prep, k, bfs, parent, cliques, roots)
+            comp[k] = lz
+    log_comp = [comp[r] for r in roots]
+
+    free_tables: dict[tuple[str, object], np.ndarray] = {}
+    down: dict[int, np.ndarray] = {}
+    for k in bfs:
+        if not homes[k] and not children[k]:
+            continue
+        own = list(pieces[k]) + [(sep[c], msg[c]) for c in children[k]]
+        if parent[k] >= 0:
+            old = msg[k]
+            own.append((sep[k], down.pop(k) - np.where(np.isfinite(old), old, 0.0)))
+        targets = [_output_scope(prep, key) for key in homes[k]] + [sep[c] for c in children[k]]
+        outs = stream_reduce(shapes[k], cliques[k], own, targets, rows="shared")
+        for key, t in zip(homes[k], outs):
+            m = np.exp(t - np.max(t)) if t.ndim else np.ones(())
+            free_tables[key] = m / m.sum()
+        for c, t in zip(children[k], outs[len(homes[k]):]):
+            down[c] = t
+    return log_comp, free_tables
+
+
+def streamed_entries_for(separator_entries: int, max_clique_states: int) -> int:
+    """Table entries streamed exact inference holds at once: every separator twice (upward and downward
+    messages) and a few slabs (of at most the largest clique)."""
+    return 2 * separator_entries + SLAB_TEMPORARIES * min(exact_streamed.SLAB_ENTRIES, max_clique_states)
+
+
+def streamed_entries(jt: JunctionTree) -> int:
+    """:func:`streamed_entries_for` of a junction tree."""
+    if not jt.cliques:
+        return 0
+    return streamed_entries_for(jt.separator_entries, jt.max_clique_states)
+
+
+def _check_size(jt: JunctionTree, max_table_entries: int, max_total_entries: int,
+                max_work_entries: int = DEFAULT_MAX_WORK_ENTRIES, streamed: bool = False) -> None:
     if not jt.cliques:
         return
     k = max(range(len(jt.cliques)), key=jt.clique_entries)
@@ -407,12 +492,19 @@ def _check_size(jt: JunctionTree, max_table_entries: int, max_total_entries: int
             f"({biggest * 8 / 2**20:,.0f} MiB; treewidth {jt.treewidth}), above max_table_entries="
             f"{max_table_entries:,}; clique: {list(clique[:12])}{' ...' if len(clique) > 12 else ''}"
         )
-    total = jt.total_table_entries
+    total = streamed_entries(jt) if streamed else jt.total_table_entries
     if total > max_total_entries:
+        what = "streamed separator and slab" if streamed else "clique and separator"
         raise ExactInferenceTooLarge(
-            f"exact inference needs {total:,} table entries in {len(jt.cliques)} cliques "
+            f"exact inference needs {total:,} {what} table entries in memory for {len(jt.cliques)} cliques "
             f"({total * 8 / 2**20:,.0f} MiB; largest clique {biggest:,} entries, treewidth {jt.treewidth}), "
             f"above max_total_entries={max_total_entries:,}"
+        )
+    work = jt.total_table_entries - jt.separator_entries
+    if work > max_work_entries:
+        raise ExactInferenceTooLarge(
+            f"exact inference needs {work:,} clique table entries per pass ({len(jt.cliques)} cliques, "
+            f"largest {biggest:,}, treewidth {jt.treewidth}), above max_work_entries={max_work_entries:,}"
         )
 
 

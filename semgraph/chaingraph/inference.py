@@ -13,8 +13,8 @@ import numpy as np
 
 from semgraph.chaingraph.bp import BeliefPropagation
 from semgraph.chaingraph.compiled import compile_graph
-from semgraph.chaingraph.elimination import AUTO_EXACT_MAX_TOTAL_ENTRIES, exact_cost
-from semgraph.chaingraph.exact import ExactInferenceTooLarge, exact_infer
+from semgraph.chaingraph.elimination import AUTO_EXACT_MAX_TOTAL_ENTRIES, ExactCost, exact_cost
+from semgraph.chaingraph.exact import ExactInferenceTooLarge, exact_infer, streamed_entries_for
 from semgraph.chaingraph.factor import FactorError
 from semgraph.chaingraph.factor_graph import FactorGraph
 from semgraph.chaingraph.result import InferenceResult, NonConvergenceWarning, NoSupportError, SupportWarning
@@ -34,6 +34,13 @@ AUTO_COST_MAX_VARIABLES = 3000
 #: one clique of 2.1e8: 4.1 GB, 17 s), so this default may need about 5 GB; ``semgraph infer
 #: --exact-budget`` lowers it (0: never replace BP's answer).
 AUTO_FALLBACK_MAX_TOTAL_ENTRIES = 350_000_000
+
+#: ``auto``'s default work budget (``exact_work`` of :func:`infer`): exact inference replaces BP's answer
+#: only if its clique tables hold at most this many entries in all (the work of one pass). Sum-product
+#: beyond the memory budget is streamed (clique tables never allocated, see
+#: :mod:`~semgraph.chaingraph.exact_streamed`): measured 20.6 s and 270 MB peak for the 6.2e8 clique
+#: entries of UAI 2014 ObjectDetection_14, so this default is about a minute of one core.
+AUTO_FALLBACK_MAX_WORK_ENTRIES = 2_000_000_000
 
 #: ``auto``'s damped retry after BP did not converge.
 AUTO_RETRY_DAMPING = 0.5
@@ -85,21 +92,23 @@ def has_loops(graph: FactorGraph) -> bool:
     return False
 
 
-def _junction_tree_entries(graph: FactorGraph, limit: float) -> float:
-    """Table entries of the junction tree exact inference would build on ``graph``, or ``inf`` when it
-    has more than ``limit`` (or is deemed too large to estimate; see :func:`exact_is_cheap`)."""
-    def size(g: FactorGraph) -> float:
+def _exact_estimate(graph: FactorGraph, limit: float) -> ExactCost | None:
+    """Cost of the junction tree exact inference would build on ``graph`` (the best ordering heuristic,
+    stopped at a clique above ``limit`` entries), or ``None`` when it is above ``limit`` or deemed too
+    large to estimate. Graphs with more than :data:`AUTO_COST_MAX_VARIABLES` variables are estimated on
+    their loopy core (leaves summed out: same treewidth), and refused when even the core is larger."""
+    def cost_of(g: FactorGraph) -> ExactCost | None:
         cost = exact_cost(g, limit=limit)
-        return float(cost.total_table_entries) if cost.complete and cost.total_table_entries <= limit else float("inf")
+        return cost if cost.complete and cost.total_table_entries <= limit else None
 
     if graph.num_variables <= AUTO_COST_MAX_VARIABLES:
-        return size(graph)
+        return cost_of(graph)
     cg = compile_graph(graph, leaf_compilation=True)
     core_vars = np.nonzero(cg.degree > 0)[0]
     if core_vars.size == 0:
-        return 0.0
+        return ExactCost(0, 0, 0)
     if core_vars.size > AUTO_COST_MAX_VARIABLES:
-        return float("inf")
+        return None
     core = FactorGraph()
     for fid in cg.factor_ids.tolist():
         f = graph.factor(fid)
@@ -107,7 +116,14 @@ def _junction_tree_entries(graph: FactorGraph, limit: float) -> float:
     for name in graph.evidence:
         if name in core:
             core.set_evidence(name, graph.evidence[name])
-    return size(core)
+    return cost_of(core)
+
+
+def _junction_tree_entries(graph: FactorGraph, limit: float) -> float:
+    """Table entries of the junction tree exact inference would build on ``graph`` (cliques and
+    separators), or ``inf`` when more than ``limit`` (see :func:`_exact_estimate`)."""
+    cost = _exact_estimate(graph, limit)
+    return float("inf") if cost is None else float(cost.total_table_entries)
 
 
 def exact_is_cheap(graph: FactorGraph, max_total_entries: int = AUTO_EXACT_MAX_TOTAL_ENTRIES) -> bool:
@@ -133,6 +149,7 @@ def infer(
     init: BeliefPropagation | None = None,
     leaf_compilation: bool = True,
     exact_budget: int | None = None,
+    exact_work: int | None = None,
     **bp_options,
 ) -> InferenceResult:
     """Posterior marginals (``mode="sum"``) or max-marginals and a MAP decoding (``mode="max"``).
@@ -161,8 +178,11 @@ def infer(
         Sum leaf variables into unary messages before BP (exact; much faster on conceptual maps).
     exact_budget:
         ``auto`` only: the largest junction tree (table entries) exact inference may build to replace
-        a failed BP run or a converged one on a loopy graph (default
+        a failed BP run or a converged one on a loopy graph may hold in memory at once (default
         :data:`AUTO_FALLBACK_MAX_TOTAL_ENTRIES`; 0: BP's answer is kept).
+    exact_work:
+        ``auto`` only: the most clique-table entries (all cliques, one pass: the time) that exact
+        inference may take to replace BP's answer (default :data:`AUTO_FALLBACK_MAX_WORK_ENTRIES`).
     """
     if not isinstance(graph, FactorGraph):
         raise FactorError(f"infer expects a FactorGraph, got {type(graph).__name__}")
@@ -177,9 +197,13 @@ def infer(
             return result
         if exact_budget is None:
             exact_budget = AUTO_FALLBACK_MAX_TOTAL_ENTRIES
+        if exact_work is None:
+            exact_work = AUTO_FALLBACK_MAX_WORK_ENTRIES
         if int(exact_budget) < 0:
             raise ValueError(f"exact_budget must be >= 0, got {exact_budget}")
-        return _auto_with_fallback(graph, init, leaf_compilation, bp_kw, int(exact_budget))
+        if int(exact_work) < 0:
+            raise ValueError(f"exact_work must be >= 0, got {exact_work}")
+        return _auto_with_fallback(graph, init, leaf_compilation, bp_kw, int(exact_budget), int(exact_work))
     if method == "exact":
         return _run_exact(graph, mode)
     engine = init if init is not None else BeliefPropagation(graph, leaf_compilation=leaf_compilation)
@@ -236,22 +260,29 @@ def _best_bethe_fixed_point(engine, first: InferenceResult, bp_kw: dict, attempt
     return best
 
 
-def _exact_fits(graph: FactorGraph, budget: int) -> tuple[bool, float]:
-    """(whether a junction tree of at most ``budget`` entries was found, its size or inf); the same
-    estimate as :func:`exact_is_cheap` (on the loopy core of a large graph)."""
-    if budget <= 0:
+def _exact_fits(graph: FactorGraph, budget: int, work: int = AUTO_FALLBACK_MAX_WORK_ENTRIES,
+                mode: str = "sum") -> tuple[bool, float]:
+    """(whether exact inference fits the memory ``budget`` and the ``work`` budget, its clique-table
+    entries or inf). Memory: the stored junction tree, or for sum-product the streamed one
+    (:func:`~semgraph.chaingraph.exact.streamed_entries`); work: all clique tables of one pass."""
+    if budget <= 0 or work <= 0:
         return False, float("inf")
-    size = _junction_tree_entries(graph, budget)
-    return size <= budget, size
+    cost = _exact_estimate(graph, max(work, budget))
+    if cost is None or cost.clique_entries > work:
+        return False, float("inf")
+    held = cost.total_table_entries
+    if mode == "sum":
+        held = min(held, streamed_entries_for(cost.separator_entries, cost.max_clique_states))
+    return held <= budget, float(cost.clique_entries)
 
 
 def _exact_instead(graph: FactorGraph, mode: str, attempts: list[dict], reason: str, budget: int,
-                   label: str) -> InferenceResult | None:
-    """Exact inference replacing a BP answer (recorded in ``attempts`` as ``label``), with its largest
-    clique and its whole junction tree held to ``budget`` entries (``None`` when it does not fit or memory
-    runs out: the caller keeps BP's answer)."""
+                   label: str, work: int = AUTO_FALLBACK_MAX_WORK_ENTRIES) -> InferenceResult | None:
+    """Exact inference replacing a BP answer (recorded in ``attempts`` as ``label``), holding at most
+    ``budget`` table entries in memory and ``work`` clique entries per pass (``None`` when it does not
+    fit or memory runs out: the caller keeps BP's answer)."""
     try:
-        result = _run_exact(graph, mode, max_table_entries=budget, max_total_entries=budget)
+        result = _run_exact(graph, mode, max_table_entries=work, max_total_entries=budget, max_work_entries=work)
     except ExactInferenceTooLarge as exc:
         attempts.append({"method": "exact", "skipped": True, "reason": str(exc)})
         return None
@@ -265,10 +296,11 @@ def _exact_instead(graph: FactorGraph, mode: str, attempts: list[dict], reason: 
 
 
 def _auto_with_fallback(graph: FactorGraph, init, leaf_compilation: bool, bp_kw: dict,
-                        exact_budget: int | None = None) -> InferenceResult:
+                        exact_budget: int | None = None,
+                        exact_work: int = AUTO_FALLBACK_MAX_WORK_ENTRIES) -> InferenceResult:
     """BP; if it did not converge (or found no support, or cannot show the model is possible): BP
     again with the sequential schedule (if parallel was asked for), then with damping; then exact
-    inference if it fits ``exact_budget`` entries.  A converged answer on a loopy graph (sum-product,
+    inference if it fits ``exact_budget`` entries in memory and ``exact_work`` clique entries.  A converged answer on a loopy graph (sum-product,
     no warm start) is replaced by exact inference when that fits the budget, else followed by the
     Bethe restarts (:func:`_best_bethe_fixed_point`).  ``exact_budget`` None: :data:`AUTO_FALLBACK_MAX_TOTAL_ENTRIES`.
     Returns the first trusted answer, else exact, else the last BP answer (``converged=False``; a
@@ -307,26 +339,29 @@ def _auto_with_fallback(graph: FactorGraph, init, leaf_compilation: bool, bp_kw:
             if label != "bp":
                 res.method = label
             if init is None and bp_kw.get("mode", "sum") == "sum" and res.details.get("loopy"):
-                fits, size = _exact_fits(graph, exact_budget)
+                fits, size = _exact_fits(graph, exact_budget, exact_work, "sum")
                 if fits:
                     reason = (f"BP converged on a loopy graph, an approximation; junction tree {size:.3g} "
-                              "entries fits the exact budget")
-                    exact = _exact_instead(graph, "sum", attempts, reason, exact_budget, f"exact ({reason})")
+                              "clique entries fits the exact budget")
+                    exact = _exact_instead(graph, "sum", attempts, reason, exact_budget, f"exact ({reason})",
+                                           exact_work)
                     if exact is not None:
                         return exact
                 res = _best_bethe_fixed_point(engine, res, bp_kw, attempts)
             res.details["attempts"] = attempts
             return res
-    fits, _ = _exact_fits(graph, exact_budget)
+    fits, _ = _exact_fits(graph, exact_budget, exact_work, bp_kw.get("mode", "sum"))
     if fits:
         reason = ("BP found no support" if last is None else "BP did not converge" if not last.converged
                   else "BP could not show the model is possible")
-        result = _exact_instead(graph, bp_kw.get("mode", "sum"), attempts, reason, exact_budget, "exact (fallback)")
+        result = _exact_instead(graph, bp_kw.get("mode", "sum"), attempts, reason, exact_budget, "exact (fallback)",
+                                exact_work)
         if result is not None:
             return result
     else:
         attempts.append({"method": "exact (fallback)", "skipped": True,
-                         "reason": f"junction tree needs more than {exact_budget:,} entries (the exact budget)"})
+                         "reason": f"junction tree needs more than {exact_budget:,} entries in memory or "
+                                   f"{exact_work:,} clique entries (the exact budgets)"})
     if last is None:
         raise failure
     last.details["attempts"] = attempts

@@ -19,9 +19,10 @@ BP, and if BP does not converge (or finds no support for a variable) a sequentia
 damped retry, then exact
 inference if it fits a budget (:func:`semgraph.chaingraph.inference.infer`); on a loopy model a
 converged BP answer -- a fixed point of an approximation -- is replaced by exact inference when that
-fits the same budget (``--exact-budget``, table entries of the junction tree; 10 to 15 bytes each at
-the peak), otherwise followed by a few restarts and the fixed point with the lowest Bethe free energy
-is kept.  The ``method`` line says which method produced the answer, ``tried:`` what ran.
+fits the same budgets (``--exact-budget``: table entries held in memory at once, 10 to 15 bytes each at
+the peak; sum-product beyond it is streamed, holding the separators only; ``--exact-work``: clique-table
+entries of one pass, i.e. the time, about a minute at the default 2e9), otherwise followed by a few
+restarts and the fixed point with the lowest Bethe free energy is kept.  The ``method`` line says which method produced the answer, ``tried:`` what ran.
 
 Exit status: 0 on success (a model with zero entries whose possibility BP could not show gets a
 ``warning:`` line); 3 when BP did not converge, which the summary states on a ``NOT CONVERGED``
@@ -68,9 +69,13 @@ def register(subparsers) -> None:
     p.add_argument("--max-iter", type=int, default=10000, help="BP iteration limit (default 10000)")
     p.add_argument("--time-limit", type=float, default=None, help="BP time limit in seconds (default none)")
     p.add_argument("--exact-budget", type=float, default=None, metavar="ENTRIES",
-                   help="--method auto: largest junction tree (table entries; 3.5e8 may need ~5 GB) exact "
-                   "inference may build to replace a failed BP run or an approximate one on a loopy model "
-                   "(default 3.5e8; 0: keep BP's answer)")
+                   help="--method auto: table entries exact inference may hold in memory (3.5e8 may need "
+                   "~5 GB; larger sum-product junction trees are streamed, holding their separators only) to "
+                   "replace a failed BP run or an approximate one on a loopy model (default 3.5e8; 0: keep "
+                   "BP's answer)")
+    p.add_argument("--exact-work", type=float, default=None, metavar="ENTRIES",
+                   help="--method auto: clique-table entries (all cliques, one pass) exact inference may "
+                   "take to replace BP's answer; bounds its time, about a minute at the default 2e9")
     p.add_argument("--allow-nonconvergence", action="store_true",
                    help="exit 0 even when the answer written did not converge (default: exit 3)")
     p.set_defaults(func=handler)
@@ -93,6 +98,8 @@ def _check_options(args) -> None:
         raise CLIError(f"--time-limit must be a positive number of seconds, got {args.time_limit}")
     if args.exact_budget is not None and not (math.isfinite(args.exact_budget) and 0 <= args.exact_budget <= 1e15):
         raise CLIError(f"--exact-budget must be a number of table entries in [0, 1e15], got {args.exact_budget}")
+    if args.exact_work is not None and not (math.isfinite(args.exact_work) and 0 <= args.exact_work <= 1e15):
+        raise CLIError(f"--exact-work must be a number of table entries in [0, 1e15], got {args.exact_work}")
     if args.evid is not None and args.no_evid:
         raise CLIError("give either --evid or --no-evid, not both")
 
@@ -165,6 +172,7 @@ def handler(args) -> int:
                 max_iter=args.max_iter,
                 time_limit=args.time_limit,
                 **({} if args.exact_budget is None else {"exact_budget": int(args.exact_budget)}),
+                **({} if args.exact_work is None else {"exact_work": int(args.exact_work)}),
             )
         except InconsistentEvidenceError as exc:
             raise CLIError(f"the evidence has zero probability under the model: {exc}") from exc
@@ -217,7 +225,7 @@ def handler(args) -> int:
             f"{result.residual:.3g} >= tol {args.tol:g}; the marginals written are the last iterate"
         )
     if result.converged and method.startswith("bp") and args.mode == "sum" and result.details.get("loopy"):
-        why = "exact inference needs more than the exact budget" if args.method == "auto" else "--method bp"
+        why = "exact inference needs more than the exact budgets" if args.method == "auto" else "--method bp"
         _say(f"approximate: loopy BP fixed point on a model with cycles ({why}); its marginals carry no "
              "error bound")
     if support == "unverified":

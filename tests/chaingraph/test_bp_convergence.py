@@ -438,3 +438,26 @@ def test_auto_replaces_converged_loopy_bp_by_affordable_exact(monkeypatch):
     assert kept.method.startswith("bp")
     with pytest.raises(ValueError, match="exact_budget"):
         infer(g, exact_budget=-1)
+
+
+def test_auto_streams_exact_beyond_the_memory_budget(monkeypatch):
+    """A memory budget below the stored junction tree still gets exact marginals, streamed (separators
+    only in memory); the work budget is what refuses exact inference, and then BP's answer is kept."""
+    import semgraph.chaingraph.inference as inference
+    from semgraph.chaingraph import exact_streamed
+    from semgraph.chaingraph.elimination import exact_cost
+    from semgraph.chaingraph.exact import streamed_entries_for
+
+    monkeypatch.setattr(inference, "exact_is_cheap", lambda graph: False)
+    monkeypatch.setattr(exact_streamed, "SLAB_ENTRIES", 4)  # slabs of 4 entries: cliques are streamed
+    g = frustrated_grid(n=4, seed=2)
+    cost = exact_cost(g)
+    held = streamed_entries_for(cost.separator_entries, cost.max_clique_states)
+    assert held < cost.total_table_entries
+    res = infer(g, exact_budget=held)
+    assert res.method == "exact" and res.details["streamed"] is True
+    assert res.max_abs_difference(exact_infer(g, streamed=False)) < 1e-12
+    kept = infer(g, exact_budget=held, exact_work=cost.clique_entries - 1)
+    assert kept.method.startswith("bp")
+    with pytest.raises(ValueError, match="exact_work"):
+        infer(g, exact_work=-1)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import string
 import warnings
@@ -113,6 +114,71 @@ def test_exact_matches_brute_force(g):
         np.testing.assert_allclose(b, brute_factor_belief(g, joint, fid), atol=1e-10)
     for n, s in g.evidence.items():
         assert res.marginals[n][s] == 1.0
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(small_graphs(max_vars=7), st.sampled_from([1, 2, 3, 5, 2**20]))
+def test_streamed_exact_matches_brute_force(g, slab):
+    """Streamed calibration (no clique tables; slabs down to one entry) against brute force."""
+    joint = brute_joint(g)
+    z = joint.sum()
+    if z == 0:
+        with pytest.raises(InconsistentEvidenceError), slab_size(slab):
+            exact_infer(g, streamed=True)
+        return
+    with slab_size(slab):
+        res = exact_infer(g, streamed=True)
+    assert res.details["streamed"] is True
+    assert math.isclose(res.log_z, math.log(z), rel_tol=1e-9, abs_tol=1e-9)
+    ref = brute_marginals(g, joint)
+    for n, p in res.marginals.items():
+        assert np.all(np.isfinite(p)) and p.sum() == pytest.approx(1.0, abs=1e-12)
+        np.testing.assert_allclose(p, ref[n], atol=1e-10)
+    for fid, b in res.factor_beliefs.items():
+        np.testing.assert_allclose(b, brute_factor_belief(g, joint, fid), atol=1e-10)
+
+
+@contextlib.contextmanager
+def slab_size(n: int):
+    """Set :data:`semgraph.chaingraph.exact_streamed.SLAB_ENTRIES` for one hypothesis example."""
+    from semgraph.chaingraph import exact_streamed
+
+    saved = exact_streamed.SLAB_ENTRIES
+    exact_streamed.SLAB_ENTRIES = n
+    try:
+        yield
+    finally:
+        exact_streamed.SLAB_ENTRIES = saved
+
+
+def test_streamed_long_peaked_chain_and_limits(monkeypatch):
+    """Peaked tables (entries down to 1e-300 and zeros) on a long chain: streamed = stored; memory is
+    the separators, so a junction tree far above ``max_total_entries`` still runs streamed, and the
+    work limit refuses it clearly."""
+    from semgraph.chaingraph import exact_streamed
+
+    monkeypatch.setattr(exact_streamed, "SLAB_ENTRIES", 7)
+    rng = np.random.default_rng(3)
+    g = FactorGraph()
+    for i in range(300):
+        g.add_variable(f"x{i}", 4)
+    for i in range(299):
+        t = np.exp(-rng.uniform(0, 690, size=(4, 4)))
+        t[rng.random((4, 4)) < 0.2] = 0.0
+        t[0, 0] = 1.0
+        g.add_factor([f"x{i}", f"x{i + 1}"], t)
+    stored = exact_infer(g, streamed=False)
+    auto = exact_infer(g, max_total_entries=4 * 299 * 2 + 4 * 7)  # below the stored tree (~6000)
+    assert auto.details["streamed"] is True and stored.details["streamed"] is False
+    assert auto.log_z == pytest.approx(stored.log_z, rel=1e-12)
+    for n in g.variable_names:
+        np.testing.assert_allclose(auto.marginals[n], stored.marginals[n], atol=1e-12)
+    with pytest.raises(ExactInferenceTooLarge, match="max_work_entries"):
+        exact_infer(g, max_work_entries=1000)
+    with pytest.raises(ExactInferenceTooLarge, match="streamed separator"):
+        exact_infer(g, streamed=True, max_total_entries=100)
+    with pytest.raises(ValueError, match="mode='sum' only"):
+        exact_infer(g, mode="max", streamed=True)
 
 
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -187,10 +187,11 @@ def test_bad_options(tmp_path, capsys, option, value, fragment):
     _assert_one_line_error(rc, err, fragment)
 
 
+@pytest.mark.parametrize("option", ["--exact-budget", "--exact-work"])
 @pytest.mark.parametrize("value", ["-1", "inf", "nan", "1e30"])
-def test_bad_exact_budget(tmp_path, capsys, value):
-    rc, _, err = _run(capsys, "infer", _model(tmp_path), "--exact-budget", value, "-o", tmp_path / "o.MAR")
-    _assert_one_line_error(rc, err, "--exact-budget")
+def test_bad_exact_budget(tmp_path, capsys, option, value):
+    rc, _, err = _run(capsys, "infer", _model(tmp_path), option, value, "-o", tmp_path / "o.MAR")
+    _assert_one_line_error(rc, err, option)
 
 
 def test_evid_and_no_evid_conflict(tmp_path, capsys):

@@ -115,6 +115,7 @@ def write_log_outputs(run: LogRun, out: Path, *, figures: bool = True, seconds: 
         files.append(_trajectory_figure(run, out / "trajectory.png"))
     cpu = run.scan_cpu_ms if len(run.scan_cpu_ms) else np.zeros(1)
     report = {"log": run.log.source, "kind": run.log.kind, "scans_read": run.log.n_scans_read,
+              "odometry_association": run.log.odometry_association,
               "scans_used": run.log.n_scans, "summary": m.summary(), "slam": slam,
               "loop_closures": [{"from": lc.key_from, "to": lc.key_to, "inliers": lc.inlier_fraction, "rms_m": lc.rms,
                                  "correction_m": lc.correction} for lc in m.slam.loop_closures],
@@ -126,6 +127,7 @@ def write_log_outputs(run: LogRun, out: Path, *, figures: bool = True, seconds: 
     (out / "report.json").write_text(json.dumps(report, indent=1, default=float))
     s = report["summary"]
     lines = [f"semgraph run --log {run.log.source} -- REAL laser + odometry ({run.log.kind}), no simulation",
+             f"odometry per scan: {run.log.odometry_association}",
              f"scans {run.log.n_scans} used of {run.log.n_scans_read} (motion filter), poses {s['poses']}, "
              f"scan-matching factors {slam['scan_factors']}, loop closures found {slam['loop_closures']} "
              f"(attempts {slam['loop_attempts']})",

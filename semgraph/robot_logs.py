@@ -7,7 +7,14 @@ Readers:
   odometry) interpolated at the scan's time stamp, or -- in a log without ``ODOM`` -- the scan's own
   ``odom_x odom_y odom_theta`` (FLASER) / robot pose (ROBOTLASER1).  In the Radish ``-corrected`` logs
   the scan's pose is the corrected (scan-matched) one: it is returned as
-  :attr:`RobotLog.reference_poses` for evaluation and never enters the stream.
+  :attr:`RobotLog.reference_poses` for evaluation and never enters the stream; neither do the
+  ``ODOM`` records those logs insert right after each scan with that same corrected pose (left out,
+  and counted in :attr:`RobotLog.odometry_association`).  Some logs carry time
+  stamps that cannot order the messages (MIT CSAIL's are printed to 6 significant digits, ~10 s apart;
+  the Infinite Corridor's wrap around 2**32); when the scans' stamps are not increasing
+  (:func:`timestamps_usable`), each scan takes the last ``ODOM`` record before it *in the file* (the
+  logger's order), its time is its index times :data:`NOMINAL_SCAN_PERIOD`, and
+  :attr:`RobotLog.odometry_association` says so.
 * **ROS 1 bags** (``.bag``) and **ROS 2 bags** (a directory with ``metadata.yaml``, or its ``.db3`` /
   ``.mcap`` file), read with the ``rosbags`` package (pure Python, no ROS install): every
   ``sensor_msgs/msg/LaserScan`` with the latest ``nav_msgs/msg/Odometry`` pose at or before its stamp
@@ -56,6 +63,8 @@ class RobotLog:
         scan_times: ``(n,)`` log time stamps (s) of the kept scans.
         source: file name; ``kind``: ``"carmen"``, ``"ros1"`` or ``"ros2"``.
         n_scans_read: scans in the log before the motion filter.
+        odometry_association: how each scan got its odometry pose (``"time stamps"``, or for CARMEN
+            logs with unusable stamps ``"file order (...)"``, naming why).
     """
 
     messages: list = field(default_factory=list)
@@ -65,6 +74,7 @@ class RobotLog:
     source: str = ""
     kind: str = ""
     n_scans_read: int = 0
+    odometry_association: str = "time stamps"
 
     @property
     def n_scans(self) -> int:
@@ -124,6 +134,33 @@ def interpolate_poses(t: np.ndarray, poses: np.ndarray, at: np.ndarray) -> np.nd
     return out
 
 
+#: Scan period (s) assumed for the times of a log whose own time stamps are unusable.
+NOMINAL_SCAN_PERIOD = 0.2
+
+#: A log's scan time stamps are usable when at least this share of consecutive pairs increases.
+USABLE_STAMP_SHARE = 0.99
+
+
+def timestamps_usable(stamps) -> tuple[bool, str]:
+    """Whether time stamps (s) can order a log's messages: finite, and increasing between at least
+    :data:`USABLE_STAMP_SHARE` of consecutive entries; else ``(False, reason)``.
+
+    >>> timestamps_usable([0.0, 0.1, 0.2])
+    (True, '')
+    >>> timestamps_usable([1.13486e9, 1.13486e9, 1.13486e9, 1.13487e9])[1]
+    'time stamps increase between only 1 of 3 consecutive scans'
+    """
+    t = np.asarray(stamps, dtype=np.float64)
+    if t.size < 2:
+        return True, ""
+    if not np.all(np.isfinite(t)):
+        return False, "time stamps are not all finite"
+    up = int(np.count_nonzero(np.diff(t) > 0))
+    if up < USABLE_STAMP_SHARE * (t.size - 1):
+        return False, f"time stamps increase between only {up} of {t.size - 1} consecutive scans"
+    return True, ""
+
+
 def read_carmen_log(path, *, min_distance: float = 0.1, min_rotation: float = 0.1,
                     range_cap: float = 30.0) -> RobotLog:
     """CARMEN log -> :class:`RobotLog` (see the module docstring)."""
@@ -139,12 +176,48 @@ def read_carmen_log(path, *, min_distance: float = 0.1, min_rotation: float = 0.
         odom.append(s.odom_pose)
         ref.append(s.laser_pose)
         times.append(s.timestamp)
-    if log.odometry:  # ODOM records: the raw odometry, interpolated at the scan time stamps
+    association = "time stamps"
+    copies = _correction_copies(log)
+    if copies:
+        keep = [o for k, o in enumerate(log.odometry) if k not in copies]
+        log.odometry = keep
+    usable, why = timestamps_usable(times)
+    if log.odometry and usable:  # ODOM records: the raw odometry, interpolated at the scan time stamps
         odom = list(interpolate_poses(np.array([o.timestamp for o in log.odometry]),
                                       np.array([o.pose for o in log.odometry]), np.asarray(times)))
+    elif log.odometry:  # stamps cannot order the messages: the last ODOM record before each scan in the file
+        lines = np.array([o.line for o in log.odometry], dtype=np.int64)
+        poses = np.array([o.pose for o in log.odometry])
+        at = np.searchsorted(lines, [s.line for s in log.scans], side="right") - 1
+        odom = list(poses[np.maximum(at, 0)])
+        association = f"file order ({why}; the last ODOM record before each scan, scan k at k x {NOMINAL_SCAN_PERIOD} s)"
+    if not usable:
+        times = [k * NOMINAL_SCAN_PERIOD for k in range(len(times))]
+        if not log.odometry:
+            association = f"the scans' own odometry poses ({why}; scan k at k x {NOMINAL_SCAN_PERIOD} s)"
     has_ref = any(not np.allclose(a, b) for a, b in zip(odom, ref))
-    return _stream(times, odom, scans, min_distance=min_distance, min_rotation=min_rotation,
-                   reference=ref if has_ref else None, source=str(path), kind="carmen")
+    out = _stream(times, odom, scans, min_distance=min_distance, min_rotation=min_rotation,
+                  reference=ref if has_ref else None, source=str(path), kind="carmen")
+    if copies:
+        association += (f"; {len(copies)} ODOM records right after a scan that repeat its corrected pose "
+                        "(written by the correction, not odometry) left out")
+    out.odometry_association = association
+    return out
+
+
+def _correction_copies(log) -> set[int]:
+    """Indices of ``ODOM`` records that repeat the corrected pose of the scan right before them in the
+    file: the Radish ``-corrected`` logs insert one after every ``FLASER`` (time stamp 0 or garbage),
+    so they are the reference, not odometry, and must not reach the stream."""
+    by_line = {s.line: s for s in log.scans if s.line is not None}
+    out = set()
+    for k, o in enumerate(log.odometry):
+        if o.line is None:
+            continue
+        scan = by_line.get(o.line - 1) or by_line.get(o.line - 2)
+        if scan is not None and np.allclose(o.pose, scan.pose, rtol=0.0, atol=1e-9):
+            out.add(k)
+    return out
 
 
 def _yaw(q) -> float:

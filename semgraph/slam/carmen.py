@@ -62,6 +62,7 @@ class Odometry:
     accel: float
     host: str = ""
     logger_timestamp: float = math.nan
+    line: int | None = None
 
 
 @dataclass
@@ -222,7 +223,7 @@ class _Parser:
             )
         v = _nums(f[1:8], self.source, lineno, "ODOM")
         lt = _nums(f[9:10], self.source, lineno, "ODOM")[0]
-        self.log.odometry.append(Odometry(v[6], v[0:3], v[3], v[4], v[5], f[8], lt))
+        self.log.odometry.append(Odometry(v[6], v[0:3], v[3], v[4], v[5], f[8], lt, line=lineno))
 
     def _flaser(self, lineno, f):
         if len(f) < 2:

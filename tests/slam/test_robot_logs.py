@@ -117,6 +117,29 @@ def test_carmen_log_uses_odom_records_and_keeps_corrected_poses_apart(tmp_path):
     assert log.messages[0].kind == "laser_scan" and log.messages[0].max_range == 10.0
 
 
+def test_carmen_log_with_unusable_time_stamps_pairs_by_file_order(tmp_path):
+    """MIT CSAIL's log prints its stamps to 6 significant digits (all scans share a few values): each
+    scan then takes the last ODOM record before it in the file, and the log says so."""
+    truth = _loop_tour()[:12]
+    lines = ["PARAM robot_front_laser_max 10.0 nohost 0"]
+    fl_angles = -np.pi / 2 + np.pi * np.arange(180) / 180
+    for k, p in enumerate(truth):
+        odo = p + np.array([0.2, 0.1, -0.03]) * k / len(truth)
+        lines.append("ODOM 9 9 1 0 0 0 1.13486e+09 host 1.13486e+09")  # stale record, overridden next
+        lines.append(f"ODOM {odo[0]} {odo[1]} {odo[2]} 0 0 0 1.13486e+09 host 1.13486e+09")
+        r = cast(_room_segments(), p, angles=fl_angles)
+        lines.append(f"FLASER 180 {' '.join(f'{v:.4f}' for v in r)} {p[0]} {p[1]} {p[2]} {p[0]} {p[1]} {p[2]} "
+                     "1.13486e+09 host 1.13486e+09")
+    path = tmp_path / "coarse.log"
+    path.write_text("\n".join(lines) + "\n")
+    log = read_log(path, min_distance=0.0, min_rotation=0.0)
+    assert log.odometry_association.startswith("file order (time stamps increase between only 0 of 11")
+    drift = truth + np.array([0.2, 0.1, -0.03])[None] * np.arange(len(truth))[:, None] / len(truth)
+    np.testing.assert_allclose(log.odometry_poses, drift, atol=1e-9)
+    np.testing.assert_allclose(np.diff(log.scan_times), 0.2)  # nominal period, said in the association
+    assert read_log(tmp_path / "coarse.log").n_scans >= 2
+
+
 def test_interpolate_poses_takes_the_short_arc():
     t = np.array([0.0, 1.0])
     p = np.array([[0.0, 0.0, 3.0], [1.0, 2.0, -3.0]])

@@ -162,7 +162,9 @@ def infer(
         if BP does not converge (or finds no support for a variable, or cannot show that a model with
         zero entries is possible) it retries with the sequential schedule (when the parallel one was
         asked for), then with damping :data:`AUTO_RETRY_DAMPING`, then runs exact
-        inference if its junction tree has at most :data:`AUTO_FALLBACK_MAX_TOTAL_ENTRIES` entries.
+        inference if it holds at most :data:`AUTO_FALLBACK_MAX_TOTAL_ENTRIES` table entries in memory
+        (sum-product beyond that is streamed, holding the separators only) and its clique tables
+        total at most :data:`AUTO_FALLBACK_MAX_WORK_ENTRIES` entries (the time).
         On a loopy graph (sum-product, no ``init``) a converged BP answer is followed by restarts
         from other starts and update orders (:data:`AUTO_RESTARTS`) and the fixed point with the lowest Bethe
         free energy is returned (loopy BP can have several; which one a schedule reaches is an

@@ -133,8 +133,8 @@ def write_log_outputs(run: LogRun, out: Path, *, figures: bool = True, seconds: 
              f"(attempts {slam['loop_attempts']})",
              f"places {s['places']}, rooms {s['rooms']}, connections {s['connections']}, placeholders {s['placeholders']}, "
              f"places merged after loop closures {len(m.place_merges)}",
-             "scan-match model floor {:.3g} m / {:.3g} rad (semgraph.slam.scan_slam.REAL_LOG_MATCH_FLOOR: chosen on "
-             "the Intel log)".format(*m.slam.config.match_floor)]
+             "scan-match model floor {:.3g} m / {:.3g} rad (semgraph.slam.scan_slam.REAL_LOG_MATCH_FLOOR: chosen "
+             "leave-one-log-out on the CARMEN logs of the data)".format(*m.slam.config.match_floor)]
     te = run.trajectory_error
     if te:
         lines.append(f"trajectory vs the log's corrected poses: {te['first']['rms_m']:.3f} m RMS / {te['first']['max_m']:.3f} m max "

@@ -148,9 +148,10 @@ class ScanSLAMConfig:
     unmatched_keyframe_after: int = 0
 
 
-#: ``match_floor`` for real laser logs (metres, radians).  Chosen on the Intel log: the RMS error of
-#: its sequential matches against the log's corrected poses is 0.054 m per axis and 0.023 rad
-#: (``semgraph run --log`` results say so; on Freiburg 101 the same figure is 0.028 m / 0.0065 rad).
+#: ``match_floor`` for real laser logs (metres, radians).  First derived from the Intel log (the RMS error
+#: of its sequential matches against the log's corrected poses is 0.054 m per axis and 0.023 rad; on
+#: Freiburg 101 0.028 m / 0.0065 rad); among five candidate settings, a leave-one-log-out selection over
+#: the five CARMEN logs of the data picks it for every held-out log (``benchmarks/log_floor_selection.py``).
 #: Simulated scans (exact ray casting in the true map, Gaussian range noise) have no such model error:
 #: the plain :class:`ScanSLAMConfig` keeps no floor.
 REAL_LOG_MATCH_FLOOR = (0.05, 0.02)

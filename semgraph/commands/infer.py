@@ -209,6 +209,9 @@ def handler(args) -> int:
     attempts = result.details.get("attempts") or []
     if method.startswith("exact") and result.details.get("fallback_reason"):
         _say(f"exact instead of BP: {result.details['fallback_reason']}")
+    if method.startswith("exact") and result.details.get("streamed"):
+        _say(f"exact inference streamed: {result.details.get('num_cliques', 0)} cliques rebuilt slab by slab, "
+             f"{result.details.get('max_clique_states', 0):,} entries in the largest, never allocated whole")
     if len(attempts) > 1:
         _say("tried: " + "; ".join(_describe_attempt(a) for a in attempts))
     _say(f"time {t_read + t_inf:.3f} s (read {t_read:.3f} s, inference {t_inf:.3f} s)")

@@ -125,17 +125,23 @@ def test_carmen_log_with_unusable_time_stamps_pairs_by_file_order(tmp_path):
     fl_angles = -np.pi / 2 + np.pi * np.arange(180) / 180
     for k, p in enumerate(truth):
         odo = p + np.array([0.2, 0.1, -0.03]) * k / len(truth)
-        lines.append("ODOM 9 9 1 0 0 0 1.13486e+09 host 1.13486e+09")  # stale record, overridden next
-        lines.append(f"ODOM {odo[0]} {odo[1]} {odo[2]} 0 0 0 1.13486e+09 host 1.13486e+09")
+        if k % 3 != 2:  # every third scan has no fresh ODOM record: the last real one before it counts
+            lines.append("ODOM 9 9 1 0 0 0 1.13486e+09 host 1.13486e+09")  # stale record, overridden next
+            lines.append(f"ODOM {odo[0]} {odo[1]} {odo[2]} 0 0 0 1.13486e+09 host 1.13486e+09")
         r = cast(_room_segments(), p, angles=fl_angles)
         lines.append(f"FLASER 180 {' '.join(f'{v:.4f}' for v in r)} {p[0]} {p[1]} {p[2]} {p[0]} {p[1]} {p[2]} "
                      "1.13486e+09 host 1.13486e+09")
+        # the Radish correction's copy of the corrected pose right after the scan: the reference, not odometry
+        lines.append(f"ODOM {p[0]} {p[1]} {p[2]} 0 0 0 0 host 0")
+        lines.append("NEFF 27.6 0 host 0")
     path = tmp_path / "coarse.log"
     path.write_text("\n".join(lines) + "\n")
     log = read_log(path, min_distance=0.0, min_rotation=0.0)
     assert log.odometry_association.startswith("file order (time stamps increase between only 0 of 11")
+    assert "12 ODOM records right after a scan that repeat its corrected pose" in log.odometry_association
     drift = truth + np.array([0.2, 0.1, -0.03])[None] * np.arange(len(truth))[:, None] / len(truth)
-    np.testing.assert_allclose(log.odometry_poses, drift, atol=1e-9)
+    fresh = [k if k % 3 != 2 else k - 1 for k in range(len(truth))]  # not the correction's copy of scan k - 1
+    np.testing.assert_allclose(log.odometry_poses, drift[fresh], atol=1e-9)
     np.testing.assert_allclose(np.diff(log.scan_times), 0.2)  # nominal period, said in the association
     assert read_log(tmp_path / "coarse.log").n_scans >= 2
 

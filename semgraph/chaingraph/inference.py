@@ -344,7 +344,7 @@ def _auto_with_fallback(graph: FactorGraph, init, leaf_compilation: bool, bp_kw:
                 fits, size = _exact_fits(graph, exact_budget, exact_work, "sum")
                 if fits:
                     reason = (f"BP converged on a loopy graph, an approximation; junction tree {size:.3g} "
-                              "clique entries fits the exact budget")
+                              "clique entries fits the exact budgets")
                     exact = _exact_instead(graph, "sum", attempts, reason, exact_budget, f"exact ({reason})",
                                            exact_work)
                     if exact is not None:

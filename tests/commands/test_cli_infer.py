@@ -393,3 +393,20 @@ def test_engine_loopy_bp_answer_is_labelled_approximate(tmp_path, capsys, engine
     assert rc == 0 and "method exact" in err and "approximate" not in err, err
     rc, _, err = _run(capsys, "infer", _model(tmp_path), "--method", "bp", "-o", tmp_path / "t.MAR")
     assert rc == 0 and "approximate" not in err, err
+
+
+def test_method_exact_says_when_it_streamed(tmp_path, capsys, monkeypatch):
+    """Above ``STREAM_ABOVE_ENTRIES`` exact inference runs without clique tables and the summary says so;
+    the marginals are those of the stored calibration."""
+    from semgraph.chaingraph import exact as exact_module
+    from semgraph.chaingraph.formats import read_mar, read_uai
+
+    model = _model(tmp_path)
+    rc, _, err = _run(capsys, "infer", model, "--method", "exact", "-o", tmp_path / "stored.MAR")
+    assert rc == 0 and "streamed" not in err
+    monkeypatch.setattr(exact_module, "STREAM_ABOVE_ENTRIES", 0)
+    rc, _, err = _run(capsys, "infer", model, "--method", "exact", "-o", tmp_path / "streamed.MAR")
+    assert rc == 0 and "exact inference streamed:" in err
+    g = read_uai(model)
+    for a, b in zip(read_mar(tmp_path / "stored.MAR", g), read_mar(tmp_path / "streamed.MAR", g)):
+        np.testing.assert_allclose(a, b, atol=1e-9)

@@ -176,33 +176,39 @@ def read_carmen_log(path, *, min_distance: float = 0.1, min_rotation: float = 0.
         odom.append(s.odom_pose)
         ref.append(s.laser_pose)
         times.append(s.timestamp)
-    association = "time stamps"
     copies = _correction_copies(log)
-    if copies:
-        keep = [o for k, o in enumerate(log.odometry) if k not in copies]
-        log.odometry = keep
-    usable, why = timestamps_usable(times)
-    if log.odometry and usable:  # ODOM records: the raw odometry, interpolated at the scan time stamps
-        odom = list(interpolate_poses(np.array([o.timestamp for o in log.odometry]),
-                                      np.array([o.pose for o in log.odometry]), np.asarray(times)))
-    elif log.odometry:  # stamps cannot order the messages: the last ODOM record before each scan in the file
-        lines = np.array([o.line for o in log.odometry], dtype=np.int64)
-        poses = np.array([o.pose for o in log.odometry])
-        at = np.searchsorted(lines, [s.line for s in log.scans], side="right") - 1
-        odom = list(poses[np.maximum(at, 0)])
-        association = f"file order ({why}; the last ODOM record before each scan, scan k at k x {NOMINAL_SCAN_PERIOD} s)"
-    if not usable:
-        times = [k * NOMINAL_SCAN_PERIOD for k in range(len(times))]
-        if not log.odometry:
-            association = f"the scans' own odometry poses ({why}; scan k at k x {NOMINAL_SCAN_PERIOD} s)"
-    has_ref = any(not np.allclose(a, b) for a, b in zip(odom, ref))
-    out = _stream(times, odom, scans, min_distance=min_distance, min_rotation=min_rotation,
-                  reference=ref if has_ref else None, source=str(path), kind="carmen")
+    log.odometry = [o for k, o in enumerate(log.odometry) if k not in copies]
+    odom, times, association = _scan_odometry(log, odom, times)
     if copies:
         association += (f"; {len(copies)} ODOM records right after a scan that repeat its corrected pose "
                         "(written by the correction, not odometry) left out")
+    has_ref = any(not np.allclose(a, b) for a, b in zip(odom, ref))
+    out = _stream(times, odom, scans, min_distance=min_distance, min_rotation=min_rotation,
+                  reference=ref if has_ref else None, source=str(path), kind="carmen")
     out.odometry_association = association
     return out
+
+
+def _scan_odometry(log, own_odom: list, times: list) -> tuple[list, list, str]:
+    """(odometry pose per scan, scan times, how they were paired): the ``ODOM`` records interpolated at
+    the scan time stamps, or -- stamps unusable -- the last record before each scan in the file, or the
+    scans' own odometry poses (``own_odom``) in a log without ``ODOM``; unusable stamps are replaced by
+    ``k * NOMINAL_SCAN_PERIOD``."""
+    usable, why = timestamps_usable(times)
+    nominal = f"scan k at k x {NOMINAL_SCAN_PERIOD} s"
+    if usable:
+        if not log.odometry:
+            return own_odom, times, "time stamps"
+        odom = interpolate_poses(np.array([o.timestamp for o in log.odometry]),
+                                 np.array([o.pose for o in log.odometry]), np.asarray(times))
+        return list(odom), times, "time stamps"
+    times = [k * NOMINAL_SCAN_PERIOD for k in range(len(times))]
+    if not log.odometry:
+        return own_odom, times, f"the scans' own odometry poses ({why}; {nominal})"
+    lines = np.array([o.line for o in log.odometry], dtype=np.int64)
+    poses = np.array([o.pose for o in log.odometry])
+    at = np.searchsorted(lines, [s.line for s in log.scans], side="right") - 1
+    return list(poses[np.maximum(at, 0)]), times, f"file order ({why}; the last ODOM record before each scan, {nominal})"
 
 
 def _correction_copies(log) -> set[int]:

@@ -339,9 +339,14 @@ class JunctionTree:
         return sum(math.prod(self.cardinalities[n] for n in self.separator(i, j)) for i, j in self.edges)
 
     @property
+    def clique_table_entries(self) -> int:
+        """Entries of all clique tables (the work of one pass of exact inference)."""
+        return sum(self.clique_entries(i) for i in range(len(self.cliques)))
+
+    @property
     def total_table_entries(self) -> int:
         """Entries of all clique tables plus all separator tables."""
-        return sum(self.clique_entries(i) for i in range(len(self.cliques))) + self.separator_entries
+        return self.clique_table_entries + self.separator_entries
 
     def check_running_intersection(self) -> None:
         """Raise ``AssertionError`` unless every variable's cliques form a connected subtree."""

@@ -51,7 +51,7 @@ from semgraph.chaingraph.elimination import (
     best_junction_tree,
     junction_tree,
 )
-from semgraph.chaingraph.exact_streamed import SLAB_TEMPORARIES, _expand, _logsumexp, stream_reduce
+from semgraph.chaingraph.exact_streamed import SLAB_TEMPORARIES, expand_to, logsumexp, stream_reduce
 from semgraph.chaingraph.factor_graph import FactorGraph
 from semgraph.chaingraph.result import InconsistentEvidenceError, InferenceResult
 
@@ -83,7 +83,7 @@ def _reduce(x: np.ndarray, axes: tuple[int, ...], mode: str) -> np.ndarray:
         return x
     if mode == "max":
         return np.max(x, axis=axes)
-    return _logsumexp(x, axes)
+    return logsumexp(x, axes)
 
 
 def _total(x: np.ndarray, mode: str) -> float:
@@ -194,9 +194,10 @@ def exact_infer(
         Limit on the entries of all clique tables together (the work of a pass; bounds the time).
     streamed:
         Sum mode only: calibrate without clique tables, each clique rebuilt slab by slab in both
-        passes (:mod:`~semgraph.chaingraph.exact_streamed`; about 1.5x the time, memory of the
-        separators only). ``None`` (default): streamed exactly when the stored tables exceed
-        ``max_total_entries`` (or :data:`STREAM_ABOVE_ENTRIES`) and the streamed ones do not. ``details["streamed"]`` says which ran.
+        passes (:mod:`~semgraph.chaingraph.exact_streamed`; about the time of the stored tables on the
+        UAI 2014 models measured, memory of the separators only). ``None`` (default): streamed exactly when the stored tables exceed
+        ``max_total_entries`` (or :data:`STREAM_ABOVE_ENTRIES`) and the streamed ones do not;
+        ``details["streamed"]`` says which ran.
     order:
         Elimination order of the free variables (names); default: the best of min-fill and weighted
         min-fill.
@@ -251,7 +252,7 @@ def exact_infer(
             scope, tab = prep.tables[t_id]
             for b, (bscope, btab) in enumerate(buckets):
                 if set(scope) <= set(bscope):
-                    buckets[b] = (bscope, btab + _expand(scope, tab, bscope))
+                    buckets[b] = (bscope, btab + expand_to(scope, tab, bscope))
                     break
             else:
                 buckets.append((scope, np.array(tab, dtype=np.float64)))
@@ -376,7 +377,7 @@ def _stored_calibration(graph, prep, cliques, pieces, bfs, parent, roots, sep, c
     for k, c in enumerate(cliques):
         arr = np.zeros(tuple(prep.cards[v] for v in c))
         for bscope, btab in pieces[k]:
-            arr += _expand(bscope, btab, c)
+            arr += expand_to(bscope, btab, c)
         pot.append(arr)
 
     # --- collect (leaves to roots)
@@ -387,7 +388,7 @@ def _stored_calibration(graph, prep, cliques, pieces, bfs, parent, roots, sep, c
             continue
         m = _reduce(pot[k], _axes_out(cliques[k], sep[k]), mode)
         msg[k] = m
-        pot[p] += _expand(sep[k], m, cliques[p])
+        pot[p] += expand_to(sep[k], m, cliques[p])
 
     log_comp = []
     for r in roots:
@@ -406,7 +407,7 @@ def _stored_calibration(graph, prep, cliques, pieces, bfs, parent, roots, sep, c
             new = down.pop(k)
             old = msg[k]
             old_safe = np.where(np.isfinite(old), old, 0.0)
-            pot[k] += _expand(sep[k], new - old_safe, cliques[k])
+            pot[k] += expand_to(sep[k], new - old_safe, cliques[k])
             msg[k] = None
         if not homes[k] and not children[k]:
             continue
@@ -434,8 +435,13 @@ def _streamed_calibration(graph, prep, cliques, pieces, bfs, parent, roots, sep,
     shapes = [tuple(prep.cards[v] for v in c) for c in cliques]
     msg: list[np.ndarray | None] = [None] * ncl
     comp: dict[int, float] = {}
+
+    def collected(k: int) -> list[tuple[tuple[int, ...], np.ndarray]]:
+        """Clique ``k``'s factor tables and its children's upward messages."""
+        return list(pieces[k]) + [(sep[c], msg[c]) for c in children[k]]
+
     for k in reversed(bfs):
-        own = list(pieces[k]) + [(sep[c], msg[c]) for c in children[k]]
+        own = collected(k)
         target = sep[k] if parent[k] >= 0 else ()
         (out,) = stream_reduce(shapes[k], cliques[k], own, [target], rows="exact")
         if parent[k] >= 0:
@@ -452,7 +458,7 @@ def _streamed_calibration(graph, prep, cliques, pieces, bfs, parent, roots, sep,
     for k in bfs:
         if not homes[k] and not children[k]:
             continue
-        own = list(pieces[k]) + [(sep[c], msg[c]) for c in children[k]]
+        own = collected(k)
         if parent[k] >= 0:
             old = msg[k]
             own.append((sep[k], down.pop(k) - np.where(np.isfinite(old), old, 0.0)))
@@ -500,7 +506,7 @@ def _check_size(jt: JunctionTree, max_table_entries: int, max_total_entries: int
             f"({total * 8 / 2**20:,.0f} MiB; largest clique {biggest:,} entries, treewidth {jt.treewidth}), "
             f"above max_total_entries={max_total_entries:,}"
         )
-    work = jt.total_table_entries - jt.separator_entries
+    work = jt.clique_table_entries
     if work > max_work_entries:
         raise ExactInferenceTooLarge(
             f"exact inference needs {work:,} clique table entries per pass ({len(jt.cliques)} cliques, "

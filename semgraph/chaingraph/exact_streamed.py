@@ -46,7 +46,7 @@ def leading_axes(shape: Sequence[int], slab_entries: int) -> int:
     return lead
 
 
-def _expand(scope: Sequence[int], table: np.ndarray, clique: Sequence[int]) -> np.ndarray:
+def expand_to(scope: Sequence[int], table: np.ndarray, clique: Sequence[int]) -> np.ndarray:
     """View of ``table`` (axes ``scope``, sorted) broadcastable against ``clique`` (sorted superset)."""
     pos = {v: k for k, v in enumerate(clique)}
     shape = [1] * len(clique)
@@ -55,7 +55,7 @@ def _expand(scope: Sequence[int], table: np.ndarray, clique: Sequence[int]) -> n
     return table.reshape(shape)
 
 
-def _logsumexp(x: np.ndarray, axes: tuple[int, ...]) -> np.ndarray:
+def logsumexp(x: np.ndarray, axes: tuple[int, ...]) -> np.ndarray:
     """``log(sum(exp(x), axes))`` with ``-inf`` for all-zero slices and no NaN."""
     if not axes:
         return x
@@ -104,7 +104,7 @@ def stream_reduce(
     static = np.zeros(trail)
     views = []
     for scope, tab in pieces:
-        v = _expand(scope, tab, clique)
+        v = expand_to(scope, tab, clique)
         if any(n != 1 for n in v.shape[:lead]):
             views.append(v)
         else:
@@ -129,7 +129,7 @@ def stream_reduce(
             e = np.exp(slab - top)
         for lead_t, axes, acc in plans:
             if rows == "exact":
-                part = _logsumexp(slab, axes)
+                part = logsumexp(slab, axes)
             else:
                 s = np.sum(e, axis=axes) if axes else e
                 with np.errstate(divide="ignore"):

@@ -26,10 +26,11 @@ METHODS = ("auto", "bp", "exact")
 #: inference when even that core is larger than this.
 AUTO_COST_MAX_VARIABLES = 3000
 
-#: ``auto``'s default exact budget (``exact_budget`` of :func:`infer`): when BP fails (no convergence, no
-#: support) *or* converges on a loopy graph (a fixed point of an approximation, with no error bound),
-#: exact inference replaces BP's answer if its junction tree has at most this many table entries.
-#: Peak memory measured with ``semgraph infer`` on UAI 2014 instances: 9.5 to 14.5 bytes per entry
+#: ``auto``'s default exact (memory) budget (``exact_budget`` of :func:`infer`): when BP fails (no
+#: convergence, no support) *or* converges on a loopy graph (a fixed point of an approximation, with no
+#: error bound), exact inference replaces BP's answer if it holds at most this many table entries at once
+#: (all clique tables stored, or the streamed separators, see :data:`AUTO_FALLBACK_MAX_WORK_ENTRIES`).
+#: Peak memory of stored tables measured with ``semgraph infer`` on UAI 2014 instances: 9.5 to 14.5 bytes per entry
 #: (ObjectDetection_12, 1.27e8 entries: 1.2 GB, 6 s on one core; ObjectDetection_28, 2.83e8 entries with
 #: one clique of 2.1e8: 4.1 GB, 17 s), so this default may need about 5 GB; ``semgraph infer
 #: --exact-budget`` lowers it (0: never replace BP's answer).
@@ -119,13 +120,6 @@ def _exact_estimate(graph: FactorGraph, limit: float) -> ExactCost | None:
     return cost_of(core)
 
 
-def _junction_tree_entries(graph: FactorGraph, limit: float) -> float:
-    """Table entries of the junction tree exact inference would build on ``graph`` (cliques and
-    separators), or ``inf`` when more than ``limit`` (see :func:`_exact_estimate`)."""
-    cost = _exact_estimate(graph, limit)
-    return float("inf") if cost is None else float(cost.total_table_entries)
-
-
 def exact_is_cheap(graph: FactorGraph, max_total_entries: int = AUTO_EXACT_MAX_TOTAL_ENTRIES) -> bool:
     """Whether a junction tree of ``graph`` has at most ``max_total_entries`` table entries.
 
@@ -133,7 +127,8 @@ def exact_is_cheap(graph: FactorGraph, max_total_entries: int = AUTO_EXACT_MAX_T
     treewidth; graphs whose core has more than :data:`AUTO_COST_MAX_VARIABLES` variables are deemed
     too expensive without running the (quadratic) ordering heuristic.
     """
-    return _junction_tree_entries(graph, max_total_entries) <= max_total_entries
+    cost = _exact_estimate(graph, max_total_entries)
+    return cost is not None and cost.total_table_entries <= max_total_entries
 
 
 def infer(
@@ -179,9 +174,9 @@ def infer(
     leaf_compilation:
         Sum leaf variables into unary messages before BP (exact; much faster on conceptual maps).
     exact_budget:
-        ``auto`` only: the largest junction tree (table entries) exact inference may build to replace
-        a failed BP run or a converged one on a loopy graph may hold in memory at once (default
-        :data:`AUTO_FALLBACK_MAX_TOTAL_ENTRIES`; 0: BP's answer is kept).
+        ``auto`` only: the table entries that exact inference replacing a failed BP run (or a converged
+        one on a loopy graph) may hold in memory at once (default :data:`AUTO_FALLBACK_MAX_TOTAL_ENTRIES`;
+        0: BP's answer is kept).
     exact_work:
         ``auto`` only: the most clique-table entries (all cliques, one pass: the time) that exact
         inference may take to replace BP's answer (default :data:`AUTO_FALLBACK_MAX_WORK_ENTRIES`).
@@ -266,7 +261,7 @@ def _exact_fits(graph: FactorGraph, budget: int, work: int = AUTO_FALLBACK_MAX_W
                 mode: str = "sum") -> tuple[bool, float]:
     """(whether exact inference fits the memory ``budget`` and the ``work`` budget, its clique-table
     entries or inf). Memory: the stored junction tree, or for sum-product the streamed one
-    (:func:`~semgraph.chaingraph.exact.streamed_entries`); work: all clique tables of one pass."""
+    (:func:`~semgraph.chaingraph.exact.streamed_entries_for`); work: all clique tables of one pass."""
     if budget <= 0 or work <= 0:
         return False, float("inf")
     cost = _exact_estimate(graph, max(work, budget))
@@ -298,17 +293,15 @@ def _exact_instead(graph: FactorGraph, mode: str, attempts: list[dict], reason: 
 
 
 def _auto_with_fallback(graph: FactorGraph, init, leaf_compilation: bool, bp_kw: dict,
-                        exact_budget: int | None = None,
+                        exact_budget: int = AUTO_FALLBACK_MAX_TOTAL_ENTRIES,
                         exact_work: int = AUTO_FALLBACK_MAX_WORK_ENTRIES) -> InferenceResult:
     """BP; if it did not converge (or found no support, or cannot show the model is possible): BP
     again with the sequential schedule (if parallel was asked for), then with damping; then exact
-    inference if it fits ``exact_budget`` entries in memory and ``exact_work`` clique entries.  A converged answer on a loopy graph (sum-product,
-    no warm start) is replaced by exact inference when that fits the budget, else followed by the
-    Bethe restarts (:func:`_best_bethe_fixed_point`).  ``exact_budget`` None: :data:`AUTO_FALLBACK_MAX_TOTAL_ENTRIES`.
+    inference if it fits ``exact_budget`` entries in memory and ``exact_work`` clique entries.  A
+    converged answer on a loopy graph (sum-product, no warm start) is replaced by exact inference when
+    that fits the budgets, else followed by the Bethe restarts (:func:`_best_bethe_fixed_point`).
     Returns the first trusted answer, else exact, else the last BP answer (``converged=False``; a
     :class:`NonConvergenceWarning` says so) -- or re-raises BP's :class:`NoSupportError`."""
-    if exact_budget is None:
-        exact_budget = AUTO_FALLBACK_MAX_TOTAL_ENTRIES
     engine = init if init is not None else BeliefPropagation(graph, leaf_compilation=leaf_compilation)
     if engine.graph is not graph:
         raise FactorError("init: the warm-start engine is bound to a different factor graph")

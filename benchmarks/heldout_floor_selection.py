@@ -12,7 +12,9 @@ compared on the same rooms:
 * ``evidence_per_room`` -- each reading a child of the room's one property value (identity link);
 * ``evidence_per_room_no_connectivity`` -- the same without the room-room potentials;
 * ``full`` / ``no_connectivity`` / ``with_connectivity`` -- the map as the mapper built it, without the
-  connections, and with phi_rc on every connection.
+  connections, and with phi_rc on every connection;
+* ``no_room_extent`` / ``room_extent_only`` / ``room_extent_and_places`` -- shape / size from the places'
+  laser readings, from the room-extent factors, or from both.
 
 Size classes: ``--size-classes selected`` (three or four classes chosen on the two training floors)
 and, with ``--compare-size``, ``selected-3`` as a second run per fold.  Pooled over the folds:
@@ -37,7 +39,7 @@ import numpy as np
 RESULTS = Path(__file__).resolve().parent / "results"
 FLOORS = ("floor4", "floor5", "floor7")
 VARIANTS = ("full", "no_connectivity", "with_connectivity", "evidence_per_place", "evidence_per_room",
-            "evidence_per_room_no_connectivity")
+            "evidence_per_room_no_connectivity", "no_room_extent", "room_extent_only", "room_extent_and_places")
 
 
 def run_fold(held: str, sequences: list[str], size_classes: str, out: Path, workers: int) -> Path:

@@ -84,6 +84,15 @@ class MapperConfig:
     #: models, and on partly explored rooms it is the weaker source (docs/model_factors.md)
     room_geometry: bool = False
     room_geometry_confidence: float = 0.6
+    #: fitted room-extent models ``{property: RoomExtentModel}`` (:mod:`semgraph.properties.room_extent`):
+    #: each room's free space on the laser map (geodesically nearest to its places) gives ONE soft
+    #: factor per room and property, replaced when re-measured (every placeholder refresh and at the end)
+    room_extent_models: Mapping[str, Any] = field(default_factory=dict)
+    #: whether the places' own laser readings of the properties the room-extent models measure also
+    #: enter the map (True: both sources; False: the room extent replaces them; docs/model_factors.md).
+    #: Both by default: on held-out training floors (``benchmarks/heldout_floor_selection.py``,
+    #: 2026-12-24, 106 mapped rooms) log loss 0.712 nats with both, 0.729 places only, 0.769 room extent only
+    place_geometry_readings: bool = True
     laser_models: Mapping[str, Any] = field(default_factory=dict)
     #: feed the laser models' outputs to the map as likelihoods (``predict_likelihood``: the posterior
     #: with the models' training state frequencies divided out, so the training prior is not applied
@@ -96,10 +105,11 @@ class MapperConfig:
     place_evidence: str = "room"
     #: whether connected rooms' categories are linked by the connectivity potential phi_rc
     #: (:attr:`semgraph.conceptual.ConceptualMap.connectivity_factors`; False: connections are topology
-    #: only).  On by default: on held-out training floors (Stockholm 4/5/7,
-    #: ``benchmarks/heldout_floor_selection.py``, 2026-12-24) the map with them has the lower log loss
-    #: (0.674 vs 0.708 nats) and accuracy 77.3 vs 75.0 %, though a higher ECE (0.216 vs 0.176).
-    room_connectivity_factors: bool = True
+    #: only).  Off by default since the room-extent factors: on held-out training floors (Stockholm
+    #: 4/5/7, ``benchmarks/heldout_floor_selection.py``, 2026-12-24, 106 mapped rooms) the map without
+    #: them has the lower log loss (0.689 vs 0.712 nats), accuracy 80.2 vs 78.3 % and ECE 0.184 vs
+    #: 0.198 (before the room extent, with them: 0.674 vs 0.708 nats, so they were on)
+    room_connectivity_factors: bool = False
     #: a fitted doorway classifier on scan features (e.g. :class:`semgraph.properties.DoorwayModel`)
     #: used instead of the hand-designed laser template of :func:`semgraph.topology.detect_doorway`
     doorway_model: Any = None
@@ -243,6 +253,8 @@ class SemanticMapper:
         self.store_place_graph()
         if self.config.room_geometry:
             self._room_geometry()
+        if self.config.room_extent_models:
+            self._room_extents()
         if self.cmap.rooms:
             self.cmap.infer()
 
@@ -297,7 +309,7 @@ class SemanticMapper:
                     else:
                         proba = np.asarray(model.predict_proba(feats))[0]
                     dist = dict(zip([str(c) for c in model.classes_], proba))
-                    self._accumulate(prop, pid, dist, pose[2])
+                    self._accumulate(prop, pid, dist, pose[2], publish=self._publishes(prop))
         self.scans += 1
         if self.config.grid_updates_per_scan:
             self._submaps.compose(self._dr, max_updates=self.config.grid_updates_per_scan)
@@ -305,6 +317,8 @@ class SemanticMapper:
             self._refresh_placeholders(budget=self.config.placeholder_budget)
             if self.config.room_geometry:
                 self._room_geometry()
+            if self.config.room_extent_models:
+                self._room_extents(final=False)
         elif self._placeholder_queue is not None:
             self._evaluate_queued_placeholders(self.config.placeholder_budget)
 
@@ -338,7 +352,28 @@ class SemanticMapper:
             p = np.asarray(model.predict_proba(feats))[0][classes.index("doorway")]
         return float(np.clip(p, 0.0, 1.0))
 
-    def _accumulate(self, prop: str, pid: int, dist: Mapping[str, float], heading: float) -> None:
+    def _publishes(self, prop: str) -> bool:
+        """Whether the places' readings of ``prop`` enter the conceptual map (not when a room-extent
+        model measures ``prop`` per room and ``place_geometry_readings`` is off; they are still
+        accumulated, see :meth:`place_readings`)."""
+        return self.config.place_geometry_readings or prop not in self.config.room_extent_models
+
+    def place_readings(self, props=None) -> dict[str, dict[str, dict[str, float]]]:
+        """``{place name: {property: {value: p}}}``: the accumulated per-place readings of ``props``
+        (default: every accumulated property) of the places in the conceptual map -- including readings
+        that do not enter the map (:meth:`_publishes`), e.g. for ablations."""
+        out: dict[str, dict[str, dict[str, float]]] = {}
+        for prop, acc in self.accumulators.items():
+            if props is not None and prop not in props:
+                continue
+            values = self.ontology.property_values(prop)
+            for place in self.tracker.tmap.places():
+                name = self.place_name(place.id)
+                if place.id in acc and name in self.cmap.places:
+                    out.setdefault(name, {})[prop] = dict(zip(values, map(float, acc.distribution(place.id))))
+        return out
+
+    def _accumulate(self, prop: str, pid: int, dist: Mapping[str, float], heading: float, publish: bool = True) -> None:
         acc = self.accumulators.get(prop)
         if acc is None:
             return
@@ -347,7 +382,7 @@ class SemanticMapper:
         if not vec.sum() > 0:
             return
         significant = acc.update(pid, vec / vec.sum(), heading)
-        if significant:  # a doorway place is in no room: its observation waits, unlinked, until it is in one
+        if significant and publish:  # a doorway place is in no room: its observation waits, unlinked, until it is in one
             self.cmap.set_place_property(self.place_name(pid), prop, acc.distribution(pid), force=True)
 
     # ------------------------------------------------------------------ rooms
@@ -371,7 +406,7 @@ class SemanticMapper:
             if name not in self.cmap.places:
                 self.cmap.add_place(name)
             for prop, acc in self.accumulators.items():
-                if keep in acc:
+                if keep in acc and self._publishes(prop):
                     self.cmap.set_place_property(name, prop, acc.distribution(keep), force=True)
         self.place_merges.extend(merged)
         self._update_rooms()
@@ -476,6 +511,48 @@ class SemanticMapper:
                     continue
                 lik = dict(zip(states, conf * lik / lik.sum() + (1.0 - conf) / len(lik)))
                 self.cmap.set_room_geometry(room, prop, lik)
+
+    def room_extent_features(self, max_distance: float = 3.0, final: bool = True) -> dict[str, np.ndarray]:
+        """``{room name: features}`` of each room's extent on the laser map
+        (:data:`semgraph.properties.room_extent.EXTENT_FEATURES`).
+
+        The free cells within ``max_distance`` metres (through free space) of the places, each given to
+        the room of its geodesically nearest place (:func:`semgraph.properties.room_extent.room_extents`),
+        on the part of the grid around the places only; rooms with too few free cells are left out.
+        ``final=False`` (during the run, with incremental grid composition): the grid as composed so far,
+        like the placeholder refresh."""
+        from semgraph.properties.room_extent import room_extents
+
+        ids, xy = self.tracker.tmap.place_positions(self._dr)
+        if len(ids) == 0:
+            return {}
+        grid = self._submaps.grid if not final and self.config.grid_updates_per_scan else self.grid
+        free = grid.free_mask()
+        cells = grid.world_to_cell(xy)
+        pad = int(np.ceil(max_distance / grid.resolution)) + 2
+        lo = np.maximum(cells.min(axis=0) - pad, 0)
+        hi = np.minimum(cells.max(axis=0) + pad + 1, free.shape)
+        if np.any(hi <= lo):
+            return {}
+        assignment = self.rooms.room_map.assignment()
+        rooms_of = [assignment.get(int(i)) for i in ids]
+        ext = room_extents(free[lo[0]:hi[0], lo[1]:hi[1]], cells - lo, rooms_of, resolution=grid.resolution,
+                           max_distance=max_distance)
+        return {self.room_name(rid): f for rid, f in ext.items()}
+
+    def _room_extents(self, final: bool = True) -> None:
+        """Each room's extent (:meth:`room_extent_features`) through the room-extent models, as ONE soft
+        factor per room and property (:meth:`ConceptualMap.set_room_geometry`, replaced on re-measurement)."""
+        for room, feats in self.room_extent_features(final=final).items():
+            if room not in self.cmap.rooms:
+                continue
+            for prop, model in self.config.room_extent_models.items():
+                if prop not in self.ontology.property_names:
+                    continue
+                lik = dict(zip((str(c) for c in model.classes_), np.asarray(model.predict_likelihood(feats[None, :]))[0]))
+                floor = min(lik.values())
+                self.cmap.set_room_geometry(room, prop, {v: max(float(lik.get(v, floor)), 1e-6)
+                                                         for v in self.ontology.property_values(prop)})
 
     def _refresh_placeholders(self, budget: int = 0) -> None:
         """Placeholders against the current grid: the set now; the properties of new or changed ones

@@ -36,6 +36,7 @@ __all__ = ["ModelFileError", "SEMGRAPH_HELPER_TYPES", "read_model_file", "untrus
 SEMGRAPH_HELPER_TYPES = (
     "semgraph.properties.appearance.AppearanceDescriptor",
     "semgraph.properties.appearance.ORBVocabulary",
+    "semgraph.properties.room_extent.RoomExtentModel",
 )
 
 

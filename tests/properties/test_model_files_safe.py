@@ -129,9 +129,13 @@ def test_protocol_models_round_trip_and_cache_key(tmp_path, monkeypatch):
     shape = ShapeModel(cv=3).fit(X, ["elongated", "square", "rectangular"] * 20)
     size = SizeModel(cv=3).fit(X, ["small", "medium", "large"] * 20)
     door = DoorwayModel(cv=3).fit(X, np.arange(60) % 3 == 0)
+    from semgraph.properties.room_extent import RoomExtentModel
+
+    Xe = rng.normal(size=(30, 4))
+    extent = RoomExtentModel().fit(Xe, ["medium", "large", "small"] * 10)
     joint = load_ontology("office")
     models = ep.ProtocolModels(load_ontology("office"), {"shape": shape, "size": size}, {"n_beams": 180},
-                               doorway_model=door, joint_connectivity=joint)
+                               doorway_model=door, joint_connectivity=joint, room_extent_models={"size": extent})
     path = ep.save_protocol_models(models, tmp_path / "m.skops")
     back = ep.load_protocol_models(path)
     assert back.ontology == models.ontology and back.info == {"n_beams": 180}
@@ -141,8 +145,10 @@ def test_protocol_models_round_trip_and_cache_key(tmp_path, monkeypatch):
     # door detector) and the joint-connectivity ontology, so a cache hit ran a different pipeline
     assert back.doorway_model is not None and back.joint_connectivity == joint
     assert np.allclose(back.doorway_model.predict_proba(X), door.predict_proba(X))
+    # the room-extent models too (read as a trusted semgraph type, never unpickled)
+    assert np.allclose(back.room_extent_models["size"].predict_likelihood(Xe), extent.predict_likelihood(Xe))
     bare = ep.load_protocol_models(ep.save_protocol_models(ep.ProtocolModels(joint, {}, {}), tmp_path / "b.skops"))
-    assert bare.doorway_model is None and bare.joint_connectivity is None
+    assert bare.doorway_model is None and bare.joint_connectivity is None and bare.room_extent_models == {}
     # the cache key changes with the arguments and with the training data
     p1 = ep.protocol_models_cache_path(tmp_path, ontology_source="office")
     assert p1 != ep.protocol_models_cache_path(tmp_path, ontology_source="learned")

@@ -33,8 +33,9 @@ Protocol (:func:`train_protocol_models` + :func:`evaluate_sequence`):
    rooms), ``no_appearance`` (appearance observations dropped), ``no_objects``, the two links of the
    place readings (``evidence_per_place``: each place the category's child, the paper's model;
    ``evidence_per_room``: readings of the room's one property value; one of them is the map's own)
-   and ``evidence_per_room_no_connectivity`` -- plus
-   ``objects_naive_bayes``: the multivariate-Bernoulli naive Bayes of Hwang et al.
+   and ``evidence_per_room_no_connectivity``, shape / size from the places' laser readings only
+   (``no_room_extent``), from the room-extent factors only (``room_extent_only``) or from both
+   (``room_extent_and_places``; one of them is the map's own) -- plus ``objects_naive_bayes``: the multivariate-Bernoulli naive Bayes of Hwang et al.
    (:class:`~semgraph.evaluation.naive_bayes.BernoulliRoomClassifier`, tables from the ontology
    through the detector model) on the rooms' object observations alone, and ``prior`` (the category
    prior).  All variants are scored on exactly the same rooms.

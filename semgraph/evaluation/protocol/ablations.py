@@ -14,11 +14,18 @@ from semgraph.evaluation.naive_bayes import BernoulliRoomClassifier
 
 def rebuild_map(cmap, *, connectivity: bool = True, properties: Sequence[str] | None = None, objects: bool = True,
                 assertions: bool = True, skip_objects_of: Sequence[str] = (), category_prior: str | None = None,
-                place_evidence: str | None = None, ontology=None, connectivity_factors: bool | None = None):
+                place_evidence: str | None = None, ontology=None, connectivity_factors: bool | None = None,
+                place_properties: Sequence[str] | None = None, room_geometry: bool = True,
+                add_place_properties: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None):
     """A fresh :class:`~semgraph.conceptual.ConceptualMap` over ``cmap``'s ontology with the same rooms,
     places and evidence, minus what is switched off: room connections (``connectivity=False``:
     independent rooms), place property observations and room geometry not in ``properties`` (None:
-    all), object observations (all, or those of the rooms in ``skip_objects_of``), human assertions.
+    all), object observations (all, or those of the rooms in ``skip_objects_of``), human assertions;
+    ``place_properties`` further limits the places' readings (None: as ``properties``) and
+    ``room_geometry=False`` drops the room-level shape / size factors (room extent / rectangle rule);
+    ``add_place_properties`` ``{place: {property: {value: p}}}`` adds readings the map does not hold
+    (e.g. the mapper's accumulated shape / size readings when the room extent replaced them), after
+    the filters.
     ``connectivity_factors`` (phi_rc on the connections or not, default: as ``cmap``),
     ``category_prior`` ("ontology" / "uniform", default: as ``cmap``), ``place_evidence`` ("place" /
     "room", default: as ``cmap``) and ``ontology`` (same categories, e.g. another connectivity table)
@@ -34,6 +41,18 @@ def rebuild_map(cmap, *, connectivity: bool = True, properties: Sequence[str] | 
         for room in data["rooms"]:
             if "geometry" in room:
                 room["geometry"] = {k: v for k, v in room["geometry"].items() if k in keep}
+    if place_properties is not None:
+        keep_places = set(place_properties)
+        for place in data["places"]:
+            place["properties"] = {k: v for k, v in place.get("properties", {}).items() if k in keep_places}
+    if not room_geometry:
+        for room in data["rooms"]:
+            room.pop("geometry", None)
+    if add_place_properties:
+        for place in data["places"]:
+            extra = add_place_properties.get(place["id"])
+            if extra:
+                place["properties"] = {**place.get("properties", {}), **{k: dict(v) for k, v in extra.items()}}
     if not connectivity:
         data["connections"] = []
     skip = set(skip_objects_of)
@@ -67,9 +86,22 @@ def _category_matrix(cmap, rooms: Sequence[str]) -> np.ndarray:
     return np.array([cmap.category(r).probabilities for r in rooms], dtype=float).reshape(len(rooms), -1)
 
 
-def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None) -> dict[str, np.ndarray]:
+def _room_measured(cmap) -> set[str]:
+    """Properties some room of ``cmap`` has a room-level (geometry) factor of."""
+    return {p for r in cmap.rooms.values() for p in r.geometry}
+
+
+def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None,
+                           place_geometry: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None
+                           ) -> dict[str, np.ndarray]:
     """Category posteriors of every :data:`ABLATIONS` variant for ``rooms`` (same column order).
-    ``joint_ontology``: the ontology with the former joint-distribution phi_rc (default: the map's own)."""
+    ``joint_ontology``: the ontology with the former joint-distribution phi_rc (default: the map's own).
+    ``place_geometry``: the places' accumulated readings of the room-measured properties
+    (:meth:`~semgraph.mapper.SemanticMapper.place_readings`), for the variants with place readings
+    when the map itself left them out (None: the map's own readings only)."""
+    measured = _room_measured(cmap)
+    others = [p for p in cmap.properties if p not in measured]
+    geo = {pl: {k: v for k, v in d.items() if k in measured} for pl, d in (place_geometry or {}).items()}
     props_no_app = [p for p in cmap.properties if p != "appearance"]
     out = {"full": _category_matrix(cmap, rooms),
            "no_connectivity": _category_matrix(rebuild_map(cmap, connectivity=False), rooms),
@@ -84,6 +116,10 @@ def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None) -> d
            "evidence_per_room": _category_matrix(rebuild_map(cmap, place_evidence="room"), rooms),
            "evidence_per_room_no_connectivity": _category_matrix(
                rebuild_map(cmap, place_evidence="room", connectivity=False), rooms),
+           # shape / size from the places' readings, the room extent, or both
+           "no_room_extent": _category_matrix(rebuild_map(cmap, room_geometry=False, add_place_properties=geo), rooms),
+           "room_extent_only": _category_matrix(rebuild_map(cmap, place_properties=others), rooms),
+           "room_extent_and_places": _category_matrix(rebuild_map(cmap, add_place_properties=geo), rooms),
            "objects_naive_bayes": naive_bayes_proba(cmap, rooms)}
     prior = np.asarray(cmap.ontology.category_prior(), dtype=float)
     out["prior"] = np.tile(prior / prior.sum(), (len(rooms), 1))

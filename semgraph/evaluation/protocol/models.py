@@ -78,6 +78,9 @@ def train_protocol_models(
     count_model: str = "selected",
     shape_classes: str = "selected",
     doorway_model: bool = True,
+    room_extent: bool = True,
+    room_extent_max_steps: int | None = None,
+    workers: int = 2,
     progress: bool = False,
 ) -> ProtocolModels:
     """Ontology and laser shape/size models from the COLD ``floors`` of ``building``.
@@ -107,6 +110,10 @@ def train_protocol_models(
     on all places with the COLD ``DW`` label) that the mapper then uses as its door detector.  The
     connectivity pseudo-count is chosen by leave-one-floor-out over the training floors
     (:func:`~semgraph.ontology.learning.select_connectivity_alpha`).
+    ``room_extent``: also learn the room-extent shape / size models from the mapper's own final maps of
+    the training sequences (:mod:`~semgraph.evaluation.protocol.extent_training`; needs
+    ``ontology_source="learned"``; ``workers`` processes run those sequences; ``room_extent_max_steps``:
+    only their first steps, for quick runs).
     """
     if ontology_source not in ("learned", "office"):
         raise ProtocolError(f"ontology_source must be 'learned' or 'office', got {ontology_source!r}")
@@ -214,13 +221,22 @@ def train_protocol_models(
         "world": world,
         "world_model": world_model if world == "independent" else None,
         "geometry_classes": geometry_info,
-        "seconds": {"ontology": t_onto, "total": time.perf_counter() - t0},
     }
-    return ProtocolModels(onto, models, info, doorway_model=door, joint_connectivity=joint)
+    out = ProtocolModels(onto, models, info, doorway_model=door, joint_connectivity=joint)
+    if room_extent and ontology_source == "learned":
+        from semgraph.evaluation.protocol.extent_training import train_room_extent_models
+
+        t_ext = time.perf_counter()
+        out.room_extent_models, info["room_extent"] = train_room_extent_models(
+            out, building, seqs, seed=seed, world=world, world_model=world_model, workers=workers,
+            max_steps=room_extent_max_steps)
+        info["room_extent"]["seconds"] = time.perf_counter() - t_ext
+    info["seconds"] = {"ontology": t_onto, "total": time.perf_counter() - t0}
+    return out
 
 
 #: bump when what :func:`train_protocol_models` produces changes (old cache entries are then not used)
-_MODELS_VERSION = 5  # 5: the doorway model and the joint-connectivity ontology are saved too
+_MODELS_VERSION = 6  # 5: the doorway model and the joint-connectivity ontology are saved too; 6: room-extent models
 
 
 def _geometry_classes(building: str, floors: Sequence[str], maps, *, shape: str, size: str,
@@ -318,7 +334,7 @@ def protocol_models_cache_path(cache: str | Path | None = None, **kwargs) -> Pat
     code (every ``.py`` file and bundled ontology) and the training data (the COLD folder of the data root),
     so a code or data change never reuses stale models."""
     root = data_root()
-    keyed = {k: v for k, v in kwargs.items() if k != "progress"}
+    keyed = {k: v for k, v in kwargs.items() if k not in ("progress", "workers")}
     if keyed.get("world", "independent") == "independent":  # the world model's content is part of the key
         wm_path = Path(load_world_model(keyed.get("world_model", DEFAULT_WORLD_MODEL)).path)
         keyed["world_model_sha1"] = hashlib.sha1(wm_path.read_bytes()).hexdigest()
@@ -339,7 +355,8 @@ def save_protocol_models(models: ProtocolModels, path: str | Path) -> Path:
                "laser_models": dict(models.laser_models), "info_json": json.dumps(models.info, default=str),
                # every part of the models: a cached copy must run exactly like the trained one
                "doorway_model": {} if models.doorway_model is None else {"doorway": models.doorway_model},
-               "joint_ontology_json": "" if joint is None else json.dumps(ontology_to_dict(joint))}
+               "joint_ontology_json": "" if joint is None else json.dumps(ontology_to_dict(joint)),
+               "room_extent_models": dict(models.room_extent_models)}
     return write_model_file(payload, path)
 
 
@@ -356,7 +373,8 @@ def load_protocol_models(path: str | Path, *, trusted: Sequence[str] = (), allow
     joint = obj.get("joint_ontology_json") or ""
     door = dict(obj.get("doorway_model") or {}).get("doorway")
     return ProtocolModels(onto, dict(obj["laser_models"]), json.loads(obj["info_json"]), doorway_model=door,
-                          joint_connectivity=ontology_from_dict(json.loads(joint)) if joint else None)
+                          joint_connectivity=ontology_from_dict(json.loads(joint)) if joint else None,
+                          room_extent_models=dict(obj.get("room_extent_models") or {}))
 
 
 def load_or_train_models(cache: str | Path | None = None, **kwargs) -> ProtocolModels:

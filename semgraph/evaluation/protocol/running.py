@@ -124,7 +124,7 @@ def run_robot(robot, models: ProtocolModels, *, probe_placeholders: bool = True,
     # off when the size classes are learned
     cfg = MapperConfig(ontology=models.ontology, laser_models=dict(models.laser_models),
                        grid_bounds=grid_bounds_for(robot), doorway_model=getattr(models, "doorway_model", None),
-                       room_geometry=False)
+                       room_geometry=False, room_extent_models=dict(getattr(models, "room_extent_models", {}) or {}))
     out = SequenceRun(None, building, sequence, joint_ontology=getattr(models, "joint_connectivity", None),
                       geometry_classes={p: GeometryClasses.from_dict(d)
                                         for p, d in models.info.get("geometry_classes", {}).items()})

@@ -134,7 +134,9 @@ def score_sequence(srun: SequenceRun, *, object_holdout: bool = True) -> dict:
     rooms = [r for r, (_, c) in gt.items() if c is not None and c in cmap.categories]
     truth = {r: gt[r][1] for r in rooms}
     t0 = time.perf_counter()
-    probs = ablation_probabilities(cmap, rooms, joint_ontology=getattr(srun, "joint_ontology", None))
+    extent_props = tuple(run.mapper.config.room_extent_models)
+    probs = ablation_probabilities(cmap, rooms, joint_ontology=getattr(srun, "joint_ontology", None),
+                                   place_geometry=run.mapper.place_readings(extent_props) if extent_props else None)
     t_abl = time.perf_counter() - t0
     rows = []
     for i, r in enumerate(rooms):

@@ -34,7 +34,7 @@ PAPER_APPEARANCE_RATE = 0.849
 #: Map variants scored on the same final rooms (see the module docstring).
 ABLATIONS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "joint_connectivity", "no_appearance", "no_objects",
              "evidence_per_place", "evidence_per_room", "evidence_per_room_no_connectivity",
-             "objects_naive_bayes", "prior")
+             "no_room_extent", "room_extent_only", "room_extent_and_places", "objects_naive_bayes", "prior")
 
 
 #: The paper's floor-6 result (Pronobis & Jensfelt 2012, Sec. VII-B).
@@ -88,3 +88,6 @@ class ProtocolModels:
     doorway_model: Any = None
     #: the same ontology with the former joint-distribution connectivity (for the comparison ablation)
     joint_connectivity: Any = None
+    #: ``{"shape": model, "size": model}`` of :class:`~semgraph.properties.room_extent.RoomExtentModel`
+    #: (learned on the training floors' mapped rooms): one room-level shape / size factor per room
+    room_extent_models: dict[str, Any] = field(default_factory=dict)

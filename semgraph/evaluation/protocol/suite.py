@@ -131,6 +131,7 @@ def run_evaluation(
     models = load_or_train_models(building=train_b, floors=tuple(floors), ontology_source=ontology_source,
                                   max_places_per_sequence=train_places, world="independent", world_model=world_model,
                                   size_classes=size_classes, shape_classes=shape_classes, count_model=count_model,
+                                  room_extent_max_steps=150 if quick else None, workers=max(1, int(workers or 1)),
                                   progress=progress)
     t_models = time.perf_counter() - t0
     indep = {"world": "independent", "world_model": world_model}
@@ -202,7 +203,9 @@ def run_evaluation(
         "worlds": {name: ("matched" if name == MATCHED_TEST else "independent") for name in tests},
         "models": models.info,
         "mapper": {"place_evidence": MapperConfig().place_evidence,
-                   "room_connectivity_factors": MapperConfig().room_connectivity_factors},
+                   "room_connectivity_factors": MapperConfig().room_connectivity_factors,
+                   "room_extent": sorted(models.room_extent_models),
+                   "place_geometry_readings": MapperConfig().place_geometry_readings},
         "tests": tests,
         "failed_jobs": failed,
         "sequences": {f"{r.job['test']} / {r.job['sequence']}": _compact(r.value) for r in results if r.ok},

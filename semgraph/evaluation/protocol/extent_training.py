@@ -1,0 +1,94 @@
+"""The room-extent models of the protocol (:mod:`semgraph.properties.room_extent`), learned from the
+mapper's own maps of the training floors.
+
+Each training sequence is run through the whole pipeline (simulated robot on the real COLD map, the
+protocol's laser and doorway models, no room-extent factors); on the final map every mapped room's
+extent features are paired with the shape / size class of the annotated outline of the true room most
+of its places lie in.  So the models learn what a furnished, partly explored room of each class looks
+like on the laser map -- including the pieces that over-segmentation leaves -- from the training floors
+only.  Sequences whose route cannot be driven in the simulation are skipped and listed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from semgraph.evaluation.protocol.settings import ProtocolModels
+from semgraph.ontology.geometry_classes import GeometryClasses
+from semgraph.properties.room_extent import EXTENT_FEATURES, RoomExtentModel
+
+
+def extent_samples(job: Mapping[str, Any]) -> list[dict]:
+    """One training sequence through the pipeline (``job``: ``building``, ``sequence``, ``models``,
+    ``seed``, ``world``, ``world_model``); returns ``[{"room", "true_room", "features", "labels"}]`` for
+    every mapped room with an extent and a true room with an annotated outline."""
+    from semgraph.evaluation.protocol.running import run_sequence
+    from semgraph.evaluation.runs import room_ground_truth
+
+    models: ProtocolModels = job["models"]
+    classes = {p: GeometryClasses.from_dict(d) for p, d in models.info.get("geometry_classes", {}).items()}
+    out = run_sequence(job["building"], job["sequence"], models, seed=int(job.get("seed", 0)), probe_placeholders=False,
+                       world=job.get("world", "independent"), world_model=job["world_model"],
+                       max_steps=job.get("max_steps"))
+    run = out.run
+    truth = room_ground_truth(run)
+    rows = []
+    for room, feats in run.mapper.room_extent_features().items():
+        tid = truth.get(room, (None, None))[0]
+        true_room = run.world.rooms.get(tid) if tid is not None else None
+        if true_room is None:
+            continue
+        labels = {}
+        for prop, cls in classes.items():
+            try:
+                labels[prop] = cls.label(np.asarray(true_room.polygon, dtype=float))
+            except ValueError:  # a degenerate outline has no class
+                continue
+        if labels:
+            rows.append({"sequence": job["sequence"], "room": room, "true_room": tid,
+                         "features": [float(x) for x in feats], "labels": labels})
+    return rows
+
+
+def train_room_extent_models(models: ProtocolModels, building: str, sequences: Sequence[str], *, seed: int = 0,
+                             world: str = "independent", world_model: str, workers: int = 2,
+                             C: float = 1.0, max_steps: int | None = None) -> tuple[dict[str, RoomExtentModel], dict]:
+    """``({prop: fitted RoomExtentModel}, info)`` from the final maps of ``sequences`` (training floors;
+    ``max_steps``: only the first steps of each, e.g. for a quick smoke run).
+
+    ``info``: sample counts per class, skipped sequences (with the reason) and the leave-one-floor-out
+    class-averaged accuracy of each model (floors from the sequence names' prefix before ``_``)."""
+    from semgraph.evaluation import batch
+
+    jobs = [{"building": building, "sequence": q, "models": models, "seed": seed, "world": world,
+             "world_model": world_model, "max_steps": max_steps} for q in sequences]
+    results = batch.run_batch(extent_samples, jobs, workers=workers, progress=False)
+    rows = [r for res in results if res.ok for r in res.value]
+    skipped = {res.job["sequence"]: res.error for res in results if not res.ok}
+    fitted: dict[str, RoomExtentModel] = {}
+    info: dict[str, Any] = {"features": list(EXTENT_FEATURES), "model": f"RoomExtentModel(C={C:g})",
+                            "sequences": len(sequences) - len(skipped), "skipped_sequences": skipped,
+                            "max_steps": max_steps,
+                            "rooms": len(rows), "per_property": {}}
+    props = sorted({p for r in rows for p in r["labels"]})
+    for prop in props:
+        sel = [r for r in rows if prop in r["labels"]]
+        X = np.array([r["features"] for r in sel], dtype=float)
+        y = np.array([r["labels"][prop] for r in sel])
+        if len(np.unique(y)) < 2:
+            continue
+        fitted[prop] = RoomExtentModel(C=C).fit(X, y)
+        floors = np.array([r["sequence"].split("_")[0] for r in sel])
+        held = {}
+        for f in sorted(set(floors)):
+            tr, te = floors != f, floors == f
+            if len(np.unique(y[tr])) < 2:
+                continue
+            pred = RoomExtentModel(C=C).fit(X[tr], y[tr]).predict(X[te])
+            held[f] = float(np.mean([np.mean(pred[y[te] == c] == c) for c in np.unique(y[te])]))
+        info["per_property"][prop] = {"classes": {str(c): int((y == c).sum()) for c in np.unique(y)},
+                                      "leave_one_floor_out_class_averaged": held}
+    return fitted, info

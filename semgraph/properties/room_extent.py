@@ -1,0 +1,152 @@
+"""Room extent on the laser map: each mapped room's free space, measured once per room.
+
+A place's shape / size reading (:mod:`semgraph.properties.shape_size`) sees one scan; in a furnished
+room that scan ends at desks and shelves, so a 17 m² two-person office reads like a 12 m² one.  The
+occupancy grid that the mapper builds from all the room's scans sees past the furniture, so the
+*extent* of a room's free space is a room-level measurement of its shape and size.
+
+:func:`room_cell_labels` assigns every free cell of the grid to the room of its geodesically nearest
+place (growth through free cells only, at most ``max_distance`` metres), :func:`extent_features`
+turns one room's cells into features (log free area, side ratio and log sides of the minimum-area
+rectangle), and :class:`RoomExtentModel` (a scikit-learn estimator) maps the features to a
+distribution over the ontology's shape or size classes.  It is fitted on the mapped rooms of the
+training floors' runs, labelled with the class of the true room's annotated outline
+(:func:`semgraph.ontology.geometry_classes` discretisation), so what a partly explored, furnished room
+looks like on the map is learned, not assumed; its output enters the conceptual map as ONE soft
+factor per room and property (:meth:`semgraph.conceptual.ConceptualMap.set_room_geometry`).
+
+>>> import numpy as np
+>>> free = np.ones((40, 30), bool)            # a 4 m x 3 m free room at 0.1 m cells
+>>> labels = room_cell_labels(free, np.array([[20, 15]]), np.array([1]), resolution=0.1)
+>>> f = extent_features(np.argwhere(labels == 1), 0.1)
+>>> round(float(np.exp(f[0])), 1), round(float(f[1]), 2)   # area m², side ratio
+(12.0, 0.75)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.utils.validation import check_is_fitted
+
+from semgraph.properties.base import PropertyModelError
+
+__all__ = ["EXTENT_FEATURES", "RoomExtentModel", "extent_features", "room_cell_labels", "room_extents"]
+
+#: names of the columns of :func:`extent_features`
+EXTENT_FEATURES = ("log_area", "ratio", "log_long", "log_short")
+#: fewest free cells a room needs for a measurement
+MIN_CELLS = 10
+
+
+def room_cell_labels(free: np.ndarray, seed_cells: np.ndarray, seed_labels: np.ndarray, *,
+                     resolution: float, max_distance: float = 3.0) -> np.ndarray:
+    """Free cells labelled by the geodesically nearest seed (8-neighbour growth through ``free``).
+
+    ``free``: ``(rows, cols)`` bool; ``seed_cells``: ``(N, 2)`` int [row, col] (seeds off the grid are
+    ignored); ``seed_labels``: ``(N,)`` positive ints (e.g. room index + 1); growth stops after
+    ``max_distance`` metres (one cell per step).  Returns ``(rows, cols)`` int32, 0 = no room.
+    """
+    from semgraph.topology.segmentation import fill_unlabelled
+
+    free = np.asarray(free, dtype=bool)
+    if free.ndim != 2:
+        raise PropertyModelError(f"free mask must be 2-D, got shape {free.shape}")
+    cells = np.asarray(seed_cells, dtype=np.int64).reshape(-1, 2)
+    labels = np.asarray(seed_labels, dtype=np.int64).reshape(-1)
+    if len(cells) != len(labels):
+        raise PropertyModelError(f"{len(cells)} seed cells but {len(labels)} seed labels")
+    if resolution <= 0 or max_distance < 0:
+        raise PropertyModelError(f"resolution must be > 0 and max_distance >= 0, got {resolution}, {max_distance}")
+    seeds = np.zeros(free.shape, dtype=np.int32)
+    ok = ((cells[:, 0] >= 0) & (cells[:, 0] < free.shape[0]) & (cells[:, 1] >= 0) & (cells[:, 1] < free.shape[1])
+          & (labels > 0))
+    seeds[cells[ok, 0], cells[ok, 1]] = labels[ok]
+    # a place whose own cell is not free (e.g. next to a wall) still seeds its neighbourhood
+    reach = free | (seeds > 0)
+    grown = fill_unlabelled(seeds, reach, max_iter=int(round(max_distance / resolution)))
+    grown[~free] = 0
+    return grown
+
+
+def extent_features(cells: np.ndarray, resolution: float) -> np.ndarray:
+    """Features of one room's free cells ``(N, 2)`` [row, col]: :data:`EXTENT_FEATURES` -- log of the
+    free area (m²), short / long side of the minimum-area rectangle (in (0, 1]), log of its long and
+    short sides (m; a cell's width is added to each side)."""
+    import cv2
+
+    c = np.asarray(cells, dtype=np.float32).reshape(-1, 2)
+    if len(c) < MIN_CELLS:
+        raise PropertyModelError(f"a room needs at least {MIN_CELLS} free cells for its extent, got {len(c)}")
+    (_, _), (w, h), _ = cv2.minAreaRect(c)
+    long_, short = (max(w, h) + 1.0) * resolution, (min(w, h) + 1.0) * resolution
+    area = len(c) * resolution * resolution
+    return np.array([np.log(area), short / long_, np.log(long_), np.log(short)])
+
+
+def room_extents(free: np.ndarray, place_cells: np.ndarray, place_rooms: Sequence, *, resolution: float,
+                 max_distance: float = 3.0) -> dict:
+    """``{room: features}`` of every room with at least :data:`MIN_CELLS` free cells.
+
+    ``place_cells``: ``(N, 2)`` [row, col] of the places; ``place_rooms``: the room of each place
+    (any hashable; None = no room)."""
+    rooms = sorted({r for r in place_rooms if r is not None}, key=str)
+    index = {r: i + 1 for i, r in enumerate(rooms)}
+    seed_labels = np.array([index.get(r, 0) if r is not None else 0 for r in place_rooms], dtype=np.int64)
+    lab = room_cell_labels(free, place_cells, seed_labels, resolution=resolution, max_distance=max_distance)
+    out = {}
+    for r, i in index.items():
+        cells = np.argwhere(lab == i)
+        if len(cells) >= MIN_CELLS:
+            out[r] = extent_features(cells, resolution)
+    return out
+
+
+class RoomExtentModel(ClassifierMixin, BaseEstimator):
+    """Shape or size class of a room from its :func:`extent_features` (scikit-learn estimator).
+
+    A standardised multinomial logistic regression (``C``: inverse regularisation strength;
+    ``class_weight="balanced"``, so that frequent classes are not favoured -- the ontology's
+    P(class | category) carries the frequencies).  :meth:`predict_likelihood` divides the posterior
+    by the balanced training prior (uniform), i.e. returns the posterior as a likelihood over
+    :attr:`classes_`.
+
+    >>> import numpy as np
+    >>> X = np.array([[np.log(a), 0.5, 0, 0] for a in (8, 9, 10, 16, 18, 20)])
+    >>> m = RoomExtentModel().fit(X, ["medium"] * 3 + ["large"] * 3)
+    >>> m.predict(X[[0, -1]]).tolist()
+    ['medium', 'large']
+    """
+
+    def __init__(self, C: float = 1.0):
+        self.C = C
+
+    def fit(self, X, y):
+        from sklearn.linear_model import LogisticRegression
+        from sklearn.pipeline import make_pipeline
+        from sklearn.preprocessing import StandardScaler
+        from sklearn.utils.validation import check_X_y
+
+        X, y = check_X_y(X, np.asarray(y).astype(str), dtype=np.float64)
+        self.classes_ = np.unique(y)
+        if len(self.classes_) < 2:
+            raise PropertyModelError(f"room extent model needs at least two classes, got {self.classes_.tolist()}")
+        self.pipeline_ = make_pipeline(StandardScaler(), LogisticRegression(C=self.C, class_weight="balanced",
+                                                                            max_iter=2000))
+        self.pipeline_.fit(X, y)
+        self.n_features_in_ = X.shape[1]
+        return self
+
+    def predict_proba(self, X) -> np.ndarray:
+        check_is_fitted(self, "pipeline_")
+        return self.pipeline_.predict_proba(np.asarray(X, dtype=np.float64))
+
+    def predict(self, X) -> np.ndarray:
+        return self.classes_[np.argmax(self.predict_proba(X), axis=1)]
+
+    def predict_likelihood(self, X) -> np.ndarray:
+        """``(n, n_classes)`` likelihood vectors (rows sum to 1) over :attr:`classes_`."""
+        p = self.predict_proba(X)
+        return p / p.sum(axis=1, keepdims=True)

@@ -136,7 +136,8 @@ def main(argv=None) -> int:
             for sc in ("selected", "selected-3") if a.compare_size else ("selected",):
                 seqs = [f"{held}_{s}" for s in a.sequences]
                 paths.append(run_fold(held, seqs, sc, Path(a.work) / f"{held}_{sc}", a.workers))
-        command = "python benchmarks/heldout_floor_selection.py" + (" --compare-size" if a.compare_size else "")
+        command = ("python benchmarks/heldout_floor_selection.py --sequences " + " ".join(a.sequences)
+                   + (" --compare-size" if a.compare_size else ""))
     rep = summarise(paths)
     rep["command"] = command
     out = Path(a.out)

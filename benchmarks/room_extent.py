@@ -1,0 +1,165 @@
+"""Room shape / size per mapped room: the room-extent model against the places' laser readings, same
+building and across buildings.
+
+SIMULATION, like ``semgraph eval``: real COLD maps, outlines and routes; simulated odometry and laser
+(ray-cast in the real maps); the protocol's models are trained on Stockholm floors 4/5/7 (the same
+cache entry as ``semgraph eval``).  Each test sequence runs through the whole pipeline; on the final
+map every mapped room whose true room (the one most of its places lie in) has an annotated outline
+is scored against that outline's shape / size class (the classes the protocol chose on the training
+floors):
+
+* ``room extent`` -- arg-max of the room-extent model's likelihood
+  (:mod:`semgraph.properties.room_extent`: the room's free space on the laser map);
+* ``place readings`` -- arg-max of the product of the room's places' laser likelihoods (what the
+  ``evidence_per_room`` link makes of them);
+* ``both`` -- arg-max of their product (what the map uses by default).
+
+Class-averaged accuracy (the mean of the per-class recalls) and plain accuracy, per test set.  A mapped
+room is the unit here (the laser_properties benchmark scores single scans).
+
+Run::
+
+    python benchmarks/room_extent.py                  # Stockholm floor 6 and Saarbrücken, writes results/room_extent.*
+    python benchmarks/room_extent.py --per-map 1      # fewer Saarbrücken sequences
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+RESULTS = Path(__file__).resolve().parent / "results"
+SOURCES = ("room extent", "place readings", "both")
+
+
+def score_sequence(job: dict) -> list[dict]:
+    """One test sequence through the pipeline; per scored mapped room the true class and each source's
+    likelihood over the ontology's values."""
+    from semgraph.evaluation.protocol.running import run_sequence
+    from semgraph.evaluation.runs import room_ground_truth
+    from semgraph.ontology.geometry_classes import GeometryClasses
+
+    models = job["models"]
+    classes = {p: GeometryClasses.from_dict(d) for p, d in models.info["geometry_classes"].items()}
+    run = run_sequence(job["building"], job["sequence"], models, seed=0, probe_placeholders=False).run
+    mapper, cmap = run.mapper, run.cmap
+    truth = room_ground_truth(run)
+    extents = mapper.room_extent_features()
+    readings = mapper.place_readings(tuple(classes))
+    rows = []
+    for room, feats in extents.items():
+        tid = truth.get(room, (None, None))[0]
+        true_room = run.world.rooms.get(tid) if tid is not None else None
+        if true_room is None or room not in cmap.rooms:
+            continue
+        for prop, cls in classes.items():
+            model = models.room_extent_models.get(prop)
+            if model is None:
+                continue
+            try:
+                label = cls.label(np.asarray(true_room.polygon, dtype=float))
+            except ValueError:
+                continue
+            values = list(cmap.ontology.property_values(prop))
+            lik = dict(zip((str(c) for c in model.classes_), model.predict_likelihood(feats[None, :])[0]))
+            ext = np.array([max(lik.get(v, 0.0), 1e-12) for v in values])
+            log_place = np.zeros(len(values))
+            n_places = 0
+            for place in cmap.rooms[room].places:
+                d = readings.get(place, {}).get(prop)
+                if d:
+                    log_place += np.log(np.maximum([d[v] for v in values], 1e-12))
+                    n_places += 1
+            rows.append({"sequence": job["sequence"], "room": room, "true_room": tid, "property": prop, "true": label,
+                         "values": values, "room_extent": (ext / ext.sum()).tolist(),
+                         "place_log_likelihood": log_place.tolist() if n_places else None})
+    return rows
+
+
+def _summary(rows: list[dict]) -> dict:
+    out: dict = {}
+    for prop in sorted({r["property"] for r in rows}):
+        sel = [r for r in rows if r["property"] == prop and r["place_log_likelihood"] is not None]
+        y = [r["true"] for r in sel]
+        preds = {}
+        for r in sel:
+            v = r["values"]
+            ext = np.log(np.asarray(r["room_extent"]))
+            pl = np.asarray(r["place_log_likelihood"])
+            for name, score in (("room extent", ext), ("place readings", pl), ("both", ext + pl)):
+                preds.setdefault(name, []).append(v[int(np.argmax(score))])
+        out[prop] = {"rooms": len(sel), "classes": dict(Counter(y))}
+        for name, p in preds.items():
+            rec = [np.mean([a == c for a, t in zip(p, y) if t == c]) for c in sorted(set(y))]
+            out[prop][name] = {"class_averaged": float(np.mean(rec)), "accuracy": float(np.mean([a == t for a, t in zip(p, y)]))}
+    return out
+
+
+def main(argv=None) -> int:
+    from semgraph.atomicio import atomic_write_text
+    from semgraph.evaluation import batch
+    from semgraph.evaluation.protocol import load_or_train_models, select_test_sequences
+    from semgraph.evaluation.protocol.settings import DEFAULT_WORLD_MODEL, TRAIN_BUILDING, TRAIN_FLOORS
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--per-map", type=int, default=None, help="Saarbrücken sequences per map (default: all)")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("-o", "--out", default=str(RESULTS))
+    a = p.parse_args(argv)
+    t0 = time.perf_counter()
+    # the same arguments as `semgraph eval` (so the same cache entry)
+    models = load_or_train_models(building=TRAIN_BUILDING, floors=tuple(TRAIN_FLOORS), ontology_source="learned",
+                                  max_places_per_sequence=40, world="independent", world_model=DEFAULT_WORLD_MODEL,
+                                  size_classes="selected", shape_classes="selected", count_model="selected",
+                                  room_extent_max_steps=None, workers=a.workers)
+    sets = {"Stockholm floor 6 (same building)": ("Stockholm", select_test_sequences("Stockholm")),
+            "Saarbrücken (trained on Stockholm)": ("Saarbrucken", select_test_sequences("Saarbrucken", floor=None,
+                                                                                         limit_per_map=a.per_map))}
+    report: dict = {"command": "python benchmarks/room_extent.py" + (f" --per-map {a.per_map}" if a.per_map else ""),
+                    "simulation": "real COLD maps, outlines and routes; simulated odometry and laser",
+                    "training": models.info.get("room_extent"), "tests": {}}
+    for name, (building, seqs) in sets.items():
+        jobs = [{"building": building, "sequence": q, "models": models} for q in seqs]
+        res = batch.run_batch(score_sequence, jobs, workers=a.workers, progress=False)
+        rows = [r for x in res if x.ok for r in x.value]
+        report["tests"][name] = {"sequences": [x.job["sequence"] for x in res if x.ok],
+                                 "failed": {x.job["sequence"]: x.error for x in res if not x.ok},
+                                 "summary": _summary(rows)}
+    report["seconds"] = time.perf_counter() - t0
+    lines = ["# Room shape / size per mapped room: room extent vs place readings (SIMULATION)", "",
+             f"Command: `{report['command']}` ({report['seconds']:.0f} s). Real COLD maps, outlines and routes; simulated "
+             "odometry and laser. Models trained on Stockholm floors 4/5/7 (the `semgraph eval` cache entry). Unit: a mapped "
+             "room, scored against the shape / size class of its true room's annotated outline (the classes chosen on the "
+             "training floors). `both` = the product, as in the map.", ""]
+    tr = report["training"] or {}
+    for prop, d in (tr.get("per_property") or {}).items():
+        held = ", ".join(f"{k} {100 * v:.1f} %" for k, v in d.get("leave_one_floor_out_class_averaged", {}).items())
+        lines.append(f"Room-extent {prop} model, leave-one-floor-out on the training floors' mapped rooms "
+                     f"(class-averaged): {held}.")
+    lines.append("")
+    for name, t in report["tests"].items():
+        lines += [f"## {name}", "", f"{len(t['sequences'])} sequences" + (f"; failed: {t['failed']}" if t["failed"] else "")
+                  + ".", "", "| property | rooms | source | class-averaged | accuracy |", "|---|---|---|---|---|"]
+        for prop, s in t["summary"].items():
+            for src in SOURCES:
+                if src in s:
+                    lines.append(f"| {prop} | {s['rooms']} | {src} | {100 * s[src]['class_averaged']:.1f} % | "
+                                 f"{100 * s[src]['accuracy']:.1f} % |")
+        lines.append("")
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "room_extent.json", json.dumps(report, indent=1, default=str))
+    md = "\n".join(lines)
+    atomic_write_text(out / "room_extent.md", md)
+    print(md)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -3,20 +3,16 @@ lowest-log-loss rule, on fold files written here."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "heldout_floor_selection.py"
+from tests.benchmark_scripts import load_benchmark
 
 
 def _module():
-    spec = importlib.util.spec_from_file_location("heldout_floor_selection", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_benchmark("heldout_floor_selection")
 
 
 def _fold(path: Path, floor: str, n: int, per_variant: dict) -> Path:

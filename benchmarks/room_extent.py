@@ -39,46 +39,24 @@ SOURCES = ("room extent", "place readings", "both")
 
 
 def score_sequence(job: dict) -> list[dict]:
-    """One test sequence through the pipeline; per scored mapped room the true class and each source's
-    likelihood over the ontology's values."""
-    from semgraph.evaluation.protocol.running import run_sequence
-    from semgraph.evaluation.runs import room_ground_truth
-    from semgraph.ontology.geometry_classes import GeometryClasses
+    """One test sequence through the pipeline (:func:`~semgraph.evaluation.protocol.extent_training.extent_samples`);
+    per scored mapped room and property the true class, the room-extent likelihood and the pooled place readings."""
+    from semgraph.evaluation.protocol.extent_training import extent_samples
 
     models = job["models"]
-    classes = {p: GeometryClasses.from_dict(d) for p, d in models.info["geometry_classes"].items()}
-    run = run_sequence(job["building"], job["sequence"], models, seed=0, probe_placeholders=False).run
-    mapper, cmap = run.mapper, run.cmap
-    truth = room_ground_truth(run)
-    extents = mapper.room_extent_features()
-    readings = mapper.place_readings(tuple(classes))
     rows = []
-    for room, feats in extents.items():
-        tid = truth.get(room, (None, None))[0]
-        true_room = run.world.rooms.get(tid) if tid is not None else None
-        if true_room is None or room not in cmap.rooms:
-            continue
-        for prop, cls in classes.items():
+    for r in extent_samples(job):
+        feats = np.asarray(r["features"], dtype=float)[None, :]
+        for prop, label in r["labels"].items():
             model = models.room_extent_models.get(prop)
-            if model is None:
+            if model is None or prop not in r["values"]:
                 continue
-            try:
-                label = cls.label(np.asarray(true_room.polygon, dtype=float))
-            except ValueError:
-                continue
-            values = list(cmap.ontology.property_values(prop))
-            lik = dict(zip((str(c) for c in model.classes_), model.predict_likelihood(feats[None, :])[0]))
+            values = r["values"][prop]
+            lik = dict(zip((str(c) for c in model.classes_), model.predict_likelihood(feats)[0]))
             ext = np.array([max(lik.get(v, 0.0), 1e-12) for v in values])
-            log_place = np.zeros(len(values))
-            n_places = 0
-            for place in cmap.rooms[room].places:
-                d = readings.get(place, {}).get(prop)
-                if d:
-                    log_place += np.log(np.maximum([d[v] for v in values], 1e-12))
-                    n_places += 1
-            rows.append({"sequence": job["sequence"], "room": room, "true_room": tid, "property": prop, "true": label,
-                         "values": values, "room_extent": (ext / ext.sum()).tolist(),
-                         "place_log_likelihood": log_place.tolist() if n_places else None})
+            rows.append({"sequence": r["sequence"], "room": r["room"], "true_room": r["true_room"], "property": prop,
+                         "true": label, "values": values, "room_extent": (ext / ext.sum()).tolist(),
+                         "place_log_likelihood": r["place_log_likelihood"][prop]})
     return rows
 
 
@@ -125,7 +103,8 @@ def main(argv=None) -> int:
                     "simulation": "real COLD maps, outlines and routes; simulated odometry and laser",
                     "training": models.info.get("room_extent"), "tests": {}}
     for name, (building, seqs) in sets.items():
-        jobs = [{"building": building, "sequence": q, "models": models} for q in seqs]
+        jobs = [{"building": building, "sequence": q, "models": models, "seed": 0, "world": "independent",
+                 "world_model": DEFAULT_WORLD_MODEL} for q in seqs]
         res = batch.run_batch(score_sequence, jobs, workers=a.workers, progress=False)
         rows = [r for x in res if x.ok for r in x.value]
         report["tests"][name] = {"sequences": [x.job["sequence"] for x in res if x.ok],

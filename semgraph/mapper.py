@@ -543,13 +543,17 @@ class SemanticMapper:
     def _room_extents(self, final: bool = True) -> None:
         """Each room's extent (:meth:`room_extent_features`) through the room-extent models, as ONE soft
         factor per room and property (:meth:`ConceptualMap.set_room_geometry`, replaced on re-measurement)."""
-        for room, feats in self.room_extent_features(final=final).items():
-            if room not in self.cmap.rooms:
+        extents = {r: f for r, f in self.room_extent_features(final=final).items() if r in self.cmap.rooms}
+        if not extents:
+            return
+        rooms = list(extents)
+        X = np.stack([extents[r] for r in rooms])
+        for prop, model in self.config.room_extent_models.items():
+            if prop not in self.ontology.property_names:
                 continue
-            for prop, model in self.config.room_extent_models.items():
-                if prop not in self.ontology.property_names:
-                    continue
-                lik = dict(zip((str(c) for c in model.classes_), np.asarray(model.predict_likelihood(feats[None, :]))[0]))
+            classes = [str(c) for c in model.classes_]
+            for room, row in zip(rooms, np.asarray(model.predict_likelihood(X))):
+                lik = dict(zip(classes, row))   # a value the model never saw gets its least likely class's
                 floor = min(lik.values())
                 self.cmap.set_room_geometry(room, prop, {v: max(float(lik.get(v, floor)), 1e-6)
                                                          for v in self.ontology.property_values(prop)})

@@ -96,11 +96,16 @@ def room_extents(free: np.ndarray, place_cells: np.ndarray, place_rooms: Sequenc
     index = {r: i + 1 for i, r in enumerate(rooms)}
     seed_labels = np.array([index.get(r, 0) if r is not None else 0 for r in place_rooms], dtype=np.int64)
     lab = room_cell_labels(free, place_cells, seed_labels, resolution=resolution, max_distance=max_distance)
+    cells = np.argwhere(lab > 0)           # one pass over the grid, then the cells grouped by room
+    labels = lab[cells[:, 0], cells[:, 1]]
+    order = np.argsort(labels, kind="stable")
+    cells, labels = cells[order], labels[order]
+    starts = np.searchsorted(labels, np.arange(1, len(rooms) + 2))
     out = {}
     for r, i in index.items():
-        cells = np.argwhere(lab == i)
-        if len(cells) >= MIN_CELLS:
-            out[r] = extent_features(cells, resolution)
+        mine = cells[starts[i - 1]:starts[i]]
+        if len(mine) >= MIN_CELLS:
+            out[r] = extent_features(mine, resolution)
     return out
 
 

@@ -23,8 +23,11 @@ from semgraph.properties.room_extent import EXTENT_FEATURES, RoomExtentModel
 
 def extent_samples(job: Mapping[str, Any]) -> list[dict]:
     """One training sequence through the pipeline (``job``: ``building``, ``sequence``, ``models``,
-    ``seed``, ``world``, ``world_model``); returns ``[{"room", "true_room", "features", "labels"}]`` for
-    every mapped room with an extent and a true room with an annotated outline."""
+    ``seed``, ``world``, ``world_model``, optional ``max_steps``); returns ``[{"room", "true_room",
+    "features", "labels", "values", "place_log_likelihood"}]`` for every mapped room with an extent and a
+    true room with an annotated outline.  ``place_log_likelihood[prop]``: the sum over the room's places
+    of the log of their laser readings of ``prop`` over ``values[prop]`` (the ontology's values; None when
+    no place of the room has a reading), for comparing the two sources."""
     from semgraph.evaluation.protocol.running import run_sequence
     from semgraph.evaluation.runs import room_ground_truth
 
@@ -34,7 +37,10 @@ def extent_samples(job: Mapping[str, Any]) -> list[dict]:
                        world=job.get("world", "independent"), world_model=job["world_model"],
                        max_steps=job.get("max_steps"))
     run = out.run
+    cmap = run.cmap
     truth = room_ground_truth(run)
+    readings = run.mapper.place_readings(tuple(classes))
+    values = {p: list(cmap.ontology.property_values(p)) for p in classes if p in cmap.ontology.property_names}
     rows = []
     for room, feats in run.mapper.room_extent_features().items():
         tid = truth.get(room, (None, None))[0]
@@ -48,8 +54,14 @@ def extent_samples(job: Mapping[str, Any]) -> list[dict]:
             except ValueError:  # a degenerate outline has no class
                 continue
         if labels:
+            pooled = {}
+            for prop, vals in values.items():
+                per_place = [readings[p][prop] for p in cmap.rooms[room].places if prop in readings.get(p, {})]
+                pooled[prop] = (np.sum([np.log(np.maximum([d[v] for v in vals], 1e-12)) for d in per_place], axis=0).tolist()
+                                if per_place else None)
             rows.append({"sequence": job["sequence"], "room": room, "true_room": tid,
-                         "features": [float(x) for x in feats], "labels": labels})
+                         "features": [float(x) for x in feats], "labels": labels, "values": values,
+                         "place_log_likelihood": pooled})
     return rows
 
 

@@ -62,7 +62,7 @@ def report_markdown(report: Mapping[str, Any]) -> str:
                   "`with_connectivity` / `no_connectivity` re-infer the same maps with phi_rc on every connection / "
                   "without the connections.", ""]
     if mapper.get("room_extent"):
-        ext = (m.get("room_extent") or {}) if isinstance(m, dict) else {}
+        ext = m.get("room_extent") or {}
         lines += [f"Room extent: {' / '.join(mapper['room_extent'])} of each mapped room from its free space on the laser map, one "
                   f"factor per room and property (`MapperConfig.room_extent_models`, learned on {ext.get('rooms', '?')} mapped "
                   f"rooms of {ext.get('sequences', '?')} training runs), "

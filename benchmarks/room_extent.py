@@ -12,7 +12,9 @@ floors):
   (:mod:`semgraph.properties.room_extent`: the room's free space on the laser map);
 * ``place readings`` -- arg-max of the product of the room's places' laser likelihoods (what the
   ``evidence_per_room`` link makes of them);
-* ``both`` -- arg-max of their product (what the map uses by default).
+* ``both`` -- arg-max of their product (the protocol's ``extent_and_places`` room geometry);
+* ``fused`` -- arg-max of the fused room model (extent features and the pooled place readings as its
+  input, learned on cross-fitted training runs; the protocol's ``fused`` room geometry).
 
 Class-averaged accuracy (the mean of the per-class recalls) and plain accuracy, per test set.  A mapped
 room is the unit here (the laser_properties benchmark scores single scans).
@@ -35,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 RESULTS = Path(__file__).resolve().parent / "results"
-SOURCES = ("room extent", "place readings", "both")
+SOURCES = ("room extent", "place readings", "both", "fused")
 
 
 def score_sequence(job: dict) -> list[dict]:
@@ -54,9 +56,16 @@ def score_sequence(job: dict) -> list[dict]:
             values = r["values"][prop]
             lik = dict(zip((str(c) for c in model.classes_), model.predict_likelihood(feats)[0]))
             ext = np.array([max(lik.get(v, 0.0), 1e-12) for v in values])
-            rows.append({"sequence": r["sequence"], "room": r["room"], "true_room": r["true_room"], "property": prop,
-                         "true": label, "values": values, "room_extent": (ext / ext.sum()).tolist(),
-                         "place_log_likelihood": r["place_log_likelihood"][prop]})
+            row = {"sequence": r["sequence"], "room": r["room"], "true_room": r["true_room"], "property": prop,
+                   "true": label, "values": values, "room_extent": (ext / ext.sum()).tolist(),
+                   "place_log_likelihood": r["place_log_likelihood"][prop]}
+            fused = getattr(models, "fused_geometry_models", {}).get(prop)
+            if fused is not None:
+                order = [values.index(v) for v in fused.reading_values]
+                x = np.hstack([feats[0], np.asarray(r["reading_features"][prop])[order]])[None, :]
+                flik = dict(zip((str(c) for c in fused.classes_), fused.predict_likelihood(x)[0]))
+                row["fused"] = [max(flik.get(v, 0.0), 1e-12) for v in values]
+            rows.append(row)
     return rows
 
 
@@ -70,7 +79,10 @@ def _summary(rows: list[dict]) -> dict:
             v = r["values"]
             ext = np.log(np.asarray(r["room_extent"]))
             pl = np.asarray(r["place_log_likelihood"])
-            for name, score in (("room extent", ext), ("place readings", pl), ("both", ext + pl)):
+            scores = [("room extent", ext), ("place readings", pl), ("both", ext + pl)]
+            if "fused" in r:
+                scores.append(("fused", np.log(np.asarray(r["fused"]))))
+            for name, score in scores:
                 preds.setdefault(name, []).append(v[int(np.argmax(score))])
         out[prop] = {"rooms": len(sel), "classes": dict(Counter(y))}
         for name, p in preds.items():
@@ -118,9 +130,13 @@ def main(argv=None) -> int:
              "training floors). `both` = the product, as in the map.", ""]
     tr = report["training"] or {}
     for prop, d in (tr.get("per_property") or {}).items():
-        held = ", ".join(f"{k} {100 * v:.1f} %" for k, v in d.get("leave_one_floor_out_class_averaged", {}).items())
-        lines.append(f"Room-extent {prop} model, leave-one-floor-out on the training floors' mapped rooms "
-                     f"(class-averaged): {held}.")
+        for key, what in (("leave_one_floor_out", "Room-extent"), ("fused_leave_one_floor_out", "Fused room")):
+            if key not in d:
+                continue
+            held = ", ".join(f"{k} {100 * v['class_averaged']:.1f} % / {v['class_averaged_log_loss']:.3f} nats"
+                             for k, v in d[key].items())
+            lines.append(f"{what} {prop} model, leave-one-floor-out on the training floors' mapped rooms "
+                         f"(class-averaged accuracy / log loss): {held}.")
     lines.append("")
     for name, t in report["tests"].items():
         lines += [f"## {name}", "", f"{len(t['sequences'])} sequences" + (f"; failed: {t['failed']}" if t["failed"] else "")

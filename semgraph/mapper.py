@@ -32,7 +32,7 @@ live (call :meth:`process` per message) or offline over a log (:meth:`run`).
 from __future__ import annotations
 
 import warnings
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -355,8 +355,12 @@ class SemanticMapper:
     def _publishes(self, prop: str) -> bool:
         """Whether the places' readings of ``prop`` enter the conceptual map (not when a room-extent
         model measures ``prop`` per room and ``place_geometry_readings`` is off; they are still
-        accumulated, see :meth:`place_readings`)."""
-        return self.config.place_geometry_readings or prop not in self.config.room_extent_models
+        accumulated, see :meth:`place_readings`), and never when the room-level model of ``prop`` is a
+        fused one: it takes the readings as its input, so they enter the map once, through it."""
+        model = self.config.room_extent_models.get(prop)
+        if model is not None and getattr(model, "fused", False):
+            return False
+        return self.config.place_geometry_readings or model is None
 
     def place_readings(self, props=None) -> dict[str, dict[str, dict[str, float]]]:
         """``{place name: {property: {value: p}}}``: the accumulated per-place readings of ``props``
@@ -540,23 +544,60 @@ class SemanticMapper:
                            max_distance=max_distance)
         return {self.room_name(rid): f for rid, f in ext.items()}
 
-    def _room_extents(self, final: bool = True) -> None:
-        """Each room's extent (:meth:`room_extent_features`) through the room-extent models, as ONE soft
-        factor per room and property (:meth:`ConceptualMap.set_room_geometry`, replaced on re-measurement)."""
+    def room_reading_features(self, prop: str, values: Sequence[str]) -> dict[str, np.ndarray]:
+        """``{room name: (len(values),)}`` pooled place readings of ``prop`` per room of the conceptual map
+        (:func:`semgraph.properties.room_extent.pooled_reading_features` over the accumulated readings of
+        the room's places, columns in ``values`` order; a room without readings gets the uniform row)."""
+        from semgraph.properties.room_extent import pooled_reading_features
+
+        acc = self.accumulators.get(prop)
+        own = list(self.ontology.property_values(prop)) if prop in self.ontology.property_names else []
+        missing = [v for v in values if v not in own]
+        if missing:
+            raise ValueError(f"room readings of {prop!r}: values {missing} are not the ontology's {own}")
+        order = [own.index(v) for v in values]
+        id_of = {self.place_name(p.id): p.id for p in self.tracker.tmap.places()}
+        out = {}
+        for room, r in self.cmap.rooms.items():
+            rows = [np.asarray(acc.distribution(id_of[pl]))[order] for pl in r.places
+                    if acc is not None and pl in id_of and id_of[pl] in acc]
+            out[room] = pooled_reading_features(np.array(rows).reshape(len(rows), len(values)))
+        return out
+
+    def room_geometry_likelihoods(self, models: Mapping[str, Any], final: bool = True
+                                  ) -> dict[str, dict[str, dict[str, float]]]:
+        """``{room: {property: {value: likelihood}}}`` of the room-extent ``models`` (``{property: fitted
+        RoomExtentModel}``) on each measured room: extent features (:meth:`room_extent_features`), and for
+        a fused model also the room's pooled readings (:meth:`room_reading_features`).  Values the model
+        never saw get its least likely class's likelihood; every likelihood is at least 1e-6."""
         extents = {r: f for r, f in self.room_extent_features(final=final).items() if r in self.cmap.rooms}
+        out: dict[str, dict[str, dict[str, float]]] = {}
         if not extents:
-            return
+            return out
         rooms = list(extents)
         X = np.stack([extents[r] for r in rooms])
-        for prop, model in self.config.room_extent_models.items():
+        for prop, model in models.items():
             if prop not in self.ontology.property_names:
                 continue
+            Xm = X
+            if getattr(model, "fused", False):
+                feats = self.room_reading_features(prop, list(model.reading_values))
+                Xm = np.hstack([X, np.stack([feats[r] for r in rooms])])
             classes = [str(c) for c in model.classes_]
-            for room, row in zip(rooms, np.asarray(model.predict_likelihood(X))):
-                lik = dict(zip(classes, row))   # a value the model never saw gets its least likely class's
+            for room, row in zip(rooms, np.asarray(model.predict_likelihood(Xm))):
+                lik = dict(zip(classes, row))
                 floor = min(lik.values())
-                self.cmap.set_room_geometry(room, prop, {v: max(float(lik.get(v, floor)), 1e-6)
-                                                         for v in self.ontology.property_values(prop)})
+                out.setdefault(room, {})[prop] = {v: max(float(lik.get(v, floor)), 1e-6)
+                                                  for v in self.ontology.property_values(prop)}
+        return out
+
+    def _room_extents(self, final: bool = True) -> None:
+        """Each room's extent through the room-extent models (:meth:`room_geometry_likelihoods`), as ONE
+        soft factor per room and property (:meth:`ConceptualMap.set_room_geometry`, replaced on
+        re-measurement)."""
+        for room, liks in self.room_geometry_likelihoods(self.config.room_extent_models, final=final).items():
+            for prop, lik in liks.items():
+                self.cmap.set_room_geometry(room, prop, lik)
 
     def _refresh_placeholders(self, budget: int = 0) -> None:
         """Placeholders against the current grid: the set now; the properties of new or changed ones

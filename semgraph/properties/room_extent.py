@@ -15,6 +15,12 @@ training floors' runs, labelled with the class of the true room's annotated outl
 looks like on the map is learned, not assumed; its output enters the conceptual map as ONE soft
 factor per room and property (:meth:`semgraph.conceptual.ConceptualMap.set_room_geometry`).
 
+A *fused* model (``RoomExtentModel(reading_values=...)``) also takes the room's pooled place readings
+(:func:`pooled_reading_features`: the log-normalised product of the places' laser readings) as input
+and then replaces them: the room's places' readings of that property enter the map only through this
+one factor, whose trust in them is learned (the readings of one room share scans and furniture, so N
+of them are not N independent observations).
+
 >>> import numpy as np
 >>> free = np.ones((40, 30), bool)            # a 4 m x 3 m free room at 0.1 m cells
 >>> labels = room_cell_labels(free, np.array([[20, 15]]), np.array([1]), resolution=0.1)
@@ -33,12 +39,39 @@ from sklearn.utils.validation import check_is_fitted
 
 from semgraph.properties.base import PropertyModelError
 
-__all__ = ["EXTENT_FEATURES", "RoomExtentModel", "extent_features", "room_cell_labels", "room_extents"]
+__all__ = ["EXTENT_FEATURES", "READING_FLOOR", "RoomExtentModel", "extent_features", "pooled_reading_features",
+           "room_cell_labels", "room_extents"]
 
 #: names of the columns of :func:`extent_features`
 EXTENT_FEATURES = ("log_area", "ratio", "log_long", "log_short")
 #: fewest free cells a room needs for a measurement
 MIN_CELLS = 10
+#: lower clip (nats) of :func:`pooled_reading_features`, so one near-zero reading cannot dominate
+READING_FLOOR = -20.0
+
+
+def pooled_reading_features(readings) -> np.ndarray:
+    """``(K,)`` features of a room's place readings of one property: the log of the product of the
+    places' distributions (``(n_places, K)``, each over the same K values), normalised to sum to one in
+    probability and clipped below at :data:`READING_FLOOR`.  No reading: the uniform ``-log K``.
+
+    >>> pooled_reading_features([[0.5, 0.5], [0.9, 0.1]]).round(3).tolist()
+    [-0.105, -2.303]
+    >>> pooled_reading_features(np.zeros((0, 2))).round(3).tolist()
+    [-0.693, -0.693]
+    """
+    R = np.asarray(readings, dtype=np.float64)
+    if R.ndim != 2:
+        raise PropertyModelError(f"readings must be (n_places, n_values), got shape {R.shape}")
+    if R.shape[1] < 1:
+        raise PropertyModelError("readings need at least one value")
+    if len(R) == 0:
+        return np.full(R.shape[1], -np.log(R.shape[1]))
+    if not np.all(np.isfinite(R)) or np.any(R < 0):
+        raise PropertyModelError("readings must be finite and non-negative")
+    s = np.log(np.maximum(R, 1e-12)).sum(axis=0)
+    s = s - (s.max() + np.log(np.exp(s - s.max()).sum()))
+    return np.maximum(s, READING_FLOOR)
 
 
 def room_cell_labels(free: np.ndarray, seed_cells: np.ndarray, seed_labels: np.ndarray, *,
@@ -118,6 +151,10 @@ class RoomExtentModel(ClassifierMixin, BaseEstimator):
     by the balanced training prior (uniform), i.e. returns the posterior as a likelihood over
     :attr:`classes_`.
 
+    ``reading_values``: None (features: :data:`EXTENT_FEATURES` only) or the property's value names in
+    the order of the :func:`pooled_reading_features` columns appended to them -- a *fused* model, whose
+    factor replaces the room's place readings of the property (module docstring).
+
     >>> import numpy as np
     >>> X = np.array([[np.log(a), 0.5, 0, 0] for a in (8, 9, 10, 16, 18, 20)])
     >>> m = RoomExtentModel().fit(X, ["medium"] * 3 + ["large"] * 3)
@@ -125,8 +162,14 @@ class RoomExtentModel(ClassifierMixin, BaseEstimator):
     ['medium', 'large']
     """
 
-    def __init__(self, C: float = 1.0):
+    def __init__(self, C: float = 1.0, reading_values: Sequence[str] | None = None):
         self.C = C
+        self.reading_values = reading_values
+
+    @property
+    def fused(self) -> bool:
+        """Whether the model takes the room's pooled place readings (``reading_values`` set)."""
+        return self.reading_values is not None
 
     def fit(self, X, y):
         from sklearn.linear_model import LogisticRegression
@@ -135,6 +178,11 @@ class RoomExtentModel(ClassifierMixin, BaseEstimator):
         from sklearn.utils.validation import check_X_y
 
         X, y = check_X_y(X, np.asarray(y).astype(str), dtype=np.float64)
+        want = len(EXTENT_FEATURES) + (len(self.reading_values) if self.fused else 0)
+        if X.shape[1] != want:
+            raise PropertyModelError(f"room extent model expects {want} feature columns ({len(EXTENT_FEATURES)} extent"
+                                     + (f" + {len(self.reading_values)} pooled readings" if self.fused else "")
+                                     + f"), got {X.shape[1]}")
         self.classes_ = np.unique(y)
         if len(self.classes_) < 2:
             raise PropertyModelError(f"room extent model needs at least two classes, got {self.classes_.tolist()}")

@@ -74,7 +74,14 @@ def test_rebuild_drops_appearance_and_objects_on_request():
 def test_ablation_probabilities_cover_every_variant_with_distributions():
     cmap = _toy_map()
     probs = ep.ablation_probabilities(cmap, ["room1", "room3"])
-    assert set(probs) == set(ep.ABLATIONS)
+    assert set(probs) == set(ep.ABLATIONS) - {"fused_geometry"}     # no fused room factors given
+    size = {"small": 0.1, "medium": 0.1, "large": 0.8}
+    with_fused = ep.ablation_probabilities(cmap, ["room1", "room3"], room_geometry={"fused": {"room1": {"size": size}}})
+    assert set(with_fused) == set(ep.ABLATIONS)
+    np.testing.assert_allclose(with_fused["fused_geometry"],
+                               _cat(ep.rebuild_map(cmap, place_properties=[p for p in cmap.properties if p != "size"],
+                                                   replace_room_geometry={"room1": {"size": size}}),
+                                    ["room1", "room3"]), atol=1e-9)
     for v, P in probs.items():
         assert P.shape == (2, len(cmap.categories)), v
         np.testing.assert_allclose(P.sum(axis=1), 1.0, atol=1e-9)
@@ -237,7 +244,8 @@ def test_one_short_floor6_sequence_end_to_end(tiny_models):
     assert result["rooms"], "the first 60 steps of floor6_cloudy_a1 cross categorised rooms"
     for row in result["rooms"]:
         assert row["true_room"].startswith("6-") and row["true_category"] in result["classes"]
-        assert set(row["proba"]) == set(ep.ABLATIONS)
+        # the fused variant needs fused room models (the tiny training cannot cross-fit: too few doorways)
+        assert set(row["proba"]) == set(ep.ABLATIONS) - (set() if tiny_models.fused_geometry_models else {"fused_geometry"})
     assert len(result["object_presence"]) == len(result["rooms"]) * 6
     json.dumps(result)  # JSON-ready
     agg = ep.aggregate([result], prior=tiny_models.ontology.category_prior())

@@ -13,8 +13,10 @@ from hypothesis import strategies as st
 from semgraph.properties.base import PropertyModelError
 from semgraph.properties.room_extent import (
     MIN_CELLS,
+    READING_FLOOR,
     RoomExtentModel,
     extent_features,
+    pooled_reading_features,
     room_cell_labels,
     room_extents,
 )
@@ -155,3 +157,112 @@ def test_room_extent_enters_once_per_room_and_property(place_readings):
     places_only = rebuild_map(cmap, room_geometry=False, add_place_properties=readings)
     assert not any(r.geometry for r in places_only.rooms.values())
     assert all({"shape", "size"} <= set(places_only.places[p].properties) for p in readings)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.lists(st.floats(0.0, 1.0), min_size=3, max_size=3).filter(lambda r: sum(r) > 0),
+                min_size=0, max_size=6))
+def test_pooled_readings_are_the_normalised_product_of_the_places(readings):
+    """Against a direct computation: the product of the places' distributions, normalised, in logs,
+    clipped at READING_FLOOR (zero readings count as 1e-12); no readings -> uniform."""
+    f = pooled_reading_features(np.array(readings, dtype=float).reshape(len(readings), 3))
+    assert f.shape == (3,) and np.all(np.isfinite(f)) and np.all(f <= 1e-12) and np.all(f >= READING_FLOOR)
+    if not readings:
+        assert np.allclose(f, np.log(1 / 3))
+        return
+    prod = np.prod(np.maximum(np.array(readings, dtype=np.longdouble), 1e-12), axis=0)
+    direct = np.log(prod / prod.sum()).astype(float)
+    assert np.allclose(f, np.maximum(direct, READING_FLOOR), atol=1e-6)
+
+
+def test_pooled_readings_reject_bad_input():
+    with pytest.raises(PropertyModelError, match="n_places, n_values"):
+        pooled_reading_features([0.5, 0.5])
+    with pytest.raises(PropertyModelError, match="non-negative"):
+        pooled_reading_features([[0.5, -0.1]])
+
+
+def test_fused_model_uses_the_readings_and_checks_its_columns():
+    """Extent features that carry nothing and readings that carry the class: the fused model learns
+    the class from the readings; the plain model cannot; a wrong column count is a clear error."""
+    from sklearn.base import clone
+
+    rng = np.random.default_rng(1)
+    y = np.array(["small", "large"] * 40)
+    X = rng.normal(size=(80, 4))
+    R = np.array([pooled_reading_features([[0.8, 0.2] if c == "small" else [0.3, 0.7]] * 3) for c in y])
+    fused = RoomExtentModel(reading_values=("small", "large")).fit(np.hstack([X, R]), y)
+    assert fused.fused and not RoomExtentModel().fused
+    assert fused.score(np.hstack([X, R]), y) == 1.0
+    assert RoomExtentModel().fit(X, y).score(X, y) < 0.8
+    assert clone(fused).reading_values == ("small", "large")
+    with pytest.raises(PropertyModelError, match="expects 6 feature columns"):
+        RoomExtentModel(reading_values=("small", "large")).fit(X, y)
+
+
+class _RecordingFusedModel(_FixedExtentModel):
+    """A stand-in fused room model: fixed output, remembers the rows it was given."""
+
+    fused = True
+
+    def __init__(self, classes, proba, reading_values):
+        super().__init__(classes, proba)
+        self.reading_values = tuple(reading_values)
+        self.seen = []
+
+    def predict_likelihood(self, X):
+        self.seen.append(np.asarray(X, dtype=float).copy())
+        return super().predict_likelihood(X)
+
+
+def test_fused_room_model_replaces_the_place_readings():
+    """With a fused model the room's place readings of that property enter only through it: no place
+    factor of shape (even with place_geometry_readings=True), one room factor, and the model's input is
+    the room's extent features followed by the pooled readings of the room's places (recomputed here
+    from the mapper's accumulated readings, in the model's value order)."""
+    from semgraph.evaluation.runs import demo_robot, run_mapper
+    from semgraph.mapper import MapperConfig
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        robot = demo_robot(seed=3, max_steps=200)
+    shapes = ["elongated", "rectangular", "square"]
+    laser = {"shape": _FixedLaserModel(shapes, [0.6, 0.3, 0.1]),
+             "size": _FixedLaserModel(["small", "medium", "large"], [0.2, 0.3, 0.5])}
+    order = ["square", "elongated", "rectangular"]            # not the ontology's order
+    fused = _RecordingFusedModel(shapes, [0.2, 0.2, 0.6], order)
+    size_ext = _FixedExtentModel(["small", "medium", "large"], [0.5, 0.3, 0.2])
+    run = run_mapper(robot, MapperConfig(laser_models=laser, room_extent_models={"shape": fused, "size": size_ext},
+                                         placeholder_every=50, place_geometry_readings=True))
+    cmap, g = run.cmap, run.cmap.graph
+    place_props = {k for p in cmap.places.values() for k in p.properties}
+    assert "shape" not in place_props and "size" in place_props
+    measured = run.mapper.room_extent_features()
+    assert measured
+    for r, room in cmap.rooms.items():
+        var = cmap.room_property_var(r, "shape")
+        assert (var in g.likelihoods) == (r in measured) == ("shape" in room.geometry)
+        if r in measured:
+            assert np.allclose(room.geometry["shape"], [0.2, 0.2, 0.6])
+    # the last call (at the end of the run) saw extent + pooled readings of every measured room
+    readings = run.mapper.place_readings(("shape",))
+    last = fused.seen[-1]
+    rooms = list(measured)
+    assert last.shape == (len(rooms), 4 + 3)
+    for i, r in enumerate(rooms):
+        per_place = [[readings[p]["shape"][v] for v in order] for p in cmap.rooms[r].places if p in readings]
+        assert np.allclose(last[i, :4], measured[r])
+        assert np.allclose(last[i, 4:], pooled_reading_features(np.array(per_place).reshape(-1, 3)))
+
+
+def test_rebuild_map_can_replace_the_room_factors():
+    from semgraph.conceptual import ConceptualMap
+    from semgraph.evaluation.protocol.ablations import rebuild_map
+
+    cmap = ConceptualMap("office")
+    cmap.add_room("room1")
+    cmap.add_room("room2")
+    cmap.set_room_geometry("room1", "size", {"small": 0.7, "medium": 0.2, "large": 0.1})
+    out = rebuild_map(cmap, replace_room_geometry={"room2": {"size": {"small": 0.1, "medium": 0.1, "large": 0.8}}})
+    assert not out.rooms["room1"].geometry
+    assert np.allclose(out.rooms["room2"].geometry["size"], [0.1, 0.1, 0.8])

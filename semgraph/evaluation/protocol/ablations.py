@@ -16,7 +16,8 @@ def rebuild_map(cmap, *, connectivity: bool = True, properties: Sequence[str] | 
                 assertions: bool = True, skip_objects_of: Sequence[str] = (), category_prior: str | None = None,
                 place_evidence: str | None = None, ontology=None, connectivity_factors: bool | None = None,
                 place_properties: Sequence[str] | None = None, room_geometry: bool = True,
-                add_place_properties: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None):
+                add_place_properties: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None,
+                replace_room_geometry: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None):
     """A fresh :class:`~semgraph.conceptual.ConceptualMap` over ``cmap``'s ontology with the same rooms,
     places and evidence, minus what is switched off: room connections (``connectivity=False``:
     independent rooms), place property observations and room geometry not in ``properties`` (None:
@@ -25,7 +26,8 @@ def rebuild_map(cmap, *, connectivity: bool = True, properties: Sequence[str] | 
     ``room_geometry=False`` drops the room-level shape / size factors (room extent / rectangle rule);
     ``add_place_properties`` ``{place: {property: {value: p}}}`` adds readings the map does not hold
     (e.g. the mapper's accumulated shape / size readings when the room extent replaced them), after
-    the filters.
+    the filters; ``replace_room_geometry`` ``{room: {property: {value: likelihood}}}`` replaces every room's
+    room-level factors by the given ones (a room not in it gets none), e.g. those of other room models.
     ``connectivity_factors`` (phi_rc on the connections or not, default: as ``cmap``),
     ``category_prior`` ("ontology" / "uniform", default: as ``cmap``), ``place_evidence`` ("place" /
     "room", default: as ``cmap``) and ``ontology`` (same categories, e.g. another connectivity table)
@@ -48,6 +50,12 @@ def rebuild_map(cmap, *, connectivity: bool = True, properties: Sequence[str] | 
     if not room_geometry:
         for room in data["rooms"]:
             room.pop("geometry", None)
+    if replace_room_geometry is not None:
+        for room in data["rooms"]:
+            room.pop("geometry", None)
+            given = replace_room_geometry.get(room["id"])
+            if given:
+                room["geometry"] = {k: dict(v) for k, v in given.items()}
     if add_place_properties:
         for place in data["places"]:
             extra = add_place_properties.get(place["id"])
@@ -92,15 +100,22 @@ def _room_measured(cmap) -> set[str]:
 
 
 def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None,
-                           place_geometry: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None
+                           place_geometry: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None,
+                           room_geometry: Mapping[str, Mapping[str, Mapping[str, Mapping[str, float]]]] | None = None
                            ) -> dict[str, np.ndarray]:
     """Category posteriors of every :data:`ABLATIONS` variant for ``rooms`` (same column order).
     ``joint_ontology``: the ontology with the former joint-distribution phi_rc (default: the map's own).
     ``place_geometry``: the places' accumulated readings of the room-measured properties
     (:meth:`~semgraph.mapper.SemanticMapper.place_readings`), for the variants with place readings
-    when the map itself left them out (None: the map's own readings only)."""
-    measured = _room_measured(cmap)
+    when the map itself left them out (None: the map's own readings only).  ``room_geometry``
+    ``{"extent": {room: {prop: likelihood}}, "fused": {...}}``: the room-level factors of the plain and
+    the fused room models (:meth:`~semgraph.mapper.SemanticMapper.room_geometry_likelihoods`) for the
+    variants built on them, whichever the map holds (None or a missing key: the map's own factors for
+    the extent variants, no ``fused_geometry`` variant)."""
+    geo_models = room_geometry or {}
+    measured = _room_measured(cmap) | {p for liks in geo_models.values() for d in liks.values() for p in d}
     others = [p for p in cmap.properties if p not in measured]
+    extent = geo_models.get("extent")
     geo = {pl: {k: v for k, v in d.items() if k in measured} for pl, d in (place_geometry or {}).items()}
     props_no_app = [p for p in cmap.properties if p != "appearance"]
     out = {"full": _category_matrix(cmap, rooms),
@@ -118,9 +133,14 @@ def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None,
                rebuild_map(cmap, place_evidence="room", connectivity=False), rooms),
            # shape / size from the places' readings, the room extent, or both
            "no_room_extent": _category_matrix(rebuild_map(cmap, room_geometry=False, add_place_properties=geo), rooms),
-           "room_extent_only": _category_matrix(rebuild_map(cmap, place_properties=others), rooms),
-           "room_extent_and_places": _category_matrix(rebuild_map(cmap, add_place_properties=geo), rooms),
+           "room_extent_only": _category_matrix(rebuild_map(cmap, place_properties=others,
+                                                            replace_room_geometry=extent), rooms),
+           "room_extent_and_places": _category_matrix(rebuild_map(cmap, place_properties=others, add_place_properties=geo,
+                                                                  replace_room_geometry=extent), rooms),
            "objects_naive_bayes": naive_bayes_proba(cmap, rooms)}
+    if geo_models.get("fused"):
+        out["fused_geometry"] = _category_matrix(rebuild_map(cmap, place_properties=others,
+                                                             replace_room_geometry=geo_models["fused"]), rooms)
     prior = np.asarray(cmap.ontology.category_prior(), dtype=float)
     out["prior"] = np.tile(prior / prior.sum(), (len(rooms), 1))
     return out

@@ -7,6 +7,12 @@ extent features are paired with the shape / size class of the annotated outline 
 of its places lie in.  So the models learn what a furnished, partly explored room of each class looks
 like on the laser map -- including the pieces that over-segmentation leaves -- from the training floors
 only.  Sequences whose route cannot be driven in the simulation are skipped and listed.
+
+The *fused* models (:class:`~semgraph.properties.room_extent.RoomExtentModel` with ``reading_values``)
+also take the room's pooled place readings.  Those readings must look like the ones at test time, where
+the laser models have never seen the building: so each training floor's sequences are run with
+*cross-fitted* models (``fold_models``: laser and doorway models learned without that floor), never with
+models that were trained on the very scans being read.
 """
 
 from __future__ import annotations
@@ -24,10 +30,12 @@ from semgraph.properties.room_extent import EXTENT_FEATURES, RoomExtentModel
 def extent_samples(job: Mapping[str, Any]) -> list[dict]:
     """One training sequence through the pipeline (``job``: ``building``, ``sequence``, ``models``,
     ``seed``, ``world``, ``world_model``, optional ``max_steps``); returns ``[{"room", "true_room",
-    "features", "labels", "values", "place_log_likelihood"}]`` for every mapped room with an extent and a
-    true room with an annotated outline.  ``place_log_likelihood[prop]``: the sum over the room's places
-    of the log of their laser readings of ``prop`` over ``values[prop]`` (the ontology's values; None when
-    no place of the room has a reading), for comparing the two sources."""
+    "features", "labels", "values", "place_log_likelihood", "reading_features"}]`` for every mapped room
+    with an extent and a true room with an annotated outline.  ``place_log_likelihood[prop]``: the sum
+    over the room's places of the log of their laser readings of ``prop`` over ``values[prop]`` (the
+    ontology's values; None when no place of the room has a reading), for comparing the two sources;
+    ``reading_features[prop]``: the fused models' input
+    (:meth:`~semgraph.mapper.SemanticMapper.room_reading_features`, same value order)."""
     from semgraph.evaluation.protocol.running import run_sequence
     from semgraph.evaluation.runs import room_ground_truth
 
@@ -41,6 +49,7 @@ def extent_samples(job: Mapping[str, Any]) -> list[dict]:
     truth = room_ground_truth(run)
     readings = run.mapper.place_readings(tuple(classes))
     values = {p: list(cmap.ontology.property_values(p)) for p in classes if p in cmap.ontology.property_names}
+    pooled_feats = {prop: run.mapper.room_reading_features(prop, vals) for prop, vals in values.items()}
     rows = []
     for room, feats in run.mapper.room_extent_features().items():
         tid = truth.get(room, (None, None))[0]
@@ -61,29 +70,63 @@ def extent_samples(job: Mapping[str, Any]) -> list[dict]:
                                 if per_place else None)
             rows.append({"sequence": job["sequence"], "room": room, "true_room": tid,
                          "features": [float(x) for x in feats], "labels": labels, "values": values,
-                         "place_log_likelihood": pooled})
+                         "place_log_likelihood": pooled,
+                         "reading_features": {p: pooled_feats[p][room].tolist() for p in values}})
     return rows
+
+
+def _lofo(rows: list[dict], X: np.ndarray, y: np.ndarray, model: RoomExtentModel) -> dict[str, dict[str, float]]:
+    """Leave-one-floor-out class-averaged accuracy and log loss (nats) of clones of ``model``."""
+    from sklearn.base import clone
+
+    floors = np.array([r["sequence"].split("_")[0] for r in rows])
+    held = {}
+    for f in sorted(set(floors)):
+        tr, te = floors != f, floors == f
+        if len(np.unique(y[tr])) < 2:
+            continue
+        m = clone(model).fit(X[tr], y[tr])
+        P = m.predict_proba(X[te])
+        classes = list(m.classes_)
+        accs, losses = [], []
+        for c in np.unique(y[te]):
+            sel = y[te] == c
+            accs.append(float(np.mean(m.classes_[np.argmax(P[sel], axis=1)] == c)))
+            p = P[sel, classes.index(c)] if c in classes else np.zeros(int(sel.sum()))
+            losses.append(float(np.mean(-np.log(np.maximum(p, 1e-12)))))
+        held[f] = {"class_averaged": float(np.mean(accs)), "class_averaged_log_loss": float(np.mean(losses))}
+    return held
 
 
 def train_room_extent_models(models: ProtocolModels, building: str, sequences: Sequence[str], *, seed: int = 0,
                              world: str = "independent", world_model: str, workers: int = 2,
-                             C: float = 1.0, max_steps: int | None = None) -> tuple[dict[str, RoomExtentModel], dict]:
-    """``({prop: fitted RoomExtentModel}, info)`` from the final maps of ``sequences`` (training floors;
-    ``max_steps``: only the first steps of each, e.g. for a quick smoke run).
+                             C: float = 1.0, max_steps: int | None = None,
+                             fold_models: Mapping[str, ProtocolModels] | None = None
+                             ) -> tuple[dict[str, RoomExtentModel], dict[str, RoomExtentModel], dict]:
+    """``({prop: RoomExtentModel}, {prop: fused RoomExtentModel}, info)`` from the final maps of
+    ``sequences`` (training floors; ``max_steps``: only the first steps of each, e.g. for a quick smoke
+    run).  ``fold_models`` ``{floor: models learned without that floor}`` runs each sequence (floor =
+    the name's prefix before ``_``) with its floor's cross-fitted models (module docstring); without
+    them every sequence runs with ``models`` and no fused models are fitted (their readings would come
+    from laser models trained on the same scans).
 
     ``info``: sample counts per class, skipped sequences (with the reason) and the leave-one-floor-out
-    class-averaged accuracy of each model (floors from the sequence names' prefix before ``_``)."""
+    class-averaged accuracy and log loss of each model."""
     from semgraph.evaluation import batch
 
-    jobs = [{"building": building, "sequence": q, "models": models, "seed": seed, "world": world,
+    def models_for(q: str) -> ProtocolModels:
+        return (fold_models or {}).get(q.split("_")[0], models)
+
+    jobs = [{"building": building, "sequence": q, "models": models_for(q), "seed": seed, "world": world,
              "world_model": world_model, "max_steps": max_steps} for q in sequences]
     results = batch.run_batch(extent_samples, jobs, workers=workers, progress=False)
     rows = [r for res in results if res.ok for r in res.value]
     skipped = {res.job["sequence"]: res.error for res in results if not res.ok}
     fitted: dict[str, RoomExtentModel] = {}
+    fused: dict[str, RoomExtentModel] = {}
     info: dict[str, Any] = {"features": list(EXTENT_FEATURES), "model": f"RoomExtentModel(C={C:g})",
                             "sequences": len(sequences) - len(skipped), "skipped_sequences": skipped,
-                            "max_steps": max_steps,
+                            "max_steps": max_steps, "cross_fitted": sorted(fold_models or {}),
                             "rooms": len(rows), "per_property": {}}
     props = sorted({p for r in rows for p in r["labels"]})
     for prop in props:
@@ -93,14 +136,12 @@ def train_room_extent_models(models: ProtocolModels, building: str, sequences: S
         if len(np.unique(y)) < 2:
             continue
         fitted[prop] = RoomExtentModel(C=C).fit(X, y)
-        floors = np.array([r["sequence"].split("_")[0] for r in sel])
-        held = {}
-        for f in sorted(set(floors)):
-            tr, te = floors != f, floors == f
-            if len(np.unique(y[tr])) < 2:
-                continue
-            pred = RoomExtentModel(C=C).fit(X[tr], y[tr]).predict(X[te])
-            held[f] = float(np.mean([np.mean(pred[y[te] == c] == c) for c in np.unique(y[te])]))
-        info["per_property"][prop] = {"classes": {str(c): int((y == c).sum()) for c in np.unique(y)},
-                                      "leave_one_floor_out_class_averaged": held}
-    return fitted, info
+        entry = {"classes": {str(c): int((y == c).sum()) for c in np.unique(y)},
+                 "leave_one_floor_out": _lofo(sel, X, y, RoomExtentModel(C=C))}
+        if fold_models:
+            values = tuple(sel[0]["values"][prop])
+            Xf = np.hstack([X, np.array([r["reading_features"][prop] for r in sel], dtype=float)])
+            fused[prop] = RoomExtentModel(C=C, reading_values=values).fit(Xf, y)
+            entry["fused_leave_one_floor_out"] = _lofo(sel, Xf, y, RoomExtentModel(C=C, reading_values=values))
+        info["per_property"][prop] = entry
+    return fitted, fused, info

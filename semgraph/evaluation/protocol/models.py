@@ -194,15 +194,20 @@ def train_protocol_models(
                                          for f, r, lab in zip(samples.floor, samples.room, mask)])
         mask = mask & (labels["shape"] != "") & (labels["size"] != "")
     geometry_info = {p: {**c.to_dict(), "description": c.describe()} for p, c in classes.items()}
-    models: dict[str, Any] = {}
-    with threadpool_limits(1):
+    def fit_laser(rows: np.ndarray) -> tuple[dict[str, Any], Any]:
+        """Shape / size (and doorway) models on the training scans selected by the bool mask ``rows``."""
+        fitted: dict[str, Any] = {}
         for prop, cls in (("shape", ShapeModel), ("size", SizeModel)):
-            y = labels[prop][mask]
-            models[prop] = cls(classifier=classifier, cv=3, random_state=seed).fit(X[mask], y, groups=samples.room[mask])
-        door = None
-        if doorway_model:
-            door = DoorwayModel(classifier=classifier, cv=3, random_state=seed).fit(X, samples.doorway,
-                                                                                    groups=samples.room)
+            m = mask & rows
+            fitted[prop] = cls(classifier=classifier, cv=3, random_state=seed).fit(X[m], labels[prop][m],
+                                                                                  groups=samples.room[m])
+        d = (DoorwayModel(classifier=classifier, cv=3, random_state=seed).fit(X[rows], samples.doorway[rows],
+                                                                              groups=samples.room[rows])
+             if doorway_model else None)
+        return fitted, d
+
+    with threadpool_limits(1):
+        models, door = fit_laser(np.ones(len(X), dtype=bool))
     info = {
         "building": building,
         "floors": list(floors),
@@ -227,16 +232,31 @@ def train_protocol_models(
         from semgraph.evaluation.protocol.extent_training import train_room_extent_models
 
         t_ext = time.perf_counter()
-        out.room_extent_models, info["room_extent"] = train_room_extent_models(
+        # cross-fitted models for the fused room models' readings: each training floor's runs read their
+        # scans with laser / doorway models learned on the other training floors (same classes, ontology)
+        folds: dict[str, ProtocolModels] = {}
+        cross_fit_error = None if len(floors) >= 2 else "one training floor: nothing to cross-fit with"
+        if len(floors) >= 2:
+            try:
+                with threadpool_limits(1):
+                    for f in floors:
+                        fold_laser, fold_door = fit_laser(np.asarray(samples.floor) != f)
+                        folds[f] = ProtocolModels(onto, fold_laser, info, doorway_model=fold_door)
+            except PropertyModelError as exc:   # e.g. too few samples of a class without one floor
+                folds, cross_fit_error = {}, f"cross-fitted laser models could not be fitted: {exc}"
+        out.room_extent_models, out.fused_geometry_models, info["room_extent"] = train_room_extent_models(
             out, building, seqs, seed=seed, world=world, world_model=world_model, workers=workers,
-            max_steps=room_extent_max_steps)
+            max_steps=room_extent_max_steps, fold_models=folds or None)
+        if cross_fit_error:
+            info["room_extent"]["no_fused_models"] = cross_fit_error
         info["room_extent"]["seconds"] = time.perf_counter() - t_ext
     info["seconds"] = {"ontology": t_onto, "total": time.perf_counter() - t0}
     return out
 
 
 #: bump when what :func:`train_protocol_models` produces changes (old cache entries are then not used)
-_MODELS_VERSION = 6  # 5: the doorway model and the joint-connectivity ontology are saved too; 6: room-extent models
+_MODELS_VERSION = 7  # 5: the doorway model and the joint-connectivity ontology are saved too; 6: room-extent models;
+# 7: extent training on cross-fitted runs, fused room-geometry models
 
 
 def _geometry_classes(building: str, floors: Sequence[str], maps, *, shape: str, size: str,
@@ -356,7 +376,8 @@ def save_protocol_models(models: ProtocolModels, path: str | Path) -> Path:
                # every part of the models: a cached copy must run exactly like the trained one
                "doorway_model": {} if models.doorway_model is None else {"doorway": models.doorway_model},
                "joint_ontology_json": "" if joint is None else json.dumps(ontology_to_dict(joint)),
-               "room_extent_models": dict(models.room_extent_models)}
+               "room_extent_models": dict(models.room_extent_models),
+               "fused_geometry_models": dict(models.fused_geometry_models)}
     return write_model_file(payload, path)
 
 
@@ -374,7 +395,8 @@ def load_protocol_models(path: str | Path, *, trusted: Sequence[str] = (), allow
     door = dict(obj.get("doorway_model") or {}).get("doorway")
     return ProtocolModels(onto, dict(obj["laser_models"]), json.loads(obj["info_json"]), doorway_model=door,
                           joint_connectivity=ontology_from_dict(json.loads(joint)) if joint else None,
-                          room_extent_models=dict(obj.get("room_extent_models") or {}))
+                          room_extent_models=dict(obj.get("room_extent_models") or {}),
+                          fused_geometry_models=dict(obj.get("fused_geometry_models") or {}))
 
 
 def load_or_train_models(cache: str | Path | None = None, **kwargs) -> ProtocolModels:

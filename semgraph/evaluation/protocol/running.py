@@ -11,7 +11,13 @@ from typing import Any
 
 import numpy as np
 
-from semgraph.evaluation.protocol.settings import DEFAULT_WORLD_MODEL, ProtocolModels
+from semgraph.evaluation.protocol.settings import (
+    DEFAULT_ROOM_GEOMETRY,
+    DEFAULT_WORLD_MODEL,
+    ROOM_GEOMETRY_SOURCES,
+    ProtocolError,
+    ProtocolModels,
+)
 from semgraph.evaluation.protocol.worlds import protocol_robot
 from semgraph.evaluation.runs import grid_bounds_for, run_mapper
 from semgraph.mapper import MapperConfig
@@ -37,6 +43,8 @@ class SequenceRun:
     world_appearance: str = "typical"
     #: the shape / size classes of the models (prop -> GeometryClasses), for the Bayes ceiling (None: the paper's)
     geometry_classes: Any = None
+    #: the protocol's room-level shape / size models ``{"extent": {...}, "fused": {...}}``, for the ablations
+    room_models: dict = field(default_factory=dict)
 
 
 def _probe_placeholder(mapper, robot, k_next: int, probe_distance: float, max_distance: float) -> dict | None:
@@ -91,6 +99,7 @@ def run_sequence(
     world: str = "independent",
     world_model: str = DEFAULT_WORLD_MODEL,
     progress: bool = False,
+    room_geometry: str = DEFAULT_ROOM_GEOMETRY,
 ) -> SequenceRun:
     """Drive the simulated robot along COLD ``sequence`` through the mapper (with ``models``) and
     record inference times and placeholder probes (:func:`run_robot`).  ``assertion_probability``:
@@ -99,7 +108,8 @@ def run_sequence(
     (drawn from the ontology under test, an upper bound), where ``world_appearance`` is ``"typical"``
     (each room shows its category's most probable appearance, :func:`typical_appearances`) or
     ``"sampled"`` (drawn from the ontology's appearance row).  ``appearance_rate``: per-frame rate of the
-    simulated appearance classifier (default: the world model's, or the paper's 0.849 -- a parameter)."""
+    simulated appearance classifier (default: the world model's, or the paper's 0.849 -- a parameter).
+    ``room_geometry``: the room-level shape / size source (:func:`run_robot`)."""
     n_beams = int(n_beams or models.info.get("n_beams", 180))
     max_range = float(max_range or models.info.get("max_range_m", 10.0))
     t0 = time.perf_counter()
@@ -107,7 +117,7 @@ def run_sequence(
                    assertion_probability=assertion_probability, appearance_rate=appearance_rate,
                    world_appearance=world_appearance, world=world, world_model=world_model)
     out = run_robot(robot, models, probe_placeholders=probe_placeholders, progress=progress,
-                    label=(building, sequence))
+                    label=(building, sequence), room_geometry=room_geometry)
     out.seconds["setup"] = time.perf_counter() - t0 - out.seconds["run"]
     # the ceiling's appearance term: an indicator in the matched "typical" world, P(value | category) elsewhere
     out.world_appearance = world_appearance if world == "matched" else "sampled"
@@ -115,19 +125,29 @@ def run_sequence(
 
 
 def run_robot(robot, models: ProtocolModels, *, probe_placeholders: bool = True, probe_distance: float = 1.0,
-              probe_max_distance: float = 3.0, progress: bool = False, label: tuple[str, str] = ("", "")) -> SequenceRun:
+              probe_max_distance: float = 3.0, progress: bool = False, label: tuple[str, str] = ("", ""),
+              room_geometry: str = DEFAULT_ROOM_GEOMETRY) -> SequenceRun:
     """Run any :class:`~semgraph.simulation.SimulatedRobot` (COLD route or floor-plan tour) through
     the mapper with the protocol's ontology and laser models (:func:`~semgraph.evaluation.runs.run_mapper`);
-    see :func:`run_sequence`.  Lengths in metres."""
+    see :func:`run_sequence`.  Lengths in metres.  ``room_geometry``: the room-level shape / size source
+    (:data:`~semgraph.evaluation.protocol.settings.ROOM_GEOMETRY_SOURCES`)."""
     building, sequence = label
     # the room geometry (paper's size rule, soft) is off by default (docs/model_factors.md) and must stay
     # off when the size classes are learned
+    if room_geometry not in ROOM_GEOMETRY_SOURCES:
+        raise ProtocolError(f"room_geometry must be one of {ROOM_GEOMETRY_SOURCES}, got {room_geometry!r}")
+    room_models = {"extent": dict(getattr(models, "room_extent_models", {}) or {}),
+                   "fused": dict(getattr(models, "fused_geometry_models", {}) or {})}
+    if room_geometry == "fused" and not room_models["fused"]:
+        raise ProtocolError("room_geometry='fused' needs fused room-geometry models (trained with >= 2 training floors)")
     cfg = MapperConfig(ontology=models.ontology, laser_models=dict(models.laser_models),
                        grid_bounds=grid_bounds_for(robot), doorway_model=getattr(models, "doorway_model", None),
-                       room_geometry=False, room_extent_models=dict(getattr(models, "room_extent_models", {}) or {}))
+                       room_geometry=False,
+                       room_extent_models=room_models["fused" if room_geometry == "fused" else "extent"])
     out = SequenceRun(None, building, sequence, joint_ontology=getattr(models, "joint_connectivity", None),
                       geometry_classes={p: GeometryClasses.from_dict(d)
-                                        for p, d in models.info.get("geometry_classes", {}).items()})
+                                        for p, d in models.info.get("geometry_classes", {}).items()},
+                      room_models=room_models)
     visited: set[str] = set()
     t_probe = 0.0
 

@@ -134,9 +134,12 @@ def score_sequence(srun: SequenceRun, *, object_holdout: bool = True) -> dict:
     rooms = [r for r, (_, c) in gt.items() if c is not None and c in cmap.categories]
     truth = {r: gt[r][1] for r in rooms}
     t0 = time.perf_counter()
-    extent_props = tuple(run.mapper.config.room_extent_models)
+    room_models = {k: v for k, v in (getattr(srun, "room_models", None) or {}).items() if v}
+    extent_props = tuple(sorted(set(run.mapper.config.room_extent_models).union(*room_models.values())))
     probs = ablation_probabilities(cmap, rooms, joint_ontology=getattr(srun, "joint_ontology", None),
-                                   place_geometry=run.mapper.place_readings(extent_props) if extent_props else None)
+                                   place_geometry=run.mapper.place_readings(extent_props) if extent_props else None,
+                                   room_geometry={k: run.mapper.room_geometry_likelihoods(v) for k, v in room_models.items()}
+                                   or None)
     t_abl = time.perf_counter() - t0
     rows = []
     for i, r in enumerate(rooms):

@@ -34,7 +34,16 @@ PAPER_APPEARANCE_RATE = 0.849
 #: Map variants scored on the same final rooms (see the module docstring).
 ABLATIONS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "joint_connectivity", "no_appearance", "no_objects",
              "evidence_per_place", "evidence_per_room", "evidence_per_room_no_connectivity",
-             "no_room_extent", "room_extent_only", "room_extent_and_places", "objects_naive_bayes", "prior")
+             "no_room_extent", "room_extent_only", "room_extent_and_places", "fused_geometry", "objects_naive_bayes",
+             "prior")
+
+#: Where the mapper's room shape / size evidence comes from in the protocol: ``"extent_and_places"``
+#: (the room-extent factor next to the places' readings) or ``"fused"`` (one factor per room from the
+#: extent and the pooled readings, which then do not enter the map on their own).  Chosen by pooled log
+#: loss on held-out training floors (``benchmarks/heldout_floor_selection.py``; the ablations
+#: ``room_extent_and_places`` / ``fused_geometry`` score both on every map).
+ROOM_GEOMETRY_SOURCES = ("extent_and_places", "fused")
+DEFAULT_ROOM_GEOMETRY = "extent_and_places"
 
 
 #: The paper's floor-6 result (Pronobis & Jensfelt 2012, Sec. VII-B).
@@ -91,3 +100,6 @@ class ProtocolModels:
     #: ``{"shape": model, "size": model}`` of :class:`~semgraph.properties.room_extent.RoomExtentModel`
     #: (learned on the training floors' mapped rooms): one room-level shape / size factor per room
     room_extent_models: dict[str, Any] = field(default_factory=dict)
+    #: the same with the room's pooled place readings as further input (``RoomExtentModel(reading_values=...)``,
+    #: learned on cross-fitted runs of the training floors): one factor per room that replaces the readings
+    fused_geometry_models: dict[str, Any] = field(default_factory=dict)

@@ -135,6 +135,11 @@ def write_log_outputs(run: LogRun, out: Path, *, figures: bool = True, seconds: 
              f"places merged after loop closures {len(m.place_merges)}",
              "scan-match model floor {:.3g} m / {:.3g} rad (semgraph.slam.scan_slam.REAL_LOG_MATCH_FLOOR: chosen "
              "leave-one-log-out on the CARMEN logs of the data)".format(*m.slam.config.match_floor)]
+    if m.slam.config.odometry_calibration:
+        k = np.sqrt(slam["odometry_variance_scale"])
+        lines.append(f"odometry noise measured from the log (semgraph.slam.odometry_noise): final std scale "
+                     f"x {k[0]:.2f} / y {k[1]:.2f} / theta {k[2]:.2f} of the log's motion model, heading bias "
+                     f"{slam['odometry_heading_bias']:+.2f} of its std ({m.slam.odometry_noise.n_samples} matched increments)")
     te = run.trajectory_error
     if te:
         lines.append(f"trajectory vs the log's corrected poses: {te['first']['rms_m']:.3f} m RMS / {te['first']['max_m']:.3f} m max "

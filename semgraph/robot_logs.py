@@ -30,7 +30,8 @@ at or beyond ``max_range`` (default: the sensor's, capped at ``range_cap`` metre
 
 The increment covariance is a **configured** motion model (not measured from the log):
 ``sigma_xy = 0.01 + 0.05 d`` m and ``sigma_theta = 0.005 + 0.05 |dtheta| + 0.02 d`` rad for a motion of
-``d`` metres and ``dtheta`` radians.
+``d`` metres and ``dtheta`` radians.  (The real-log front end, :func:`semgraph.slam.scan_slam.real_log_config`,
+scales it per axis by the odometry noise it measures from the log's own scan matches.)
 """
 
 from __future__ import annotations

@@ -6,6 +6,9 @@ integers (key 0 = the start pose, the origin of the map frame).  Per input:
 * :meth:`ScanSLAM.add_odometry` -- a new key with an odometry ``BetweenFactorPose2`` with a Cauchy kernel
   (``odometry_robust``): wheels slip, and a configured motion model's covariance does not know when (on
   the Intel log the odometry increments are off by up to 0.5 rad while the model claims a few hundredths);
+  with ``odometry_calibration`` (real logs, :func:`real_log_config`) the increment is first corrected by
+  the heading bias and its covariance inflated by the odometry noise measured so far from the sequential
+  matches (:mod:`semgraph.slam.odometry_noise`);
 * :meth:`ScanSLAM.add_scan` -- the scan taken at the current key is registered against the **local
   map** (the points of the last ``local_keyframes`` keyframes at their current estimates): an exhaustive
   correlative search (:func:`~semgraph.slam.scan_matching.correlative_search`, ``search_linear`` metres x
@@ -54,6 +57,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from semgraph.slam.odometry_noise import OdometryNoise
 from semgraph.slam.pose_graph import PoseGraph
 from semgraph.slam.scan_matching import (
     PointMap,
@@ -146,6 +150,14 @@ class ScanSLAMConfig:
     #: ``unmatched_keyframe_after`` scans were all unregistered (0: like a registered one): its pose is
     #: dead reckoning, and in the local map it would mislead the next matches
     unmatched_keyframe_after: int = 0
+    #: measure the odometry noise from the run (:mod:`semgraph.slam.odometry_noise`): each accepted
+    #: sequential match's residual against the odometry increment updates a heading bias and a per-axis
+    #: variance scale (robust, over the last ``odometry_noise_window`` matches; used after
+    #: ``odometry_noise_min_samples``) that correct the following increments and inflate their covariance
+    #: -- never below the given covariance
+    odometry_calibration: bool = False
+    odometry_noise_window: int = 50
+    odometry_noise_min_samples: int = 10
 
 
 #: ``match_floor`` for real laser logs (metres, radians).  First derived from the Intel log (the RMS error
@@ -159,8 +171,13 @@ REAL_LOG_MATCH_FLOOR = (0.05, 0.02)
 
 def real_log_config(**overrides) -> ScanSLAMConfig:
     """The front end's settings for real robot logs (:mod:`semgraph.log_run`): the match-model floor
-    :data:`REAL_LOG_MATCH_FLOOR` and unregistered scans kept out of the local map for 3 scans."""
-    return ScanSLAMConfig(**({"match_floor": REAL_LOG_MATCH_FLOOR, "unmatched_keyframe_after": 3} | overrides))
+    :data:`REAL_LOG_MATCH_FLOOR`, unregistered scans kept out of the local map for 3 scans and the odometry
+    noise measured from the log (``odometry_calibration``: a log's covariance is a configured motion model,
+    :func:`semgraph.robot_logs.motion_covariance`, that knows nothing of that robot's wheels).  Simulated
+    streams (plain :class:`ScanSLAMConfig`) draw their odometry noise from the covariance they report:
+    no calibration there."""
+    return ScanSLAMConfig(**({"match_floor": REAL_LOG_MATCH_FLOOR, "unmatched_keyframe_after": 3,
+                              "odometry_calibration": True} | overrides))
 
 
 @dataclass
@@ -247,7 +264,10 @@ class ScanSLAM:
         self._since_refresh = 0
         self._refreshed_to = 0
         self.last_is_keyframe = False
-        self._odometry_cov: np.ndarray | None = None
+        self._odometry_cov: np.ndarray | None = None  # odometry covariance since the last scan (as in the graph)
+        self._odometry_given: np.ndarray | None = None  # ... as given (before the noise scale)
+        self._odometry_delta = np.zeros(3)  # odometry increment since the last scan (its frame; as given)
+        self.odometry_noise = OdometryNoise(self.config.odometry_noise_window, self.config.odometry_noise_min_samples)
         self.n_gated = 0
         self.match_log: list[tuple] = []
         self._pending: list[_Candidate] = []
@@ -262,11 +282,19 @@ class ScanSLAM:
         cov = None if covariance is None else np.asarray(covariance, dtype=np.float64)
         if cov is None or cov.shape != (3, 3) or not np.all(np.isfinite(cov)) or np.linalg.eigvalsh(cov).min() <= 0:
             cov = np.diag(np.square(self.odometry_sigmas))
+        given, measured = cov, delta
+        if self.config.odometry_calibration:
+            delta = self.odometry_noise.correct(delta, cov)
+            cov = self.odometry_noise.apply(cov)
         prev = self.key
         self.key += 1
         self.pose_graph.add_odometry(prev, self.key, delta, covariance=cov, robust=self.config.odometry_robust)
-        self._odometry_cov = cov if self._odometry_cov is None or self.scan_keys and self.scan_keys[-1] == prev \
-            else self._odometry_cov + cov  # since the last scan (first-order sum)
+        if self._odometry_cov is None or self.scan_keys and self.scan_keys[-1] == prev:
+            self._odometry_cov, self._odometry_given, self._odometry_delta = cov, given, measured.copy()
+        else:  # since the last scan (first-order sum of the covariances)
+            self._odometry_cov = self._odometry_cov + cov
+            self._odometry_given = self._odometry_given + given
+            self._odometry_delta = compose(self._odometry_delta, measured)
         self.poses[self.key] = compose(self.poses[prev], delta)
         self._travelled += float(np.hypot(delta[0], delta[1]))
         self.n_odometry += 1
@@ -306,6 +334,8 @@ class ScanSLAM:
                 z = between(self.poses[i], match.pose)
                 cov = self._floored(world_to_body_covariance(match.pose, match.covariance))
                 self.pose_graph.add_scan_match(i, key, z, covariance=cov, robust=cfg.scan_robust)
+                if cfg.odometry_calibration and self._odometry_given is not None:
+                    self.odometry_noise.add(self._odometry_delta, z, self._odometry_given, cov)
                 if self.pose_graph.is_pending(key):  # linearise at the match, not at the odometry guess
                     self.pose_graph.set_initial(key, compose(self.pose_graph.pose(i), z))
                 self.poses[key] = match.pose.copy()
@@ -500,5 +530,8 @@ class ScanSLAM:
         return {"poses": self.key + 1, "odometry_factors": self.n_odometry, "scan_factors": self.n_scan_factors,
                 "loop_closures": len(self.loop_closures), "loop_attempts": self.n_loop_attempts, "gated_matches": self.n_gated, "unconfirmed_closures": self.n_unconfirmed,
                 "centre_rejected_closures": self.n_centre_rejected,
-                "keyframes": len(self.keyframes), "scan_cpu_ms_p50": float(1e3 * np.percentile(sec, 50)),
+                "keyframes": len(self.keyframes),
+                "odometry_variance_scale": [float(v) for v in self.odometry_noise.scale],
+                "odometry_heading_bias": float(self.odometry_noise.bias[2]),
+                "scan_cpu_ms_p50": float(1e3 * np.percentile(sec, 50)),
                 "scan_cpu_ms_p99": float(1e3 * np.percentile(sec, 99)), "scan_cpu_ms_max": float(1e3 * sec.max())}

@@ -43,7 +43,7 @@ def extent_samples(job: Mapping[str, Any]) -> list[dict]:
     classes = {p: GeometryClasses.from_dict(d) for p, d in models.info.get("geometry_classes", {}).items()}
     out = run_sequence(job["building"], job["sequence"], models, seed=int(job.get("seed", 0)), probe_placeholders=False,
                        world=job.get("world", "independent"), world_model=job["world_model"],
-                       max_steps=job.get("max_steps"))
+                       max_steps=job.get("max_steps"), room_geometry="extent_and_places")
     run = out.run
     cmap = run.cmap
     truth = room_ground_truth(run)

@@ -66,10 +66,14 @@ def report_markdown(report: Mapping[str, Any]) -> str:
         lines += [f"Room extent: {' / '.join(mapper['room_extent'])} of each mapped room from its free space on the laser map, one "
                   f"factor per room and property (`MapperConfig.room_extent_models`, learned on {ext.get('rooms', '?')} mapped "
                   f"rooms of {ext.get('sequences', '?')} training runs), "
-                  + ("next to the places' own laser readings" if mapper.get("place_geometry_readings", True)
+                  + ("fused with the room's pooled place readings into that one factor (the readings do not enter "
+                     "on their own; the fused model is learned on cross-fitted runs of the training floors)"
+                     if mapper.get("room_geometry") == "fused"
+                     else "next to the places' own laser readings" if mapper.get("place_geometry_readings", True)
                      else "instead of the places' laser readings")
                   + " (chosen on held-out training floors); the ablations `no_room_extent` / `room_extent_only` / "
-                  "`room_extent_and_places` score places only / room extent only / both on the same maps.", ""]
+                  "`room_extent_and_places` / `fused_geometry` score places only / room extent only / both / the fused "
+                  "factor on the same maps.", ""]
     lines.append(f"Paper (floor 6): {PAPER_FLOOR6}.")
     lines += ["", "How rooms are scored: a *mapped room* (the pipeline's own segmentation, so the corridor comes out in "
               "several pieces) gets the category of the true room most of its places lie in; *true rooms* are judged "

@@ -45,6 +45,8 @@ class SequenceRun:
     geometry_classes: Any = None
     #: the protocol's room-level shape / size models ``{"extent": {...}, "fused": {...}}``, for the ablations
     room_models: dict = field(default_factory=dict)
+    #: the room-level shape / size source the mapper used (``ROOM_GEOMETRY_SOURCES``)
+    room_geometry: str = "extent_and_places"
 
 
 def _probe_placeholder(mapper, robot, k_next: int, probe_distance: float, max_distance: float) -> dict | None:
@@ -99,7 +101,7 @@ def run_sequence(
     world: str = "independent",
     world_model: str = DEFAULT_WORLD_MODEL,
     progress: bool = False,
-    room_geometry: str = DEFAULT_ROOM_GEOMETRY,
+    room_geometry: str | None = None,
 ) -> SequenceRun:
     """Drive the simulated robot along COLD ``sequence`` through the mapper (with ``models``) and
     record inference times and placeholder probes (:func:`run_robot`).  ``assertion_probability``:
@@ -126,18 +128,23 @@ def run_sequence(
 
 def run_robot(robot, models: ProtocolModels, *, probe_placeholders: bool = True, probe_distance: float = 1.0,
               probe_max_distance: float = 3.0, progress: bool = False, label: tuple[str, str] = ("", ""),
-              room_geometry: str = DEFAULT_ROOM_GEOMETRY) -> SequenceRun:
+              room_geometry: str | None = None) -> SequenceRun:
     """Run any :class:`~semgraph.simulation.SimulatedRobot` (COLD route or floor-plan tour) through
     the mapper with the protocol's ontology and laser models (:func:`~semgraph.evaluation.runs.run_mapper`);
     see :func:`run_sequence`.  Lengths in metres.  ``room_geometry``: the room-level shape / size source
-    (:data:`~semgraph.evaluation.protocol.settings.ROOM_GEOMETRY_SOURCES`)."""
+    (:data:`~semgraph.evaluation.protocol.settings.ROOM_GEOMETRY_SOURCES`; None: the default
+    :data:`~semgraph.evaluation.protocol.settings.DEFAULT_ROOM_GEOMETRY` if the models have what it
+    needs, else ``"extent_and_places"``; the source used is :attr:`SequenceRun.room_geometry`)."""
     building, sequence = label
     # the room geometry (paper's size rule, soft) is off by default (docs/model_factors.md) and must stay
     # off when the size classes are learned
-    if room_geometry not in ROOM_GEOMETRY_SOURCES:
-        raise ProtocolError(f"room_geometry must be one of {ROOM_GEOMETRY_SOURCES}, got {room_geometry!r}")
     room_models = {"extent": dict(getattr(models, "room_extent_models", {}) or {}),
                    "fused": dict(getattr(models, "fused_geometry_models", {}) or {})}
+    if room_geometry is None:
+        room_geometry = DEFAULT_ROOM_GEOMETRY if DEFAULT_ROOM_GEOMETRY != "fused" or room_models["fused"] \
+            else "extent_and_places"
+    if room_geometry not in ROOM_GEOMETRY_SOURCES:
+        raise ProtocolError(f"room_geometry must be one of {ROOM_GEOMETRY_SOURCES}, got {room_geometry!r}")
     if room_geometry == "fused" and not room_models["fused"]:
         raise ProtocolError("room_geometry='fused' needs fused room-geometry models (trained with >= 2 training floors)")
     cfg = MapperConfig(ontology=models.ontology, laser_models=dict(models.laser_models),
@@ -147,7 +154,7 @@ def run_robot(robot, models: ProtocolModels, *, probe_placeholders: bool = True,
     out = SequenceRun(None, building, sequence, joint_ontology=getattr(models, "joint_connectivity", None),
                       geometry_classes={p: GeometryClasses.from_dict(d)
                                         for p, d in models.info.get("geometry_classes", {}).items()},
-                      room_models=room_models)
+                      room_models=room_models, room_geometry=room_geometry)
     visited: set[str] = set()
     t_probe = 0.0
 

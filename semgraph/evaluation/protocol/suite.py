@@ -25,6 +25,7 @@ from semgraph.evaluation.protocol.report import (
 )
 from semgraph.evaluation.protocol.scoring import evaluate_sequence
 from semgraph.evaluation.protocol.settings import (
+    DEFAULT_ROOM_GEOMETRY,
     DEFAULT_WORLD_MODEL,
     MATCHED_TEST,
     PAPER_FLOOR6,
@@ -205,7 +206,9 @@ def run_evaluation(
         "mapper": {"place_evidence": MapperConfig().place_evidence,
                    "room_connectivity_factors": MapperConfig().room_connectivity_factors,
                    "room_extent": sorted(models.room_extent_models),
-                   "place_geometry_readings": MapperConfig().place_geometry_readings},
+                   "place_geometry_readings": MapperConfig().place_geometry_readings,
+                   "room_geometry": (DEFAULT_ROOM_GEOMETRY if DEFAULT_ROOM_GEOMETRY != "fused" or models.fused_geometry_models
+                                     else "extent_and_places")},
         "tests": tests,
         "failed_jobs": failed,
         "sequences": {f"{r.job['test']} / {r.job['sequence']}": _compact(r.value) for r in results if r.ok},

@@ -133,9 +133,12 @@ def test_protocol_models_round_trip_and_cache_key(tmp_path, monkeypatch):
 
     Xe = rng.normal(size=(30, 4))
     extent = RoomExtentModel().fit(Xe, ["medium", "large", "small"] * 10)
+    Xf = rng.normal(size=(30, 7))
+    fused = RoomExtentModel(reading_values=("small", "medium", "large")).fit(Xf, ["medium", "large", "small"] * 10)
     joint = load_ontology("office")
     models = ep.ProtocolModels(load_ontology("office"), {"shape": shape, "size": size}, {"n_beams": 180},
-                               doorway_model=door, joint_connectivity=joint, room_extent_models={"size": extent})
+                               doorway_model=door, joint_connectivity=joint, room_extent_models={"size": extent},
+                               fused_geometry_models={"size": fused})
     path = ep.save_protocol_models(models, tmp_path / "m.skops")
     back = ep.load_protocol_models(path)
     assert back.ontology == models.ontology and back.info == {"n_beams": 180}
@@ -147,8 +150,13 @@ def test_protocol_models_round_trip_and_cache_key(tmp_path, monkeypatch):
     assert np.allclose(back.doorway_model.predict_proba(X), door.predict_proba(X))
     # the room-extent models too (read as a trusted semgraph type, never unpickled)
     assert np.allclose(back.room_extent_models["size"].predict_likelihood(Xe), extent.predict_likelihood(Xe))
+    # and the fused ones, with the value order of their reading columns
+    back_fused = back.fused_geometry_models["size"]
+    assert back_fused.fused and tuple(back_fused.reading_values) == ("small", "medium", "large")
+    assert np.allclose(back_fused.predict_likelihood(Xf), fused.predict_likelihood(Xf))
     bare = ep.load_protocol_models(ep.save_protocol_models(ep.ProtocolModels(joint, {}, {}), tmp_path / "b.skops"))
     assert bare.doorway_model is None and bare.joint_connectivity is None and bare.room_extent_models == {}
+    assert bare.fused_geometry_models == {}
     # the cache key changes with the arguments and with the training data
     p1 = ep.protocol_models_cache_path(tmp_path, ontology_source="office")
     assert p1 != ep.protocol_models_cache_path(tmp_path, ontology_source="learned")

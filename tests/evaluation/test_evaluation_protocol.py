@@ -349,3 +349,19 @@ def test_accuracy_floor_on_a_fixed_short_sequence(tiny_models):
     # floor at the level measured with these tiny training sets (1 of 3 visited true rooms: the meeting
     # room merges into the corridor); raise it when the pipeline improves
     assert rl["visited_true_room_accuracy"] >= 0.33, result["visited_true_rooms"]
+
+
+def test_room_geometry_source_defaults_to_fused_only_when_the_models_have_it():
+    from types import SimpleNamespace
+
+    from semgraph.evaluation.protocol.settings import DEFAULT_ROOM_GEOMETRY, room_geometry_source
+
+    with_fused = SimpleNamespace(fused_geometry_models={"size": object()})
+    without = SimpleNamespace(fused_geometry_models={})
+    assert room_geometry_source(with_fused) == DEFAULT_ROOM_GEOMETRY == "fused"
+    assert room_geometry_source(without) == "extent_and_places"
+    assert room_geometry_source(with_fused, "extent_and_places") == "extent_and_places"
+    with pytest.raises(ep.ProtocolError, match="needs fused"):
+        room_geometry_source(without, "fused")
+    with pytest.raises(ep.ProtocolError, match="must be one of"):
+        room_geometry_source(with_fused, "rectangle")

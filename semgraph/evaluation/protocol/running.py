@@ -11,13 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from semgraph.evaluation.protocol.settings import (
-    DEFAULT_ROOM_GEOMETRY,
-    DEFAULT_WORLD_MODEL,
-    ROOM_GEOMETRY_SOURCES,
-    ProtocolError,
-    ProtocolModels,
-)
+from semgraph.evaluation.protocol.settings import DEFAULT_WORLD_MODEL, ProtocolModels, room_geometry_source
 from semgraph.evaluation.protocol.worlds import protocol_robot
 from semgraph.evaluation.runs import grid_bounds_for, run_mapper
 from semgraph.mapper import MapperConfig
@@ -140,13 +134,7 @@ def run_robot(robot, models: ProtocolModels, *, probe_placeholders: bool = True,
     # off when the size classes are learned
     room_models = {"extent": dict(getattr(models, "room_extent_models", {}) or {}),
                    "fused": dict(getattr(models, "fused_geometry_models", {}) or {})}
-    if room_geometry is None:
-        room_geometry = DEFAULT_ROOM_GEOMETRY if DEFAULT_ROOM_GEOMETRY != "fused" or room_models["fused"] \
-            else "extent_and_places"
-    if room_geometry not in ROOM_GEOMETRY_SOURCES:
-        raise ProtocolError(f"room_geometry must be one of {ROOM_GEOMETRY_SOURCES}, got {room_geometry!r}")
-    if room_geometry == "fused" and not room_models["fused"]:
-        raise ProtocolError("room_geometry='fused' needs fused room-geometry models (trained with >= 2 training floors)")
+    room_geometry = room_geometry_source(models, room_geometry)
     cfg = MapperConfig(ontology=models.ontology, laser_models=dict(models.laser_models),
                        grid_bounds=grid_bounds_for(robot), doorway_model=getattr(models, "doorway_model", None),
                        room_geometry=False,

@@ -49,6 +49,20 @@ ROOM_GEOMETRY_SOURCES = ("extent_and_places", "fused")
 DEFAULT_ROOM_GEOMETRY = "fused"
 
 
+def room_geometry_source(models, requested: str | None = None) -> str:
+    """The room-level shape / size source a run with ``models`` uses: ``requested`` (checked against
+    :data:`ROOM_GEOMETRY_SOURCES`; ``"fused"`` needs fused models), or for None the default
+    :data:`DEFAULT_ROOM_GEOMETRY` when the models have what it needs, else ``"extent_and_places"``."""
+    has_fused = bool(getattr(models, "fused_geometry_models", None))
+    source = requested if requested is not None else (
+        DEFAULT_ROOM_GEOMETRY if DEFAULT_ROOM_GEOMETRY != "fused" or has_fused else "extent_and_places")
+    if source not in ROOM_GEOMETRY_SOURCES:
+        raise ProtocolError(f"room_geometry must be one of {ROOM_GEOMETRY_SOURCES}, got {source!r}")
+    if source == "fused" and not has_fused:
+        raise ProtocolError("room_geometry='fused' needs fused room-geometry models (trained with >= 2 training floors)")
+    return source
+
+
 #: The paper's floor-6 result (Pronobis & Jensfelt 2012, Sec. VII-B).
 PAPER_FLOOR6 = ("all rooms of part A classified correctly; all but one room of part B classified correctly "
                 "(real robot, real sensors, floor 6 of COLD Stockholm)")

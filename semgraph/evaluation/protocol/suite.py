@@ -25,13 +25,13 @@ from semgraph.evaluation.protocol.report import (
 )
 from semgraph.evaluation.protocol.scoring import evaluate_sequence
 from semgraph.evaluation.protocol.settings import (
-    DEFAULT_ROOM_GEOMETRY,
     DEFAULT_WORLD_MODEL,
     MATCHED_TEST,
     PAPER_FLOOR6,
     TRAIN_BUILDING,
     ProtocolError,
     input_provenance,
+    room_geometry_source,
 )
 from semgraph.evaluation.protocol.worlds import (
     default_train_floors,
@@ -207,8 +207,7 @@ def run_evaluation(
                    "room_connectivity_factors": MapperConfig().room_connectivity_factors,
                    "room_extent": sorted(models.room_extent_models),
                    "place_geometry_readings": MapperConfig().place_geometry_readings,
-                   "room_geometry": (DEFAULT_ROOM_GEOMETRY if DEFAULT_ROOM_GEOMETRY != "fused" or models.fused_geometry_models
-                                     else "extent_and_places")},
+                   "room_geometry": room_geometry_source(models)},
         "tests": tests,
         "failed_jobs": failed,
         "sequences": {f"{r.job['test']} / {r.job['sequence']}": _compact(r.value) for r in results if r.ok},

@@ -556,21 +556,24 @@ class SemanticMapper:
         if missing:
             raise ValueError(f"room readings of {prop!r}: values {missing} are not the ontology's {own}")
         order = [own.index(v) for v in values]
-        id_of = {self.place_name(p.id): p.id for p in self.tracker.tmap.places()}
+        id_of = {self.place_name(p.id): p.id for p in self.tracker.tmap.places()} if acc is not None else {}
         out = {}
         for room, r in self.cmap.rooms.items():
-            rows = [np.asarray(acc.distribution(id_of[pl]))[order] for pl in r.places
-                    if acc is not None and pl in id_of and id_of[pl] in acc]
+            rows = [np.asarray(acc.distribution(id_of[pl]))[order] for pl in r.places if pl in id_of and id_of[pl] in acc]
             out[room] = pooled_reading_features(np.array(rows).reshape(len(rows), len(values)))
         return out
 
-    def room_geometry_likelihoods(self, models: Mapping[str, Any], final: bool = True
+    def room_geometry_likelihoods(self, models: Mapping[str, Any], final: bool = True,
+                                  extents: Mapping[str, np.ndarray] | None = None
                                   ) -> dict[str, dict[str, dict[str, float]]]:
         """``{room: {property: {value: likelihood}}}`` of the room-extent ``models`` (``{property: fitted
-        RoomExtentModel}``) on each measured room: extent features (:meth:`room_extent_features`), and for
+        RoomExtentModel}``) on each measured room: extent features (:meth:`room_extent_features`, or the
+        given ``extents`` of that method, e.g. to score several model sets on one measurement), and for
         a fused model also the room's pooled readings (:meth:`room_reading_features`).  Values the model
         never saw get its least likely class's likelihood; every likelihood is at least 1e-6."""
-        extents = {r: f for r, f in self.room_extent_features(final=final).items() if r in self.cmap.rooms}
+        if extents is None:
+            extents = self.room_extent_features(final=final)
+        extents = {r: f for r, f in extents.items() if r in self.cmap.rooms}
         out: dict[str, dict[str, dict[str, float]]] = {}
         if not extents:
             return out

@@ -68,6 +68,12 @@ def normalised_residual(residual, odometry_variance, match_variance) -> tuple[np
     return np.asarray(residual, dtype=np.float64) / np.sqrt(s2), np.asarray(match_variance, dtype=np.float64) / s2
 
 
+def _median_spread(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-column median and MAD-based standard deviation of ``(n, 3)`` rows."""
+    med = np.median(u, axis=0)
+    return med, MAD_GAUSSIAN * np.median(np.abs(u - med), axis=0)
+
+
 def variance_scale(u: np.ndarray, v: np.ndarray, min_samples: int, z: float = CONFIDENCE_Z,
                    centred: np.ndarray = CORRECTED_AXES) -> np.ndarray:
     """Per-axis variance scale ``k^2 >= 1`` (module docstring) from the ``(n, 3)`` normalised residuals
@@ -78,8 +84,7 @@ def variance_scale(u: np.ndarray, v: np.ndarray, min_samples: int, z: float = CO
     v = np.asarray(v, dtype=np.float64).reshape(-1, 3)
     if len(u) < max(1, min_samples):
         return np.ones(3)
-    med = np.median(u, axis=0)
-    spread = MAD_GAUSSIAN * np.median(np.abs(u - med), axis=0)
+    med, spread = _median_spread(u)
     loc = np.where(centred, 0.0, med)
     total = loc * loc + spread * spread
     se = total_standard_error(loc, spread, len(u))
@@ -94,8 +99,8 @@ def normalised_bias(u: np.ndarray, min_samples: int, axes: np.ndarray = CORRECTE
     u = np.asarray(u, dtype=np.float64).reshape(-1, 3)
     if len(u) < max(1, min_samples):
         return np.zeros(3)
-    med = np.median(u, axis=0)
-    se = MAD_GAUSSIAN * np.median(np.abs(u - med), axis=0) / np.sqrt(MEDIAN_EFFICIENCY * len(u))
+    med, spread = _median_spread(u)
+    se = spread / np.sqrt(MEDIAN_EFFICIENCY * len(u))
     return np.where(axes, med - np.clip(med, -z * se, z * se), 0.0)
 
 
@@ -125,11 +130,15 @@ class OdometryNoise:
 
     window: int = 50
     min_samples: int = 10
-    u: deque = field(default_factory=deque)
-    v: deque = field(default_factory=deque)
+    u: deque = field(init=False)
+    v: deque = field(init=False)
     scale: np.ndarray = field(default_factory=lambda: np.ones(3))
     bias: np.ndarray = field(default_factory=lambda: np.zeros(3))
     n_samples: int = 0
+
+    def __post_init__(self) -> None:
+        self.u = deque(maxlen=self.window)   # the window: the oldest residual drops out
+        self.v = deque(maxlen=self.window)
 
     def add(self, odometry_increment, match_increment, odometry_covariance, match_covariance) -> np.ndarray:
         """One accepted match: the (uncorrected) odometry increment since the earlier scan with its
@@ -139,9 +148,6 @@ class OdometryNoise:
                                    np.diag(odometry_covariance), np.diag(match_covariance))
         self.u.append(u)
         self.v.append(v)
-        while len(self.u) > self.window:
-            self.u.popleft()
-            self.v.popleft()
         self.n_samples += 1
         window = np.array(self.u)
         self.scale = variance_scale(window, np.array(self.v), self.min_samples)

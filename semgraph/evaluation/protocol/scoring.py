@@ -124,6 +124,15 @@ def _uncategorised_visited(run) -> dict[str, int]:
     return out
 
 
+def _room_geometry(mapper, room_models: dict) -> dict | None:
+    """``{model set: {room: {prop: likelihood}}}`` of each set of room models on the final map, the rooms'
+    extents measured once (None: no room models)."""
+    if not room_models:
+        return None
+    extents = mapper.room_extent_features()
+    return {k: mapper.room_geometry_likelihoods(v, extents=extents) for k, v in room_models.items()}
+
+
 def score_sequence(srun: SequenceRun, *, object_holdout: bool = True) -> dict:
     """JSON-ready scores of one run (module docstring, points 3-7)."""
 
@@ -138,8 +147,7 @@ def score_sequence(srun: SequenceRun, *, object_holdout: bool = True) -> dict:
     extent_props = tuple(sorted(set(run.mapper.config.room_extent_models).union(*room_models.values())))
     probs = ablation_probabilities(cmap, rooms, joint_ontology=getattr(srun, "joint_ontology", None),
                                    place_geometry=run.mapper.place_readings(extent_props) if extent_props else None,
-                                   room_geometry={k: run.mapper.room_geometry_likelihoods(v) for k, v in room_models.items()}
-                                   or None)
+                                   room_geometry=_room_geometry(run.mapper, room_models))
     t_abl = time.perf_counter() - t0
     rows = []
     for i, r in enumerate(rooms):

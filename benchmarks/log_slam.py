@@ -27,13 +27,15 @@ from pathlib import Path
 import numpy as np
 
 
-def run(name: str, floor: tuple[float, float] | None, unmatched: int | None) -> dict:
+def run(name: str, floor: tuple[float, float] | None, unmatched: int | None, path: str | None = None) -> dict:
+    """The front end on ``carmen/<name>-corrected.log.gz`` of the data (or on the CARMEN log ``path``,
+    reported as ``name``) with the given match floor / unregistered-scan rule (None: real_log_config's)."""
     from semgraph.config import require_data
     from semgraph.robot_logs import read_log
     from semgraph.slam.alignment import align_2d
     from semgraph.slam.scan_slam import ScanSLAM, between, real_log_config
 
-    log = read_log(require_data("carmen", f"{name}-corrected.log.gz"))
+    log = read_log(path if path is not None else require_data("carmen", f"{name}-corrected.log.gz"))
     over = {}
     if floor is not None:
         over["match_floor"] = tuple(floor)
@@ -53,6 +55,7 @@ def run(name: str, floor: tuple[float, float] | None, unmatched: int | None) -> 
     ref = log.reference_poses
     odo = np.array([between(log.odometry_poses[0], p) for p in log.odometry_poses])
     out = {"log": name, "match_floor": list(cfg.match_floor), "unmatched_keyframe_after": cfg.unmatched_keyframe_after,
+           "odometry_calibration": cfg.odometry_calibration,
            "scans": log.n_scans, "loop_closures": len(slam.loop_closures), "seconds": time.perf_counter() - t0,
            "load_average": [load0, os.getloadavg()[0]], "summary": slam.summary()}
     for label, traj in (("pipeline", est), ("odometry", odo)):

@@ -134,7 +134,7 @@ def write_log_outputs(run: LogRun, out: Path, *, figures: bool = True, seconds: 
              f"places {s['places']}, rooms {s['rooms']}, connections {s['connections']}, placeholders {s['placeholders']}, "
              f"places merged after loop closures {len(m.place_merges)}",
              "scan-match model floor {:.3g} m / {:.3g} rad (semgraph.slam.scan_slam.REAL_LOG_MATCH_FLOOR: chosen "
-             "leave-one-log-out on the CARMEN logs of the data)".format(*m.slam.config.match_floor)]
+             "on the CARMEN logs of the data and raw-odometry Intel, benchmarks/log_floor_selection.py)".format(*m.slam.config.match_floor)]
     if m.slam.config.odometry_calibration:
         k = np.sqrt(slam["odometry_variance_scale"])
         lines.append(f"odometry noise measured from the log (semgraph.slam.odometry_noise): final std scale "

@@ -160,13 +160,17 @@ class ScanSLAMConfig:
     odometry_noise_min_samples: int = 10
 
 
-#: ``match_floor`` for real laser logs (metres, radians).  First derived from the Intel log (the RMS error
-#: of its sequential matches against the log's corrected poses is 0.054 m per axis and 0.023 rad; on
-#: Freiburg 101 0.028 m / 0.0065 rad); among five candidate settings, a leave-one-log-out selection over
-#: the five CARMEN logs of the data picks it for every held-out log (``benchmarks/log_floor_selection.py``).
+#: ``match_floor`` for real laser logs (metres, radians).  Chosen among five candidate settings (fixed
+#: before the odometry-noise calibration existed) as the one with the lowest geometric-mean trajectory error
+#: over the six CARMEN logs with the front end as shipped (calibration on): the five Radish logs of the data
+#: and the Intel log with its raw odometry (``benchmarks/log_floor_selection.py --intel-raw DIR``,
+#: 2026-12-24: geometric mean 0.251 m against 0.295 for the former (0.05, 0.02)).  Leaving one log out, the
+#: other logs pick it for all five Radish logs; for raw Intel they pick (0.05, 0.02) (0.911 m there, against
+#: 0.149 m with this floor): the Radish logs' odometry is their corrected poses plus noise and rewards
+#: trusting it, raw Intel's is real dead reckoning.  It costs the Infinite Corridor (3.06 -> 8.80 m).
 #: Simulated scans (exact ray casting in the true map, Gaussian range noise) have no such model error:
 #: the plain :class:`ScanSLAMConfig` keeps no floor.
-REAL_LOG_MATCH_FLOOR = (0.05, 0.02)
+REAL_LOG_MATCH_FLOOR = (0.03, 0.0065)
 
 
 def real_log_config(**overrides) -> ScanSLAMConfig:

@@ -13,24 +13,18 @@ import numpy as np
 # scipy.stats is not imported here: it costs seconds of start-up for every CLI command that loads a
 # map (`semgraph query`); the pmfs are a few lines of numpy (the Poisson ones live with the ontology's
 # count models, :mod:`semgraph.ontology.counts`, and are re-exported here).
-from semgraph.ontology.counts import DEFAULT_MAX_COUNT, _log_factorials, _xlogy, poisson_count_table  # noqa: F401
-
-
-def _binomial_log_pmf(k: np.ndarray, n: np.ndarray, p: float, log_fact: np.ndarray) -> np.ndarray:
-    """log P(K = k) for K ~ Binomial(n, p), broadcasting k against n; -inf where k > n."""
-    k, n = np.broadcast_arrays(k, n)
-    ok = k <= n
-    nk = np.where(ok, n - k, 0)
-    with np.errstate(invalid="ignore"):
-        out = (log_fact[n] - log_fact[np.where(ok, k, 0)] - log_fact[nk]
-               + _xlogy(k, p) + _xlogy(nk, 1.0 - p))
-    return np.where(ok, out, -np.inf)
+from semgraph.ontology.counts import (  # noqa: F401  (re-exported: the map's observation models)
+    DEFAULT_MAX_COUNT,
+    MAX_DETECTIONS,
+    _log_factorials,
+    _xlogy,
+    detection_likelihood,
+    poisson_count_table,
+)
 
 #: Largest accepted ``max_count``: every room holds one count variable of ``max_count + 1`` states
 #: per object class, so memory grows as rooms x objects x max_count (10^7 took 4.7 GB for one room).
 MAX_COUNT_LIMIT = 1000
-#: Largest accepted number of detections in one search of a room (far beyond any real detector run).
-MAX_DETECTIONS = 10**9
 
 
 def check_max_count(max_count, key: str = "max_count") -> int:
@@ -51,52 +45,6 @@ def count_values(max_count: int = DEFAULT_MAX_COUNT) -> np.ndarray:
 
 def count_state_names(max_count: int = DEFAULT_MAX_COUNT) -> list[str]:
     return [str(i) for i in range(max_count)] + [f"{max_count}+"]
-
-
-def detection_likelihood(detected: int, true_positive: float, true_negative: float,
-                         max_count: int = DEFAULT_MAX_COUNT, false_alarm_ratio: float = 0.5) -> np.ndarray:
-    """Likelihood p(d detected instances | n present), as a function of n = 0 .. max_count.
-
-    The room was searched for the object class and ``detected`` distinct instances were found (after
-    data association). Model: each present instance is detected independently with probability
-    ``true_positive`` (Binomial); false alarms add ``m`` spurious instances with p(m = 0) =
-    ``true_negative`` and p(m) = (1 - true_negative)(1 - r) r^(m-1) for m >= 1 (geometric, ratio
-    ``false_alarm_ratio``). ``detected = 0`` is the "searched but not seen" observation.
-
-    Only ``k <= min(detected, max_count)`` true detections are possible (at most ``max_count``
-    instances are modelled), so the sum has at most ``max_count + 1`` terms whatever ``detected``
-    is; it is evaluated in the log domain and, only when the probabilities would underflow, scaled
-    by a constant (a likelihood is defined up to a constant), so a huge ``detected`` (many false
-    alarms) neither underflows nor takes long.
-    ``detected`` above :data:`MAX_DETECTIONS` is refused.
-    """
-    if isinstance(detected, bool) or not isinstance(detected, (int, np.integer)):
-        raise ValueError(f"detected count must be a whole number, got {detected!r}")
-    detected = int(detected)
-    if detected < 0:
-        raise ValueError(f"detected count must be >= 0, got {detected}")
-    if detected > MAX_DETECTIONS:
-        raise ValueError(f"detected count {detected} is above the limit of {MAX_DETECTIONS} detections per search")
-    for name, v in (("true_positive", true_positive), ("true_negative", true_negative)):
-        if not 0.0 <= v <= 1.0:
-            raise ValueError(f"{name} must be in [0, 1], got {v}")
-    n = np.arange(max_count + 1)
-    r = float(false_alarm_ratio)
-    k = np.arange(min(detected, max_count) + 1)  # true detections; detected - k false alarms
-    m = detected - k
-    with np.errstate(divide="ignore"):
-        log_fa = np.where(m == 0, np.log(true_negative),
-                          np.log1p(-true_negative) + np.log1p(-r) + (m - 1).astype(float) * np.log(r))
-        log_terms = (_binomial_log_pmf(k[:, None], n[None, :], true_positive, _log_factorials(max_count))
-                     + log_fa[:, None])  # (k, n)
-    top = np.max(log_terms)
-    if not np.isfinite(top):
-        raise ValueError(
-            f"{detected} detections are impossible under the detector model (tp={true_positive}, tn={true_negative})")
-    # absolute probabilities p(d | n) when they are representable; scaled by exp(-top) when they
-    # would underflow (huge d) -- a likelihood only matters up to a constant factor
-    shift = top if top < -600.0 else 0.0
-    return np.exp(log_terms - shift).sum(axis=0)
 
 
 def count_assertion_likelihood(value: int | str, match: float = 0.8, max_count: int = DEFAULT_MAX_COUNT) -> np.ndarray:

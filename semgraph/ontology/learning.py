@@ -37,10 +37,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.stats import poisson
 
+from semgraph.ontology.counts import DEFAULT_MAX_COUNT, detection_likelihood
 from semgraph.ontology.loader import validate_ontology
 from semgraph.ontology.schema import (
     Category,
     Connectivity,
+    Detector,
     Ontology,
     PropertySpec,
     normalize_name,
@@ -63,6 +65,10 @@ __all__ = [
     "connectivity_table",
     "count_cooccurrences",
     "learn_appearance_objects",
+    "DetectionRecord",
+    "detector_log_likelihood",
+    "fit_detector",
+    "learn_detectors",
     "COUNT_MODELS",
     "count_model_heldout_loglik",
     "select_count_model",
@@ -766,3 +772,98 @@ def select_count_model(rooms_by_floor: Mapping[str, Sequence[RoomObservation]], 
                 best = (v, model, float(a))
     assert best is not None
     return best[1], best[2], scores
+
+
+# --------------------------------------------------------------------------------------------------
+# object detector models from searched training rooms
+
+
+@dataclass(frozen=True)
+class DetectionRecord:
+    """One search of one training room for one object class: ``present`` instances of ``object_class``
+    really in the room (the world's truth) and ``detected`` distinct instances the robot's object map put
+    there (what the conceptual map receives as "``detected`` seen", :meth:`ConceptualMap.observe_objects`)."""
+
+    object_class: str
+    present: int
+    detected: int
+
+
+def detector_log_likelihood(pairs: Mapping[tuple[int, int], int], true_positive: float, true_negative: float,
+                            max_count: int = DEFAULT_MAX_COUNT) -> float:
+    """``sum count * log p(detected | present)`` over ``{(present, detected): count}`` under the detector
+    model of :func:`~semgraph.ontology.counts.detection_likelihood` (nats; ``present`` above
+    ``max_count`` is taken as ``max_count``)."""
+    total = 0.0
+    for (n, d), k in pairs.items():
+        lik = detection_likelihood(int(d), true_positive, true_negative, max_count)
+        total += k * float(np.log(max(lik[min(int(n), max_count)], 1e-300)))
+    return total
+
+
+def fit_detector(records: Iterable[DetectionRecord], prior: Detector, *, prior_weight: float = 2.0,
+                 max_count: int = DEFAULT_MAX_COUNT) -> Detector:
+    """The detector model (true-positive / true-negative probabilities) of one object class that best
+    explains ``records``: the maximum a-posteriori estimate under the conceptual map's own observation
+    model (:func:`~semgraph.ontology.counts.detection_likelihood`: each present instance found
+    independently with ``true_positive``, false alarms with P(none) = ``true_negative``), with a Beta prior
+    on each probability of mean ``prior``'s value worth ``prior_weight`` observations (pseudo-counts
+    ``prior_weight * p`` and ``prior_weight * (1 - p)``; with no records the prior's values come back).
+    Both probabilities stay within [0.01, 0.999]."""
+    from collections import Counter
+
+    from scipy.optimize import minimize
+
+    if prior_weight < 0:
+        raise ValueError(f"prior_weight (observations) must be >= 0, got {prior_weight}")
+    pairs = Counter((int(r.present), int(r.detected)) for r in records)
+    if any(n < 0 or d < 0 for n, d in pairs):
+        raise ValueError("present and detected counts must be >= 0")
+    lo, hi = 0.01, 0.999
+    p0 = np.clip([prior.true_positive, prior.true_negative], lo, hi)
+    if not pairs:
+        return Detector(float(prior.true_positive), float(prior.true_negative))
+
+    def loss(x: np.ndarray) -> float:
+        tp, tn = float(x[0]), float(x[1])
+        lp = prior_weight * float(np.sum(p0 * np.log([tp, tn]) + (1 - p0) * np.log([1 - tp, 1 - tn])))
+        return -(detector_log_likelihood(pairs, tp, tn, max_count) + lp)
+
+    res = minimize(loss, p0, method="L-BFGS-B", bounds=[(lo, hi), (lo, hi)])
+    tp, tn = (float(v) for v in np.clip(res.x, lo, hi))
+    return Detector(_round(tp, 4), _round(tn, 4))
+
+
+def learn_detectors(base: Ontology, records: Sequence[DetectionRecord], *, prior_weight: float = 2.0,
+                    name: str | None = None, source: str = "", max_count: int = DEFAULT_MAX_COUNT) -> Ontology:
+    """``base`` with each object class's detector model re-estimated from searched training rooms
+    (:func:`fit_detector`, ``base``'s detector of the class as the prior).  Classes without records
+    keep theirs; everything else is kept.  The provenance records, per class, the searches, the
+    instances present and detected and the prior and fitted probabilities; ``source`` says where the
+    records come from."""
+    import copy
+
+    from semgraph.ontology.schema import ObjectSpec
+
+    by_class: dict[str, list[DetectionRecord]] = {}
+    for r in records:
+        by_class.setdefault(base.resolve_object(r.object_class), []).append(r)
+    onto = copy.deepcopy(base)
+    per_class = {}
+    for o, recs in sorted(by_class.items()):
+        prior = base.detector(o)
+        det = fit_detector(recs, prior, prior_weight=prior_weight, max_count=max_count)
+        old = onto.objects[o]
+        onto.objects[o] = ObjectSpec(old.name, old.default, dict(old.given_category), det, old.label,
+                                     list(old.synonyms), old.description)
+        per_class[o] = {"searches": len(recs), "present": int(sum(r.present for r in recs)),
+                        "detected": int(sum(r.detected for r in recs)),
+                        "searches_with_none_present": int(sum(r.present == 0 for r in recs)),
+                        "prior": [prior.true_positive, prior.true_negative],
+                        "fitted": [det.true_positive, det.true_negative]}
+    onto.name = name or base.name
+    onto.provenance = {**base.provenance, "detectors": {
+        "learned_by": "semgraph.ontology.learning.learn_detectors (MAP, Beta prior = the base detector)",
+        "prior_weight_observations": prior_weight, "source": source, "per_class": per_class}}
+    onto.clear_cache()
+    return validate_ontology(onto)

@@ -233,6 +233,13 @@ def test_protocol_models_are_learned_on_the_training_floors(tiny_models):
     assert m.ontology.name == "office_cold457"
     assert "appearance" in m.ontology.property_names and m.ontology.object_names  # kept from office
     assert m.ontology.provenance["base"] == "office"
+    # detector models learned from the training runs' object searches (or the reason they are not)
+    if m.info["detectors"]["model"] == "learned":
+        learned = m.ontology.provenance["detectors"]["per_class"]
+        assert learned and all(v["searches"] > 0 for v in learned.values())
+        assert all(m.ontology.detector(o).true_positive == v["fitted"][0] for o, v in learned.items())
+    else:
+        assert m.info["detectors"]["reason"]
 
 
 @pytest.mark.realdata

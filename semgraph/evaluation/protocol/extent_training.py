@@ -24,12 +24,44 @@ import numpy as np
 
 from semgraph.evaluation.protocol.settings import ProtocolModels
 from semgraph.ontology.geometry_classes import GeometryClasses
+from semgraph.ontology.learning import DetectionRecord
 from semgraph.properties.room_extent import EXTENT_FEATURES, RoomExtentModel
 
 
 def extent_samples(job: Mapping[str, Any]) -> list[dict]:
+    """The room rows of :func:`training_samples` (one sequence through the pipeline)."""
+    return training_samples(job)["rooms"]
+
+
+def detection_records(run) -> list[DetectionRecord]:
+    """What the object searches of a finished run saw against the world's truth: for every true room
+    with an ontology category, its *main* mapped room (the mapped room with most places among those whose
+    places lie mostly in it -- the room the protocol scores for it) and every object class searched
+    there, a :class:`~semgraph.ontology.learning.DetectionRecord` of the true room's instances and the
+    distinct instances the conceptual map was told were seen in the mapped room."""
+    from semgraph.evaluation.runs import room_ground_truth
+
+    cmap = run.cmap
+    main: dict[str, str] = {}
+    for room, (tid, cat) in room_ground_truth(run).items():
+        if tid is None or cat is None or room not in cmap.rooms:
+            continue
+        if tid not in main or len(cmap.rooms[room].places) > len(cmap.rooms[main[tid]].places):
+            main[tid] = room
+    out = []
+    for tid, room in sorted(main.items()):
+        counts = run.world.object_counts(tid)
+        for o in cmap.objects:
+            ob = cmap.object_observations.get((room, o))
+            if ob is not None:
+                out.append(DetectionRecord(o, int(counts.get(o, 0)), int(ob.detected)))
+    return out
+
+
+def training_samples(job: Mapping[str, Any]) -> dict[str, list]:
     """One training sequence through the pipeline (``job``: ``building``, ``sequence``, ``models``,
-    ``seed``, ``world``, ``world_model``, optional ``max_steps``); returns ``[{"room", "true_room",
+    ``seed``, ``world``, ``world_model``, optional ``max_steps``); returns ``{"rooms": rows, "detections":
+    records}``: the object searches' :func:`detection_records` and the room rows ``[{"room", "true_room",
     "features", "labels", "values", "place_log_likelihood", "reading_features"}]`` for every mapped room
     with an extent and a true room with an annotated outline.  ``place_log_likelihood[prop]``: the sum
     over the room's places of the log of their laser readings of ``prop`` over ``values[prop]`` (the
@@ -72,7 +104,7 @@ def extent_samples(job: Mapping[str, Any]) -> list[dict]:
                          "features": [float(x) for x in feats], "labels": labels, "values": values,
                          "place_log_likelihood": pooled,
                          "reading_features": {p: pooled_feats[p][room].tolist() for p in values}})
-    return rows
+    return {"rooms": rows, "detections": detection_records(run)}
 
 
 def _lofo(rows: list[dict], X: np.ndarray, y: np.ndarray, model: RoomExtentModel) -> dict[str, dict[str, float]]:
@@ -102,14 +134,16 @@ def train_room_extent_models(models: ProtocolModels, building: str, sequences: S
                              world: str = "independent", world_model: str, workers: int = 2,
                              C: float = 1.0, max_steps: int | None = None,
                              fold_models: Mapping[str, ProtocolModels] | None = None
-                             ) -> tuple[dict[str, RoomExtentModel], dict[str, RoomExtentModel], dict]:
-    """``({prop: RoomExtentModel}, {prop: fused RoomExtentModel}, info)`` from the final maps of
+                             ) -> tuple[dict[str, RoomExtentModel], dict[str, RoomExtentModel], list[DetectionRecord], dict]:
+    """``({prop: RoomExtentModel}, {prop: fused RoomExtentModel}, detections, info)`` from the final maps of
     ``sequences`` (training floors; ``max_steps``: only the first steps of each, e.g. for a quick smoke
     run).  ``fold_models`` ``{floor: models learned without that floor}`` runs each sequence (floor =
     the name's prefix before ``_``) with its floor's cross-fitted models (module docstring); without
     them every sequence runs with ``models`` and no fused models are fitted (their readings would come
     from laser models trained on the same scans).
 
+    ``detections``: the object searches of all runs (:func:`detection_records`), for learning the
+    detector models (:func:`~semgraph.ontology.learning.learn_detectors`).
     ``info``: sample counts per class, skipped sequences (with the reason) and the leave-one-floor-out
     class-averaged accuracy and log loss of each model."""
     from semgraph.evaluation import batch
@@ -119,8 +153,9 @@ def train_room_extent_models(models: ProtocolModels, building: str, sequences: S
 
     jobs = [{"building": building, "sequence": q, "models": models_for(q), "seed": seed, "world": world,
              "world_model": world_model, "max_steps": max_steps} for q in sequences]
-    results = batch.run_batch(extent_samples, jobs, workers=workers, progress=False)
-    rows = [r for res in results if res.ok for r in res.value]
+    results = batch.run_batch(training_samples, jobs, workers=workers, progress=False)
+    rows = [r for res in results if res.ok for r in res.value["rooms"]]
+    detections = [d for res in results if res.ok for d in res.value["detections"]]
     skipped = {res.job["sequence"]: res.error for res in results if not res.ok}
     fitted: dict[str, RoomExtentModel] = {}
     fused: dict[str, RoomExtentModel] = {}
@@ -144,4 +179,4 @@ def train_room_extent_models(models: ProtocolModels, building: str, sequences: S
             fused[prop] = RoomExtentModel(C=C, reading_values=values).fit(Xf, y)
             entry["fused_leave_one_floor_out"] = _lofo(sel, Xf, y, RoomExtentModel(C=C, reading_values=values))
         info["per_property"][prop] = entry
-    return fitted, fused, info
+    return fitted, fused, detections, info

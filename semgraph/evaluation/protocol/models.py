@@ -43,6 +43,7 @@ from semgraph.ontology.learning import (
     annotated_maps_from_cold,
     cold_category,
     learn_appearance_objects,
+    learn_detectors,
     learn_ontology,
     select_connectivity_alpha,
     select_count_model,
@@ -80,6 +81,7 @@ def train_protocol_models(
     doorway_model: bool = True,
     room_extent: bool = True,
     room_extent_max_steps: int | None = None,
+    detector_model: str = "learned",
     workers: int = 2,
     progress: bool = False,
 ) -> ProtocolModels:
@@ -114,7 +116,15 @@ def train_protocol_models(
     the training sequences (:mod:`~semgraph.evaluation.protocol.extent_training`; needs
     ``ontology_source="learned"``; ``workers`` processes run those sequences; ``room_extent_max_steps``:
     only their first steps, for quick runs).
+    ``detector_model``: ``"learned"`` (default; independent world with room-extent training) re-estimates
+    each object class's detector model (true-positive / true-negative probabilities of a room search) from
+    the object searches of those same training runs against the training rooms' true objects
+    (:func:`~semgraph.ontology.learning.learn_detectors`, the base ontology's CogX detector as the prior),
+    so the conceptual map's detector model is the one of the robot's own detector and data association,
+    learned on the training floors; ``"base"`` keeps the base ontology's.
     """
+    if detector_model not in ("learned", "base"):
+        raise ProtocolError(f"detector_model must be 'learned' or 'base', got {detector_model!r}")
     if ontology_source not in ("learned", "office"):
         raise ProtocolError(f"ontology_source must be 'learned' or 'office', got {ontology_source!r}")
     if world not in WORLDS:
@@ -244,19 +254,31 @@ def train_protocol_models(
                         folds[f] = ProtocolModels(onto, fold_laser, info, doorway_model=fold_door)
             except PropertyModelError as exc:   # e.g. too few samples of a class without one floor
                 folds, cross_fit_error = {}, f"cross-fitted laser models could not be fitted: {exc}"
-        out.room_extent_models, out.fused_geometry_models, info["room_extent"] = train_room_extent_models(
+        out.room_extent_models, out.fused_geometry_models, detections, info["room_extent"] = train_room_extent_models(
             out, building, seqs, seed=seed, world=world, world_model=world_model, workers=workers,
             max_steps=room_extent_max_steps, fold_models=folds or None)
         if cross_fit_error:
             info["room_extent"]["no_fused_models"] = cross_fit_error
         info["room_extent"]["seconds"] = time.perf_counter() - t_ext
+        if detector_model == "learned" and world == "independent" and detections:
+            src = (f"object searches of {info['room_extent']['sequences']} simulated runs of COLD {building} "
+                   f"{', '.join(floors)} (world model {world_model}, seed {seed}) against the training rooms' "
+                   "true objects")
+            out.ontology = learn_detectors(out.ontology, detections, source=src)
+            if out.joint_connectivity is not None:
+                out.joint_connectivity = learn_detectors(out.joint_connectivity, detections, source=src)
+            info["detectors"] = {"model": "learned", **out.ontology.provenance["detectors"]}
+    if "detectors" not in info:
+        info["detectors"] = {"model": "base", "reason": (
+            "detector_model='base'" if detector_model == "base" else
+            "learned only in the independent world with room-extent training runs")}
     info["seconds"] = {"ontology": t_onto, "total": time.perf_counter() - t0}
     return out
 
 
 #: bump when what :func:`train_protocol_models` produces changes (old cache entries are then not used)
-_MODELS_VERSION = 7  # 5: the doorway model and the joint-connectivity ontology are saved too; 6: room-extent models;
-# 7: extent training on cross-fitted runs, fused room-geometry models
+_MODELS_VERSION = 8  # 5: the doorway model and the joint-connectivity ontology are saved too; 6: room-extent models;
+# 7: extent training on cross-fitted runs, fused room-geometry models; 8: detector models learned from those runs
 
 
 def _geometry_classes(building: str, floors: Sequence[str], maps, *, shape: str, size: str,

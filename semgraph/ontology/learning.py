@@ -69,6 +69,7 @@ __all__ = [
     "detector_log_likelihood",
     "fit_detector",
     "learn_detectors",
+    "with_prior_detectors",
     "COUNT_MODELS",
     "count_model_heldout_loglik",
     "select_count_model",
@@ -867,3 +868,24 @@ def learn_detectors(base: Ontology, records: Sequence[DetectionRecord], *, prior
         "prior_weight_observations": prior_weight, "source": source, "per_class": per_class}}
     onto.clear_cache()
     return validate_ontology(onto)
+
+
+def with_prior_detectors(onto: Ontology) -> Ontology:
+    """``onto`` with the detector models it had before :func:`learn_detectors` (the priors its provenance
+    records per class); ``onto`` itself when it holds no learned detectors.  For comparing the learned
+    detectors with the base ontology's on the same maps."""
+    import copy
+
+    from semgraph.ontology.schema import ObjectSpec
+
+    learned = (onto.provenance or {}).get("detectors", {}).get("per_class", {})
+    if not learned:
+        return onto
+    out = copy.deepcopy(onto)
+    for o, entry in learned.items():
+        old = out.objects[o]
+        out.objects[o] = ObjectSpec(old.name, old.default, dict(old.given_category), Detector(*map(float, entry["prior"])),
+                                    old.label, list(old.synonyms), old.description)
+    out.provenance = {k: v for k, v in onto.provenance.items() if k != "detectors"}
+    out.clear_cache()
+    return validate_ontology(out)

@@ -89,6 +89,25 @@ def test_ablation_probabilities_cover_every_variant_with_distributions():
     np.testing.assert_allclose(probs["full"], _cat(cmap, ["room1", "room3"]), atol=1e-9)
 
 
+def test_base_detector_ablation_is_the_map_under_the_base_ontologys_detectors():
+    from semgraph.ontology import load_ontology
+    from semgraph.ontology.learning import DetectionRecord, learn_detectors
+
+    base = load_ontology("office")
+    # a detector that never raises false alarms and finds everything: one seen computer is strong evidence
+    learned = learn_detectors(base, [DetectionRecord("computer", 1, 1)] * 200 + [DetectionRecord("computer", 0, 0)] * 200)
+    assert learned.detector("computer").true_negative > 0.95
+    cmap = ConceptualMap(learned)
+    cmap.add_room("room1", places=["p1"])
+    cmap.observe_objects("room1", "computer", 1)
+    probs = ep.ablation_probabilities(cmap, ["room1"])
+    ref = ConceptualMap(base)  # built independently with the CogX detectors
+    ref.add_room("room1", places=["p1"])
+    ref.observe_objects("room1", "computer", 1)
+    np.testing.assert_allclose(probs["base_detector"], _cat(ref, ["room1"]), atol=1e-9)
+    assert np.abs(probs["full"] - probs["base_detector"]).max() > 1e-3
+
+
 def test_naive_bayes_uses_observations_and_ignores_unsearched_objects():
     from semgraph.evaluation.naive_bayes import BernoulliRoomClassifier
 

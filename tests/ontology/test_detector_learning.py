@@ -82,3 +82,15 @@ def test_learn_detectors_sets_only_the_classes_with_records_and_survives_a_round
     assert prov["searches"] == 400 and prov["fitted"] == [d.true_positive, d.true_negative]
     back = ontology_from_dict(ontology_to_dict(onto))
     assert back.detector("computer") == d and back.detector("book") == base.detector("book")
+
+
+def test_with_prior_detectors_gives_back_the_base_detectors():
+    from semgraph.ontology.learning import with_prior_detectors
+
+    base = load_ontology("office")
+    assert with_prior_detectors(base) is base  # nothing learned: unchanged
+    onto = learn_detectors(base, sample_records(np.random.default_rng(2), 0.97, 0.95, 300))
+    back = with_prior_detectors(onto)
+    assert onto.detector("computer") != base.detector("computer")
+    assert all(back.detector(o) == base.detector(o) for o in base.object_names)
+    assert "detectors" not in back.provenance and "detectors" in onto.provenance

@@ -10,6 +10,7 @@ import numpy as np
 
 from semgraph.conceptual import map_from_dict
 from semgraph.evaluation.naive_bayes import BernoulliRoomClassifier
+from semgraph.ontology.learning import with_prior_detectors
 
 
 def rebuild_map(cmap, *, connectivity: bool = True, properties: Sequence[str] | None = None, objects: bool = True,
@@ -137,6 +138,8 @@ def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None,
                                                             replace_room_geometry=extent), rooms),
            "room_extent_and_places": _category_matrix(rebuild_map(cmap, place_properties=others, add_place_properties=geo,
                                                                   replace_room_geometry=extent), rooms),
+           # the base ontology's (CogX) object-detector models instead of the ones learned on the training runs
+           "base_detector": _category_matrix(rebuild_map(cmap, ontology=with_prior_detectors(cmap.ontology)), rooms),
            "objects_naive_bayes": naive_bayes_proba(cmap, rooms)}
     if geo_models.get("fused"):
         out["fused_geometry"] = _category_matrix(rebuild_map(cmap, place_properties=others,

@@ -47,6 +47,16 @@ def report_markdown(report: Mapping[str, Any]) -> str:
                   f"from COLD {m.get('building')} {', '.join(m.get('floors', []))} on top of `office`), laser shape/size "
                   f"`{m.get('classifier')}` models on {m.get('train_scans')} simulated scans of {m.get('train_sequences')} "
                   f"training sequences ({m.get('n_beams')} beams, {m.get('max_range_m')} m).", ""]
+        det = m.get("detectors") or {}
+        if det.get("model") == "learned":
+            lines += ["Object-detector models (P(instance found | present), P(no false alarm) per room search): learned "
+                      f"from the {det.get('source', 'training runs')} (MAP, the base ontology's CogX detector as a prior "
+                      f"worth {det.get('prior_weight_observations', '?'):g} searches): " + "; ".join(
+                          f"{o} {v['fitted'][0]:.2f} / {v['fitted'][1]:.2f} (CogX {v['prior'][0]:.2f} / {v['prior'][1]:.2f})"
+                          for o, v in sorted(det.get("per_class", {}).items()))
+                      + "; the ablation `base_detector` re-infers the same maps with the CogX detectors.", ""]
+        elif det:
+            lines += [f"Object-detector models: the base ontology's ({det.get('reason', '')}).", ""]
         geo = m.get("geometry_classes") or {}
         if geo:
             lines += ["Shape / size states of room outlines: " + "; ".join(

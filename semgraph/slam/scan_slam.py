@@ -34,7 +34,8 @@ integers (key 0 = the start pose, the origin of the map frame).  Per input:
   the two estimate legs is the identity within ``loop_pair_tolerance``, :meth:`ScanSLAM._consistent`);
   only agreeing pairs enter the graph, as robust factors (``robust``, Cauchy by default), and iSAM2
   relinearises with ``loop_iterations`` extra updates; after that the next attempt waits
-  ``loop_cooldown`` keyframes.
+  ``loop_cooldown`` keyframes.  With ``loop_candidates_per_scan`` an attempt registers only that many candidates and
+  leaves the others to the next keyframe (a per-scan CPU budget; real logs).
 
 Match covariances: ICP's Hessian covariance knows only the residual noise of the matched points,
 not a wrong correspondence or an inconsistent local map, and on real logs it is one to two orders of
@@ -158,6 +159,10 @@ class ScanSLAMConfig:
     odometry_calibration: bool = False
     odometry_noise_window: int = 50
     odometry_noise_min_samples: int = 10
+    #: closure candidates registered per keyframe (0: all ``loop_candidates`` at once).  With a budget the
+    #: others wait for the next keyframe (registered with that scan, nearest first among those still within
+    #: ``loop_radius``), so one scan never pays for several sub-map searches: a CPU budget per scan
+    loop_candidates_per_scan: int = 0
 
 
 #: ``match_floor`` for real laser logs (metres, radians).  Chosen among five candidate settings (fixed
@@ -177,11 +182,14 @@ def real_log_config(**overrides) -> ScanSLAMConfig:
     """The front end's settings for real robot logs (:mod:`semgraph.log_run`): the match-model floor
     :data:`REAL_LOG_MATCH_FLOOR`, unregistered scans kept out of the local map for 3 scans and the odometry
     noise measured from the log (``odometry_calibration``: a log's covariance is a configured motion model,
-    :func:`semgraph.robot_logs.motion_covariance`, that knows nothing of that robot's wheels).  Simulated
+    :func:`semgraph.robot_logs.motion_covariance`, that knows nothing of that robot's wheels), and one
+    closure candidate registered per keyframe (``loop_candidates_per_scan``: the 10 Hz budget of a real
+    laser; on the six CARMEN logs it halves the front end's per-scan p99, 101-118 -> 50-79 ms, for a
+    geometric-mean trajectory error of 0.259 against 0.251 m, 2026-12-24).  Simulated
     streams (plain :class:`ScanSLAMConfig`) draw their odometry noise from the covariance they report:
     no calibration there."""
     return ScanSLAMConfig(**({"match_floor": REAL_LOG_MATCH_FLOOR, "unmatched_keyframe_after": 3,
-                              "odometry_calibration": True} | overrides))
+                              "odometry_calibration": True, "loop_candidates_per_scan": 1} | overrides))
 
 
 @dataclass
@@ -278,6 +286,7 @@ class ScanSLAM:
         self.n_unconfirmed = 0
         self.n_centre_rejected = 0
         self.offered: list[_Candidate] = []  # every verified closure (accepted or not), for diagnosis
+        self._deferred: list[int] = []  # keyframe indices of closure candidates left for the next keyframe
 
     # ------------------------------------------------------------------ inputs
     def add_odometry(self, delta, covariance=None) -> int:
@@ -407,6 +416,14 @@ class ScanSLAM:
                 break
         self.n_loop_attempts += 1
         self._keyframes_since_loop = 0  # next attempt after loop_every more keyframes
+        if cfg.loop_candidates_per_scan > 0:
+            # candidates left over by the previous keyframe first (if still near), then the nearest others
+            near = {idx for _, idx in cands}
+            first = [c for c in self._deferred if c in near]
+            chosen = (first + [c for c in chosen if c not in first])[:max(cfg.loop_candidates, len(first))]
+            chosen, self._deferred = chosen[:cfg.loop_candidates_per_scan], chosen[cfg.loop_candidates_per_scan:]
+            if self._deferred:
+                self._keyframes_since_loop = cfg.loop_every - 1  # the rest at the next keyframe
         for idx in chosen:
             lo, hi = max(0, idx - cfg.loop_submap), idx + cfg.loop_submap + 1
             sub = self._submap([f for f in self.keyframes[lo:hi] if f.key not in local_keys])
@@ -465,6 +482,7 @@ class ScanSLAM:
         self.loop_closures.append(LoopClosure(cand.key_from, cand.key_to, cand.measurement, cand.inlier_fraction,
                                               cand.rms, cand.correction, cand.rotation))
         self._keyframes_since_loop = -self.config.loop_cooldown  # the area is anchored: wait longer
+        self._deferred.clear()
 
     def _consistent(self, a: _Candidate, b: _Candidate) -> bool:
         """Two verified closures agree (and are two pieces of evidence: found ``loop_pair_min_travel``

@@ -132,6 +132,57 @@ def test_scan_slam_beats_dead_reckoning_and_closes_the_loop():
     assert all(f.robust == "cauchy" for f in slam.pose_graph.factors if f.kind == "loop_closure")
 
 
+def _closure_attempts(monkeypatch, cfg: ScanSLAMConfig, truth: np.ndarray, never_verified: bool = False):
+    """``(slam, attempts)``: per closure attempt, the first keyframe keys of the candidate sub-maps it
+    registered against and those of the candidates it left for the next keyframe."""
+    import semgraph.slam.scan_slam as ss
+
+    attempts: list[tuple[set, set]] = []
+    orig_sub, orig_try, orig_ver = ss.ScanSLAM._submap, ss.ScanSLAM._try_loop_closure, ss.ScanSLAM._verified
+    state = {"tried": None}
+
+    def spy(self, frames):
+        if state["tried"] is not None and len(frames) > 1:
+            state["tried"].add(frames[0].key)
+        return orig_sub(self, frames)
+
+    def attempt(self, pts):
+        state["tried"] = set()
+        try:
+            return orig_try(self, pts)
+        finally:
+            left = {self.keyframes[max(0, i - self.config.loop_submap)].key for i in self._deferred}
+            attempts.append((state["tried"], left))
+            state["tried"] = None
+
+    monkeypatch.setattr(ss.ScanSLAM, "_submap", spy)
+    monkeypatch.setattr(ss.ScanSLAM, "_try_loop_closure", attempt)
+    if never_verified:  # no candidate ever verifies: every attempt goes through all its candidates
+        monkeypatch.setattr(ss.ScanSLAM, "_verified", lambda self, m: False if state["tried"] is not None else orig_ver(self, m))
+    return _run(cfg, truth, np.random.default_rng(1)), attempts
+
+
+def test_closure_budget_registers_one_candidate_per_scan_and_still_closes_the_loop(monkeypatch):
+    truth = _loop_tour()
+    slam, attempts = _closure_attempts(monkeypatch, ScanSLAMConfig(loop_min_travel=6.0, loop_candidates_per_scan=1), truth)
+    assert attempts and max(len(t) for t, _ in attempts) <= 1
+    assert slam.loop_closures and _ate(slam, truth) < 0.1
+
+
+def test_closure_budget_defers_the_other_candidates_to_the_next_keyframe(monkeypatch):
+    truth = _loop_tour()
+    _, unbudgeted = _closure_attempts(monkeypatch, ScanSLAMConfig(loop_min_travel=6.0), truth, never_verified=True)
+    assert max(len(t) for t, _ in unbudgeted) == 2  # without the budget one scan registers two sub-maps
+    monkeypatch.undo()
+    _, budgeted = _closure_attempts(monkeypatch, ScanSLAMConfig(loop_min_travel=6.0, loop_candidates_per_scan=1), truth,
+                                    never_verified=True)
+    assert max(len(t) for t, _ in budgeted) == 1
+    deferred = [(left, nxt[0]) for (_, left), nxt in zip(budgeted, budgeted[1:]) if left]
+    assert deferred, "some attempt left a candidate over"
+    # a candidate left over is registered by the next attempt (with the next keyframe's scan)
+    assert any(nxt & left for left, nxt in deferred)
+
+
 def test_compose_between_inverse():
     rng = np.random.default_rng(3)
     for _ in range(20):

@@ -38,12 +38,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 LOGS = ("intel", "csail", "freiburg-101", "freiburg-079", "infinite-corridor")
 
 #: (label, match floor (m, rad), unmatched_keyframe_after) -- the settings tried on Intel before, plus none
+#: (fixed before the odometry calibration and the raw-Intel log; the labels name which one is shipped)
 CANDIDATES = (
     ("no floor", (0.0, 0.0), 0),
     ("floor 0.02 m / 0.01 rad, unregistered out", (0.02, 0.01), 3),
-    ("floor 0.03 m / 0.0065 rad, unregistered out", (0.03, 0.0065), 3),
+    ("floor 0.03 m / 0.0065 rad, unregistered out (real_log_config since 2026-12-24)", (0.03, 0.0065), 3),
     ("floor 0.05 m / 0.005 rad, unregistered out", (0.05, 0.005), 3),
-    ("floor 0.05 m / 0.02 rad, unregistered out (real_log_config)", (0.05, 0.02), 3),
+    ("floor 0.05 m / 0.02 rad, unregistered out (the former real_log_config)", (0.05, 0.02), 3),
 )
 
 RESULTS = Path(__file__).resolve().parent / "results"

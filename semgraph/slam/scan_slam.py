@@ -173,6 +173,7 @@ class ScanSLAMConfig:
 #: other logs pick it for all five Radish logs; for raw Intel they pick (0.05, 0.02) (0.911 m there, against
 #: 0.149 m with this floor): the Radish logs' odometry is their corrected poses plus noise and rewards
 #: trusting it, raw Intel's is real dead reckoning.  It costs the Infinite Corridor (3.06 -> 8.80 m).
+#: Re-run with the per-scan closure budget (``loop_candidates_per_scan``): still chosen, 0.259 against 0.371 m.
 #: Simulated scans (exact ray casting in the true map, Gaussian range noise) have no such model error:
 #: the plain :class:`ScanSLAMConfig` keeps no floor.
 REAL_LOG_MATCH_FLOOR = (0.03, 0.0065)

@@ -69,6 +69,8 @@ __all__ = [
     "detector_log_likelihood",
     "fit_detector",
     "learn_detectors",
+    "learned_detectors",
+    "with_detectors",
     "with_prior_detectors",
     "COUNT_MODELS",
     "count_model_heldout_loglik",
@@ -795,11 +797,8 @@ def detector_log_likelihood(pairs: Mapping[tuple[int, int], int], true_positive:
     """``sum count * log p(detected | present)`` over ``{(present, detected): count}`` under the detector
     model of :func:`~semgraph.ontology.counts.detection_likelihood` (nats; ``present`` above
     ``max_count`` is taken as ``max_count``)."""
-    total = 0.0
-    for (n, d), k in pairs.items():
-        lik = detection_likelihood(int(d), true_positive, true_negative, max_count)
-        total += k * float(np.log(max(lik[min(int(n), max_count)], 1e-300)))
-    return total
+    liks = {d: detection_likelihood(int(d), true_positive, true_negative, max_count) for d in {d for _, d in pairs}}
+    return sum(k * float(np.log(max(liks[d][min(int(n), max_count)], 1e-300))) for (n, d), k in pairs.items())
 
 
 def fit_detector(records: Iterable[DetectionRecord], prior: Detector, *, prior_weight: float = 2.0,
@@ -835,57 +834,59 @@ def fit_detector(records: Iterable[DetectionRecord], prior: Detector, *, prior_w
     return Detector(_round(tp, 4), _round(tn, 4))
 
 
+def with_detectors(onto: Ontology, detectors: Mapping[str, Detector], provenance: Mapping | None = None) -> Ontology:
+    """A copy of ``onto`` whose object classes in ``detectors`` use those detector models; its provenance
+    entry ``"detectors"`` becomes ``provenance`` (None: removed)."""
+    import copy
+    import dataclasses
+
+    out = copy.deepcopy(onto)
+    for o, det in detectors.items():
+        out.objects[o] = dataclasses.replace(out.objects[o], detector=det)
+    out.provenance = {k: v for k, v in (onto.provenance or {}).items() if k != "detectors"}
+    if provenance is not None:
+        out.provenance["detectors"] = dict(provenance)
+    out.clear_cache()
+    return validate_ontology(out)
+
+
 def learn_detectors(base: Ontology, records: Sequence[DetectionRecord], *, prior_weight: float = 2.0,
                     name: str | None = None, source: str = "", max_count: int = DEFAULT_MAX_COUNT) -> Ontology:
     """``base`` with each object class's detector model re-estimated from searched training rooms
     (:func:`fit_detector`, ``base``'s detector of the class as the prior).  Classes without records
     keep theirs; everything else is kept.  The provenance records, per class, the searches, the
     instances present and detected and the prior and fitted probabilities; ``source`` says where the
-    records come from."""
-    import copy
-
-    from semgraph.ontology.schema import ObjectSpec
-
+    records come from (:func:`with_detectors` applies the same detectors to another ontology)."""
     by_class: dict[str, list[DetectionRecord]] = {}
     for r in records:
         by_class.setdefault(base.resolve_object(r.object_class), []).append(r)
-    onto = copy.deepcopy(base)
-    per_class = {}
+    fitted, per_class = {}, {}
     for o, recs in sorted(by_class.items()):
         prior = base.detector(o)
-        det = fit_detector(recs, prior, prior_weight=prior_weight, max_count=max_count)
-        old = onto.objects[o]
-        onto.objects[o] = ObjectSpec(old.name, old.default, dict(old.given_category), det, old.label,
-                                     list(old.synonyms), old.description)
+        det = fitted[o] = fit_detector(recs, prior, prior_weight=prior_weight, max_count=max_count)
         per_class[o] = {"searches": len(recs), "present": int(sum(r.present for r in recs)),
                         "detected": int(sum(r.detected for r in recs)),
                         "searches_with_none_present": int(sum(r.present == 0 for r in recs)),
                         "prior": [prior.true_positive, prior.true_negative],
                         "fitted": [det.true_positive, det.true_negative]}
-    onto.name = name or base.name
-    onto.provenance = {**base.provenance, "detectors": {
+    onto = with_detectors(base, fitted, {
         "learned_by": "semgraph.ontology.learning.learn_detectors (MAP, Beta prior = the base detector)",
-        "prior_weight_observations": prior_weight, "source": source, "per_class": per_class}}
-    onto.clear_cache()
-    return validate_ontology(onto)
+        "prior_weight_observations": prior_weight, "source": source, "per_class": per_class})
+    onto.name = name or base.name
+    return onto
+
+
+def learned_detectors(onto: Ontology) -> dict[str, Detector]:
+    """The detector models :func:`learn_detectors` fitted into ``onto`` (from its provenance; empty when none)."""
+    learned = (onto.provenance or {}).get("detectors", {}).get("per_class", {})
+    return {o: Detector(*map(float, e["fitted"])) for o, e in learned.items()}
 
 
 def with_prior_detectors(onto: Ontology) -> Ontology:
     """``onto`` with the detector models it had before :func:`learn_detectors` (the priors its provenance
     records per class); ``onto`` itself when it holds no learned detectors.  For comparing the learned
     detectors with the base ontology's on the same maps."""
-    import copy
-
-    from semgraph.ontology.schema import ObjectSpec
-
     learned = (onto.provenance or {}).get("detectors", {}).get("per_class", {})
     if not learned:
         return onto
-    out = copy.deepcopy(onto)
-    for o, entry in learned.items():
-        old = out.objects[o]
-        out.objects[o] = ObjectSpec(old.name, old.default, dict(old.given_category), Detector(*map(float, entry["prior"])),
-                                    old.label, list(old.synonyms), old.description)
-    out.provenance = {k: v for k, v in onto.provenance.items() if k != "detectors"}
-    out.clear_cache()
-    return validate_ontology(out)
+    return with_detectors(onto, {o: Detector(*map(float, e["prior"])) for o, e in learned.items()})

@@ -33,17 +33,18 @@ def extent_samples(job: Mapping[str, Any]) -> list[dict]:
     return training_samples(job)["rooms"]
 
 
-def detection_records(run) -> list[DetectionRecord]:
+def detection_records(run, truth: Mapping[str, tuple] | None = None) -> list[DetectionRecord]:
     """What the object searches of a finished run saw against the world's truth: for every true room
     with an ontology category, its *main* mapped room (the mapped room with most places among those whose
     places lie mostly in it -- the room the protocol scores for it) and every object class searched
     there, a :class:`~semgraph.ontology.learning.DetectionRecord` of the true room's instances and the
-    distinct instances the conceptual map was told were seen in the mapped room."""
+    distinct instances the conceptual map was told were seen in the mapped room.  ``truth``: the run's
+    :func:`~semgraph.evaluation.runs.room_ground_truth` when already computed."""
     from semgraph.evaluation.runs import room_ground_truth
 
     cmap = run.cmap
     main: dict[str, str] = {}
-    for room, (tid, cat) in room_ground_truth(run).items():
+    for room, (tid, cat) in (truth if truth is not None else room_ground_truth(run)).items():
         if tid is None or cat is None or room not in cmap.rooms:
             continue
         if tid not in main or len(cmap.rooms[room].places) > len(cmap.rooms[main[tid]].places):
@@ -104,7 +105,7 @@ def training_samples(job: Mapping[str, Any]) -> dict[str, list]:
                          "features": [float(x) for x in feats], "labels": labels, "values": values,
                          "place_log_likelihood": pooled,
                          "reading_features": {p: pooled_feats[p][room].tolist() for p in values}})
-    return {"rooms": rows, "detections": detection_records(run)}
+    return {"rooms": rows, "detections": detection_records(run, truth)}
 
 
 def _lofo(rows: list[dict], X: np.ndarray, y: np.ndarray, model: RoomExtentModel) -> dict[str, dict[str, float]]:

@@ -45,8 +45,10 @@ from semgraph.ontology.learning import (
     learn_appearance_objects,
     learn_detectors,
     learn_ontology,
+    learned_detectors,
     select_connectivity_alpha,
     select_count_model,
+    with_detectors,
 )
 from semgraph.ontology.schema import PropertySpec
 from semgraph.properties.base import PropertyModelError
@@ -265,8 +267,9 @@ def train_protocol_models(
                    f"{', '.join(floors)} (world model {world_model}, seed {seed}) against the training rooms' "
                    "true objects")
             out.ontology = learn_detectors(out.ontology, detections, source=src)
-            if out.joint_connectivity is not None:
-                out.joint_connectivity = learn_detectors(out.joint_connectivity, detections, source=src)
+            if out.joint_connectivity is not None:  # the same fitted detectors (same records, same priors)
+                out.joint_connectivity = with_detectors(out.joint_connectivity, learned_detectors(out.ontology),
+                                                        out.ontology.provenance["detectors"])
             info["detectors"] = {"model": "learned", **out.ontology.provenance["detectors"]}
     if "detectors" not in info:
         info["detectors"] = {"model": "base", "reason": (

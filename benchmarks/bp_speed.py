@@ -410,8 +410,15 @@ def main(argv=None) -> int:
     meta = {"machine": f"{platform.processor() or platform.machine()}, {mp.cpu_count()} cores",
             "date": time.strftime("%Y-%m-%d %H:%M"), "repeats": args.repeats,
             "load_start": [round(x, 2) for x in os.getloadavg()]}
-    workdir = args.workdir or Path(tempfile.mkdtemp(prefix="semgraph-bp-"))
-    workdir.mkdir(parents=True, exist_ok=True)
+    if args.workdir is None:  # generated graphs (~1 GB with R=1000) go away with the run
+        with tempfile.TemporaryDirectory(prefix="semgraph-bp-") as tmp:
+            return _run(args, meta, Path(tmp))
+    args.workdir.mkdir(parents=True, exist_ok=True)
+    return _run(args, meta, args.workdir)
+
+
+def _run(args: argparse.Namespace, meta: dict, workdir: Path) -> int:
+    """Run the selected sections with generated graphs in ``workdir``; write JSON and markdown."""
     args.out.mkdir(parents=True, exist_ok=True)
     previous = {}
     if (args.out / "bp_speed.json").exists():

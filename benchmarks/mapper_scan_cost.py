@@ -13,9 +13,10 @@ placeholder refresh every ``placeholder_every`` scans, the queued placeholder ev
 after it, conceptual inference) is wrapped with a ``time.thread_time`` timer (CPU time of the mapper's
 thread: the cost on one core, robust to other jobs on a shared machine; BLAS limited to one thread); the
 whole ``process`` call per scan is timed the same way.  Per sequence, the same message stream runs
-through two mappers side by side in this process: the former behaviour (``placeholder_budget`` 0: every
+through three mappers side by side in this process: the former behaviour (``placeholder_budget`` 0: every
 placeholder's properties in the refresh's scan; ``grid_updates_per_scan`` 0: the grid composed from the
-submaps only when read, i.e. at the refresh) and the defaults (both spread over the scans).  The first run's first inference
+submaps only when read, i.e. at the refresh), both spread over the scans without and with
+``defer_on_loop_search`` (the default: that work waits in a scan whose front end searched for a closure).  The first run's first inference
 includes numba's one-off compilation (a start-up cost: a warm-up run on a few scans comes first).
 
 Writes ``benchmarks/results/mapper_scan_cost.{json,md}`` (atomically).
@@ -119,12 +120,16 @@ def main(argv=None) -> int:
         r = max(abs(xmin), abs(xmax), abs(ymin), abs(ymax))  # as semgraph.log_run.run_log
         inputs.append((f"REAL LOG {Path(path).name}", log.messages, {"grid_bounds": (-r, -r, r, r), "slam": real_log_config()}))
     default_updates = MapperConfig().grid_updates_per_scan
+    default_defer = MapperConfig().defer_on_loop_search
     for seq, messages, extra in inputs:
-        for budget, updates in ((0, 0), (default_budget, default_updates)):
-            row = _run(messages, MapperConfig(**extra, placeholder_budget=budget, grid_updates_per_scan=updates), np)
-            row.update(sequence=seq, placeholder_budget=budget, grid_updates_per_scan=updates)
+        for budget, updates, defer in ((0, 0, False), (default_budget, default_updates, False),
+                                       (default_budget, default_updates, default_defer)):
+            row = _run(messages, MapperConfig(**extra, placeholder_budget=budget, grid_updates_per_scan=updates,
+                                              defer_on_loop_search=defer), np)
+            row.update(sequence=seq, placeholder_budget=budget, grid_updates_per_scan=updates, defer_on_loop_search=defer)
             rows.append(row)
-            print(f"{seq}, placeholder_budget {budget}, grid_updates_per_scan {updates}: {row['scans']} scans, whole mapper per scan p50 "
+            print(f"{seq}, placeholder_budget {budget}, grid_updates_per_scan {updates}, defer_on_loop_search {defer}: "
+                  f"{row['scans']} scans, whole mapper per scan p50 "
                   f"{row['p50_ms']:.1f} ms, p99 {row['p99_ms']:.1f} ms, max {row['max_ms']:.1f} ms")
             for label, st in row["stages"].items():
                 print(f"  {label:30s} calls {st['calls']:4d}  p50 {st['p50_ms']:7.1f}  p99 {st['p99_ms']:7.1f}  "
@@ -146,16 +151,23 @@ def main(argv=None) -> int:
     return 0
 
 
+def _setting(row: dict) -> str:
+    """``budget / updates / defer`` of a run (runs saved before the defer option: "no")."""
+    defer = "yes" if row.get("defer_on_loop_search") else "no"
+    return f"{row['placeholder_budget']} / {row.get('grid_updates_per_scan', 0)} / {defer}"
+
+
 def _markdown(rep: dict) -> str:
     lines = ["# Where the mapper's per-scan time goes (measured, CPU time of the mapper's thread, one core)", "",
              f"`python benchmarks/mapper_scan_cost.py --sequences {' '.join(rep['sequences'])} --max-steps {rep['max_steps']}"
              + (f" --logs {' '.join(rep['logs'])}" if rep["logs"] else "") + f"` on {rep['machine']}, {rep['date']}; "
              f"load average (1, 5, 15 min) at start / end {rep['load_start_end'][0]} / {rep['load_start_end'][1]}. "
-             f"{rep['world']}, default mapper settings; each sequence's messages go through two mappers side by side: "
+             f"{rep['world']}, default mapper settings; each sequence's messages go through three mappers side by side: "
              "the former behaviour (`placeholder_budget` 0: every placeholder's properties computed in the refresh's "
              "scan; `grid_updates_per_scan` 0: the grid composed from its submaps only when read, i.e. at the "
-             "refresh) and the defaults (both spread over the scans). CPU time, not wall time.", "",
-             "| sequence | placeholder budget / grid updates per scan | scans | whole mapper p50 / p99 / max ms | goal p99 <= 100 ms | "
+             "refresh), both spread over the scans, and the defaults (spread, and `defer_on_loop_search`: that work "
+             "waits in a scan whose SLAM front end searched for a loop closure). CPU time, not wall time.", "",
+             "| sequence | placeholder budget / grid updates per scan / defer on loop search | scans | whole mapper p50 / p99 / max ms | goal p99 <= 100 ms | "
              "placeholder refresh p99 / max ms | SLAM front end p99 ms | doorway score p99 ms | inference p99 ms |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in rep["runs"]:
@@ -166,13 +178,13 @@ def _markdown(rep: dict) -> str:
 
         ph = st.get("placeholder refresh")
         ph_text = f"{ph['p99_ms']:.0f} / {ph['max_ms']:.0f}" if ph else "-"
-        lines.append(f"| {r['sequence']} | {r['placeholder_budget']} / {r.get('grid_updates_per_scan', 0)} | {r['scans']} | {r['p50_ms']:.1f} / {r['p99_ms']:.1f} / "
+        lines.append(f"| {r['sequence']} | {_setting(r)} | {r['scans']} | {r['p50_ms']:.1f} / {r['p99_ms']:.1f} / "
                      f"{r['max_ms']:.0f} | {'met' if r['p99_ms'] <= rep['goal_p99_ms'] else 'NOT met'} | "
                      f"{ph_text} | {p99('SLAM front end')} | "
                      f"{p99('doorway score')} | {p99('inference')} |")
     lines += ["", "Slowest scans per run (stages of that scan and the one before):", ""]
     for r in rep["runs"]:
-        lines.append(f"* {r['sequence']}, budget {r['placeholder_budget']} / {r.get('grid_updates_per_scan', 0)}: " +
+        lines.append(f"* {r['sequence']}, {_setting(r)}: " +
                      "; ".join(f"scan {s['scan']} {s['ms']:.0f} ms {s['stages']}" for s in r["slowest"][:3]))
     return "\n".join(lines) + "\n"
 

@@ -74,6 +74,10 @@ class MapperConfig:
     #: refresh's own scan (the former behaviour, a 0.3-0.7 s spike every ``placeholder_every`` scans).
     #: :meth:`SemanticMapper.finish` always computes every one on the final grid.
     placeholder_budget: int = 2
+    #: in a scan whose front end searched for a loop closure (its costliest scans), the deferrable work
+    #: -- a due placeholder refresh, queued placeholder evaluations, the grid's incremental composition --
+    #: waits for the next scan, so the two costs do not add up in one scan (False: the former behaviour)
+    defer_on_loop_search: bool = True
     searched_after: int = 5
     object_association: str = "full"
     object_room_radius: float = 3.0
@@ -171,6 +175,7 @@ class SemanticMapper:
         self._merged_revision = 0
         #: placeholder properties still to compute: (view of the refresh, place positions, [(id, xy, digest)])
         self._placeholder_queue: tuple[Any, np.ndarray, list] | None = None
+        self._refresh_due = False  # a periodic placeholder refresh is due (deferred by a loop-search scan)
         self.place_merges: list[tuple[int, int]] = []  # (kept, absorbed) place ids after loop closures
 
     # ------------------------------------------------------------------ helpers
@@ -311,9 +316,14 @@ class SemanticMapper:
                     dist = dict(zip([str(c) for c in model.classes_], proba))
                     self._accumulate(prop, pid, dist, pose[2], publish=self._publishes(prop))
         self.scans += 1
+        if self.config.placeholder_every and self.scans % self.config.placeholder_every == 0:
+            self._refresh_due = True
+        if self.config.defer_on_loop_search and self.slam.last_loop_search:
+            return  # deferrable work waits for the next scan
         if self.config.grid_updates_per_scan:
             self._submaps.compose(self._dr, max_updates=self.config.grid_updates_per_scan)
-        if self.config.placeholder_every and self.scans % self.config.placeholder_every == 0:
+        if self._refresh_due:
+            self._refresh_due = False
             self._refresh_placeholders(budget=self.config.placeholder_budget)
             if self.config.room_geometry:
                 self._room_geometry()

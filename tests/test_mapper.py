@@ -290,6 +290,47 @@ def test_placeholder_properties_are_spread_over_scans_and_end_the_same():
     assert before == {ph.id: (ph.doorway_probability, ph.associated_space) for ph in tmap.placeholders()}
 
 
+def test_deferrable_work_waits_while_the_front_end_searches_for_loop_closures():
+    """defer_on_loop_search: in a scan whose front end matched loop-closure candidates, a due
+    placeholder refresh and the queued placeholder evaluations move to the next scan (they used to add
+    up with the closure search in the slowest scans); without the option they run in that scan."""
+    from semgraph.evaluation.runs import grid_bounds_for
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        robot = demo_robot(seed=4, max_steps=120)
+    steps = list(robot.run())
+    busy = {80, 81, 83}  # scan counts (after the scan) flagged as loop-search scans
+    trace = {}
+    for defer in (True, False):
+        mapper = SemanticMapper(MapperConfig(placeholder_every=20, placeholder_budget=1, defer_on_loop_search=defer,
+                                             grid_bounds=grid_bounds_for(robot)))
+        add_scan = mapper.slam.add_scan
+
+        def flagged(*args, _m=mapper, _add=add_scan, **kwargs):
+            out = _add(*args, **kwargs)
+            _m.slam.last_loop_search = _m.scans + 1 in busy
+            return out
+
+        mapper.slam.add_scan = flagged
+        rows = {}
+        for msg in steps:
+            mapper.process(msg)
+            if msg.kind == "laser_scan":
+                tmap = mapper.tracker.tmap
+                queue = mapper._placeholder_queue
+                rows[mapper.scans] = (len(tmap.placeholders()), sum(ph.inputs is not None for ph in tmap.placeholders()),
+                                      None if queue is None else len(queue[2]))
+        trace[defer] = rows
+    on, off = trace[True], trace[False]
+    # without deferring: the refresh due at scan 80 adds placeholders and queues their properties there
+    assert off[80][0] > off[79][0] and off[80][2]
+    # deferring: nothing in the two busy scans, the refresh at scan 82, none of its queue in busy scan 83
+    assert on[80] == on[79] and on[81] == on[79]
+    assert on[82][0] > on[79][0] and on[82][2] and on[83][2] == on[82][2]
+    assert on[84][2] == (on[83][2] - 1 or None)  # ... and one (the budget) in scan 84
+
+
 def test_same_seed_gives_the_same_map_whatever_the_string_hashing(tmp_path):
     """Reproducibility: two processes with different PYTHONHASHSEED build the same map, history included
     (wall-clock times aside); room connections used to be applied in set order, so the history's

@@ -277,6 +277,9 @@ class ScanSLAM:
         self._since_refresh = 0
         self._refreshed_to = 0
         self.last_is_keyframe = False
+        #: whether the last :meth:`add_scan` matched the scan against loop-closure candidate sub-maps
+        #: (the costly part of a scan: callers may defer their own deferrable work to the next scan)
+        self.last_loop_search = False
         self._odometry_cov: np.ndarray | None = None  # odometry covariance since the last scan (as in the graph)
         self._odometry_given: np.ndarray | None = None  # ... as given (before the noise scale)
         self._odometry_delta = np.zeros(3)  # odometry increment since the last scan (its frame; as given)
@@ -319,6 +322,7 @@ class ScanSLAM:
         sequential match (``None``: not matched).  A second scan at the same key is ignored."""
         t0, c0 = time.perf_counter(), time.thread_time()
         key = self.key
+        self.last_loop_search = False
         if self.scan_keys and self.scan_keys[-1] == key:
             return None
         self.scan_keys.append(key)
@@ -425,6 +429,7 @@ class ScanSLAM:
             chosen, self._deferred = chosen[:cfg.loop_candidates_per_scan], chosen[cfg.loop_candidates_per_scan:]
             if self._deferred:
                 self._keyframes_since_loop = cfg.loop_every - 1  # the rest at the next keyframe
+        self.last_loop_search = bool(chosen)
         for idx in chosen:
             lo, hi = max(0, idx - cfg.loop_submap), idx + cfg.loop_submap + 1
             sub = self._submap([f for f in self.keyframes[lo:hi] if f.key not in local_keys])

@@ -614,8 +614,8 @@ class SemanticMapper:
 
     def _refresh_placeholders(self, budget: int = 0) -> None:
         """Placeholders against the current grid: the set now; the properties of new or changed ones
-        now (``budget`` 0) or queued, ``budget`` per later scan (:meth:`_evaluate_queued_placeholders`,
-        on this refresh's grid).  A placeholder enters the conceptual map once its properties exist."""
+        now (``budget`` 0) or queued, ``budget`` per later scan from the next one on
+        (:meth:`_evaluate_queued_placeholders`, on this refresh's grid).  A placeholder enters the conceptual map once its properties exist."""
         from semgraph.topology import GridView, stale_placeholders, update_placeholder_set
 
         tmap = self.tracker.tmap
@@ -628,7 +628,8 @@ class SemanticMapper:
         update_placeholder_set(tmap, self._dr, view)
         place_xy = tmap.place_positions(self._dr)[1]
         self._placeholder_queue = (view, place_xy, stale_placeholders(tmap, self._dr, view, place_xy))
-        self._evaluate_queued_placeholders(budget)
+        if budget <= 0:  # all now; else none in this scan (computing the set is its share), ``budget`` per later scan
+            self._evaluate_queued_placeholders(0)
         self._publish_placeholders()
 
     def _evaluate_queued_placeholders(self, budget: int) -> None:

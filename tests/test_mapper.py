@@ -263,14 +263,14 @@ def test_placeholder_properties_are_spread_over_scans_and_end_the_same():
         for msg in steps:
             mapper.process(msg)
             if msg.kind == "laser_scan" and mapper.scans == 80:
-                # right after the first refresh: budget 1 computed one placeholder, the rest are queued
+                # right after a refresh: budget 1 computes none in the refresh's scan, one per later scan
                 tmap = mapper.tracker.tmap
                 done = [ph for ph in tmap.placeholders() if ph.inputs is not None]
-                if budget == 1:  # 7 placeholders; the 2 of the refresh at scan 60 were done in 61-62
+                if budget == 1:  # 7 placeholders; the 2 of the refresh at scan 60 were done in 61-63
                     assert len(tmap.placeholders()) >= 5 and len(done) < len(tmap.placeholders())
                     queued = len(mapper._placeholder_queue[2])
                     queued_ids = {q[0] for q in mapper._placeholder_queue[2]}
-                    assert queued >= 3 and queued < len(tmap.placeholders())
+                    assert 3 <= queued <= len(tmap.placeholders())
                     assert {ph.id for ph in tmap.placeholders() if ph.inputs is None} <= queued_ids
                     assert len(mapper.cmap.placeholders) <= len(done)  # only computed ones are published
                 else:

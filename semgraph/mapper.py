@@ -476,7 +476,8 @@ class SemanticMapper:
         """Shape and size of each room from the laser map, as one soft factor per room.
 
         The free cells nearest to the room's places (within 2.5 m) are fitted with a minimum-area
-        rectangle; its side ratio and longest edge give soft likelihoods over the shape / size values
+        rectangle; its side ratio (or, if smaller, the free area over the long side squared, so a bent
+        corridor is elongated, not square) and longest edge give soft likelihoods over the shape / size values
         (the paper's boundaries as logistic edges, :func:`~semgraph.properties.room_geometry.soft_shape_likelihood`
         / ``soft_size_likelihood``), tempered towards uniform by ``room_geometry_confidence`` and set
         on the room-level property variable (:meth:`ConceptualMap.set_room_geometry`: replaced on
@@ -511,7 +512,11 @@ class SemanticMapper:
                 continue
             (_, _), (w, h), _ = cv2.minAreaRect(pts.astype(np.float32))
             long_edge, short_edge = max(w, h) + self.grid.resolution, min(w, h) + self.grid.resolution
-            liks = {"shape": (SHAPE_CLASSES, soft_shape_likelihood(min(1.0, short_edge / long_edge))),
+            # side ratio of the rectangle, or the room's free area over its long side squared when that
+            # is smaller: a corridor with a bend (L / T shaped) fills little of its near-square rectangle
+            area = len(pts) * self.grid.resolution ** 2
+            ratio = min(1.0, short_edge / long_edge, area / long_edge ** 2)
+            liks = {"shape": (SHAPE_CLASSES, soft_shape_likelihood(ratio)),
                     "size": (SIZE_CLASSES, soft_size_likelihood(long_edge))}
             for prop, (states, lik) in liks.items():
                 if prop not in self.ontology.property_names:

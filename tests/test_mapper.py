@@ -62,7 +62,9 @@ def test_ground_truth_scoring(short_run):
     right = sum(r["map"] == r["true_category"] for r in scores["rows"])
     assert scores["accuracy"] == pytest.approx(right / scores["rooms_scored"])
     assert 0.0 <= scores["ece"] <= 1.0
-    # accuracy floor on this fixed seed (measured 8 of 9 mapped rooms right): a regression below 7 of 9 fails
+    # accuracy floor on this fixed seed (measured 6 of 7 mapped rooms right since the corridor stays whole,
+    # 2026-12-24; 6 of 8 before; the one miss: the 27-place corridor, read as a conference hall from its
+    # pooled appearance): a regression below 3 of 4 fails
     assert scores["rooms_scored"] >= 6 and scores["accuracy"] >= 0.75, scores["rows"]
     assert scores["accuracy_over_events"], "belief history gives an accuracy curve"
     # better than guessing the prior's favourite for every room would be a weak bar; at least one right

@@ -172,6 +172,13 @@ def _places_only(graph: nx.Graph) -> nx.Graph:
     return graph
 
 
+#: metres: a path passing a doorway place (beside the segment) closer than this bypasses the door
+#: (:func:`doorway_respecting_graph`).  Chosen 2026-12-24 on 12 protocol runs of the training floors
+#: (Stockholm 4/5/7: cloudy_c, night_a1, night_b, night_c), by the fewest extra room pieces + merged
+#: true rooms, ties to fewer merges: 0.6 m 20 + 12, 0.5 m 17 + 13, 0.4 / 0.3 m 16 + 14, 0.2 m 15 + 15.
+DOOR_RADIUS = 0.5
+
+
 def doorway_set(doorway_probability: Mapping[int, float], threshold: float = 0.5) -> frozenset[int]:
     """Places whose doorway probability is ``>= threshold``."""
     return frozenset(p for p, v in doorway_probability.items() if v >= threshold)
@@ -251,14 +258,25 @@ def room_components(graph: nx.Graph, doorways: Iterable[int]) -> list[frozenset[
 
 
 def doorway_respecting_graph(graph: nx.Graph, positions: Mapping[int, np.ndarray], doorways: Iterable[int],
-                             door_radius: float = 0.6) -> nx.Graph:
+                             door_radius: float = DOOR_RADIUS) -> nx.Graph:
     """Copy of the place ``graph`` without the paths that bypass a doorway place.
 
     A path whose straight segment passes within ``door_radius`` metres of a doorway place it does
     not end at (e.g. a ``"visibility"`` path seen through the door) would join the rooms on both
-    sides although it "passes the doorway"; such edges are dropped.  A path ending at any place of
+    sides although it "passes the doorway"; such edges are dropped.  *Passes* means beside the
+    segment: the doorway place's foot on the segment's line lies strictly between its ends.  A path
+    that merely ends near a door -- a corridor step whose end is 0.5 m from the door place of an
+    office beside the corridor -- does not pass it and is kept (counting the ends too cut corridors
+    at every office door the robot entered: 27 -> 20 extra room pieces on 12 runs of the training
+    floors 4/5/7 with 0.6 m, one more merge; 2026-12-24).  A path ending at any place of
     a door chain (:func:`door_chains`) goes through that door and is kept.  ``positions``: node -> (x, y).
     Recompute it whenever doorway beliefs change (room formation stays non-monotonic).
+
+    >>> g = nx.Graph([(0, 1), (1, 2)])   # corridor 0-1, and a step 1-2 into an office past door place 3
+    >>> g.add_node(3)
+    >>> pos = {0: (0.0, 0.0), 1: (1.0, 0.0), 2: (1.5, 1.0), 3: (1.3, 0.45)}
+    >>> sorted(doorway_respecting_graph(g, pos, [3]).edges)   # 0-1 ends 0.5 m from the door: kept
+    [(0, 1)]
     """
     out = graph.copy()
     dw = [d for d in doorways if d in positions]
@@ -272,9 +290,10 @@ def doorway_respecting_graph(graph: nx.Graph, positions: Mapping[int, np.ndarray
     D = np.array([positions[d] for d in dw], dtype=np.float64)
     AB = B - A                                                             # (E, 2)
     L2 = np.maximum(np.einsum("ij,ij->i", AB, AB), 1e-12)
-    t = np.clip(np.einsum("edk,ek->ed", D[None, :, :] - A[:, None, :], AB) / L2[:, None], 0.0, 1.0)
+    t = np.einsum("edk,ek->ed", D[None, :, :] - A[:, None, :], AB) / L2[:, None]   # (E, Dw) along the edge
     foot = A[:, None, :] + t[..., None] * AB[:, None, :]                   # (E, Dw, 2)
-    near = np.linalg.norm(foot - D[None], axis=2) < door_radius
+    beside = (t > 0.0) & (t < 1.0)
+    near = beside & (np.linalg.norm(foot - D[None], axis=2) < door_radius)
     # an edge that ends in a door (any place of its chain) goes through it, it does not bypass it
     chain_of = {d: k for k, chain in enumerate(door_chains(graph, dw)) for d in chain}
     dchain = np.array([chain_of[d] for d in dw])
@@ -287,7 +306,7 @@ def doorway_respecting_graph(graph: nx.Graph, positions: Mapping[int, np.ndarray
 
 
 def form_rooms(graph: nx.Graph, doorway_probability: Mapping[int, float], threshold: float = 0.5,
-               positions: Mapping[int, np.ndarray] | None = None, door_radius: float = 0.6,
+               positions: Mapping[int, np.ndarray] | None = None, door_radius: float = DOOR_RADIUS,
                separating: bool = False) -> RoomMap:
     """One-shot room formation (ids 0..N-1 in order of each room's smallest place id).
 
@@ -378,7 +397,7 @@ class RoomTracker:
     """
 
     threshold: float = 0.5
-    door_radius: float = 0.6
+    door_radius: float = DOOR_RADIUS
     #: only door chains that separate two regions split rooms (:func:`separating_doorways`)
     separating: bool = False
     room_map: RoomMap = field(default_factory=RoomMap)

@@ -158,6 +158,32 @@ def test_paths_bypassing_a_doorway_place_are_ignored():
     assert len(tr.room_map.rooms) == 2
 
 
+def test_a_corridor_stays_one_room_past_the_doors_of_the_offices_it_entered():
+    """The floor-6 pattern: the robot walks a corridor (places 0..4, 1 m apart), turns into two
+    offices through their doors (door places 10, 20 at the corridor wall, 0.55 m beside the corridor
+    line) and comes back out.  The corridor steps beside the doors do not pass them: the corridor is one
+    room and each office its own (with the former 0.6 m radius the corridor fell into pieces)."""
+    import numpy as np
+
+    pos = {i: np.array([float(i), 0.0]) for i in range(5)}
+    pos.update({10: np.array([1.3, 0.55]), 11: np.array([1.3, 1.5]), 20: np.array([3.3, 0.55]), 21: np.array([3.3, 1.5])})
+    g = nx.Graph([(0, 1), (1, 2), (2, 3), (3, 4), (1, 10), (10, 11), (10, 2), (3, 20), (20, 21), (20, 4)])
+    doors = {10: 0.9, 20: 0.9}
+    rooms = sorted(sorted(r.places) for r in form_rooms(g, doors, positions=pos, separating=True).rooms.values())
+    assert rooms == [[0, 1, 2, 3, 4], [11], [21]]
+    assert len(form_rooms(g, doors, positions=pos, separating=True, door_radius=0.6).rooms) > 3
+    # a corridor step whose END is 0.42 m from the door place (the door beyond it, not beside it) is kept
+    g1 = nx.Graph([(0, 1), (1, 10), (10, 11)])
+    pos1 = {0: np.array([0.0, 0.0]), 1: np.array([1.0, 0.0]), 10: np.array([1.3, 0.3]), 11: np.array([1.5, 1.2])}
+    rooms1 = sorted(sorted(r.places) for r in form_rooms(g1, {10: 0.9}, positions=pos1, separating=True).rooms.values())
+    assert rooms1 == [[0, 1], [11]]
+    # a step that really passes beside a door place (its foot inside the step, 0.3 m off) is still dropped
+    g2 = nx.Graph([(0, 1), (1, 2)])
+    pos2 = {0: np.array([0.0, 0.0]), 1: np.array([2.0, 0.0]), 2: np.array([3.0, 0.0]), 9: np.array([1.0, 0.3])}
+    g2.add_node(9)
+    assert len(form_rooms(g2, {9: 0.9}, positions=pos2).rooms) == 2
+
+
 # ---------------------------------------------------------------------------- doors and separation
 def _chain_graph(n: int) -> nx.Graph:
     g = nx.Graph()

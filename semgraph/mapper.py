@@ -476,8 +476,8 @@ class SemanticMapper:
         """Shape and size of each room from the laser map, as one soft factor per room.
 
         The free cells nearest to the room's places (within 2.5 m) are fitted with a minimum-area
-        rectangle; its side ratio (or, if smaller, the free area over the long side squared, so a bent
-        corridor is elongated, not square) and longest edge give soft likelihoods over the shape / size values
+        rectangle; its side ratio times the fraction of the rectangle the room's cells fill (so a bent
+        corridor is elongated, not square) and its longest edge give soft likelihoods over the shape / size values
         (the paper's boundaries as logistic edges, :func:`~semgraph.properties.room_geometry.soft_shape_likelihood`
         / ``soft_size_likelihood``), tempered towards uniform by ``room_geometry_confidence`` and set
         on the room-level property variable (:meth:`ConceptualMap.set_room_geometry`: replaced on
@@ -512,10 +512,10 @@ class SemanticMapper:
                 continue
             (_, _), (w, h), _ = cv2.minAreaRect(pts.astype(np.float32))
             long_edge, short_edge = max(w, h) + self.grid.resolution, min(w, h) + self.grid.resolution
-            # side ratio of the rectangle, or the room's free area over its long side squared when that
-            # is smaller: a corridor with a bend (L / T shaped) fills little of its near-square rectangle
-            area = len(pts) * self.grid.resolution ** 2
-            ratio = min(1.0, short_edge / long_edge, area / long_edge ** 2)
+            # side ratio scaled by how much of the rectangle the room fills: a corridor with a bend
+            # (L / T shaped) fills little of its near-square rectangle and so comes out elongated
+            fill = min(1.0, len(pts) * self.grid.resolution ** 2 / (long_edge * short_edge))
+            ratio = short_edge / long_edge * fill
             liks = {"shape": (SHAPE_CLASSES, soft_shape_likelihood(ratio)),
                     "size": (SIZE_CLASSES, soft_size_likelihood(long_edge))}
             for prop, (states, lik) in liks.items():
@@ -620,7 +620,8 @@ class SemanticMapper:
     def _refresh_placeholders(self, budget: int = 0) -> None:
         """Placeholders against the current grid: the set now; the properties of new or changed ones
         now (``budget`` 0) or queued, ``budget`` per later scan from the next one on
-        (:meth:`_evaluate_queued_placeholders`, on this refresh's grid).  A placeholder enters the conceptual map once its properties exist."""
+        (:meth:`_evaluate_queued_placeholders`, on this refresh's grid).  A placeholder enters the
+        conceptual map once its properties exist."""
         from semgraph.topology import GridView, stale_placeholders, update_placeholder_set
 
         tmap = self.tracker.tmap
@@ -633,7 +634,7 @@ class SemanticMapper:
         update_placeholder_set(tmap, self._dr, view)
         place_xy = tmap.place_positions(self._dr)[1]
         self._placeholder_queue = (view, place_xy, stale_placeholders(tmap, self._dr, view, place_xy))
-        if budget <= 0:  # all now; else none in this scan (computing the set is its share), ``budget`` per later scan
+        if budget <= 0:  # all now; with a budget none in this scan (computing the set is its share)
             self._evaluate_queued_placeholders(0)
         self._publish_placeholders()
 

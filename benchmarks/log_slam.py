@@ -27,16 +27,18 @@ from pathlib import Path
 import numpy as np
 
 
-def run(name: str, floor: tuple[float, float] | None, unmatched: int | None, path: str | None = None) -> dict:
+def run(name: str, floor: tuple[float, float] | None, unmatched: int | None, path: str | None = None,
+        overrides: dict | None = None) -> dict:
     """The front end on ``carmen/<name>-corrected.log.gz`` of the data (or on the CARMEN log ``path``,
-    reported as ``name``) with the given match floor / unregistered-scan rule (None: real_log_config's)."""
+    reported as ``name``) with the given match floor / unregistered-scan rule (None: real_log_config's)
+    and any other ``ScanSLAMConfig`` fields in ``overrides``."""
     from semgraph.config import require_data
     from semgraph.robot_logs import read_log
     from semgraph.slam.alignment import align_2d
     from semgraph.slam.scan_slam import ScanSLAM, between, real_log_config
 
     log = read_log(path if path is not None else require_data("carmen", f"{name}-corrected.log.gz"))
-    over = {}
+    over = dict(overrides or {})
     if floor is not None:
         over["match_floor"] = tuple(floor)
     if unmatched is not None:
@@ -73,9 +75,12 @@ def main(argv=None) -> int:
     ap.add_argument("log", help="intel, freiburg-079, freiburg-101, csail, infinite-corridor")
     ap.add_argument("--floor", type=float, nargs=2, default=None, metavar=("METRES", "RADIANS"))
     ap.add_argument("--unmatched-keyframe-after", type=int, default=None)
+    ap.add_argument("--loop-search", choices=("starts", "correlative"), default=None,
+                    help="ICP starts of the closure search (default: real_log_config's)")
     ap.add_argument("--out", default=None, help="JSON file (default: print only)")
     args = ap.parse_args(argv)
-    row = run(args.log, args.floor, args.unmatched_keyframe_after)
+    row = run(args.log, args.floor, args.unmatched_keyframe_after,
+              overrides={} if args.loop_search is None else {"loop_search": args.loop_search})
     p, o = row["pipeline_lsq"], row["odometry_lsq"]
     print(f"{args.log}: floor {row['match_floor']}, unmatched_keyframe_after {row['unmatched_keyframe_after']}: "
           f"{p['rms_m']:.3f} m RMS / {p['max_m']:.3f} m max (least-squares fit), first pose aligned "

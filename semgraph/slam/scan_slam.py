@@ -163,6 +163,19 @@ class ScanSLAMConfig:
     #: others wait for the next keyframe (registered with that scan, nearest first among those still within
     #: ``loop_radius``), so one scan never pays for several sub-map searches: a CPU budget per scan
     loop_candidates_per_scan: int = 0
+    #: where the closure search starts ICP on a candidate's sub-map: ``"starts"`` -- the current estimate
+    #: and six perturbed starts (+-0.1 rad, +-0.3 m, :meth:`ScanSLAM._starts`; up to seven ICP runs);
+    #: ``"correlative"`` -- the best pose of one correlative search of the sub-map
+    #: (``loop_search_linear`` metres x ``loop_search_angular`` radians around the estimate, which
+    #: covers the perturbed starts and the poses between them), then the estimate itself: at most two
+    #: ICP runs, i.e. a bounded cost per candidate
+    loop_search: str = "starts"
+    loop_search_linear: float = 0.5
+    loop_search_angular: float = 0.15
+
+    def __post_init__(self) -> None:
+        if self.loop_search not in ("starts", "correlative"):
+            raise ValueError(f"ScanSLAMConfig.loop_search must be 'starts' or 'correlative', got {self.loop_search!r}")
 
 
 #: ``match_floor`` for real laser logs (metres, radians).  Chosen among five candidate settings (fixed
@@ -190,7 +203,8 @@ def real_log_config(**overrides) -> ScanSLAMConfig:
     streams (plain :class:`ScanSLAMConfig`) draw their odometry noise from the covariance they report:
     no calibration there."""
     return ScanSLAMConfig(**({"match_floor": REAL_LOG_MATCH_FLOOR, "unmatched_keyframe_after": 3,
-                              "odometry_calibration": True, "loop_candidates_per_scan": 1} | overrides))
+                              "odometry_calibration": True, "loop_candidates_per_scan": 1,
+                              "loop_search": "correlative"} | overrides))
 
 
 @dataclass
@@ -434,7 +448,7 @@ class ScanSLAM:
             lo, hi = max(0, idx - cfg.loop_submap), idx + cfg.loop_submap + 1
             sub = self._submap([f for f in self.keyframes[lo:hi] if f.key not in local_keys])
             best = None
-            for start in self._starts(here):
+            for start in self._closure_starts(pts, sub, here):
                 m = match_scan(pts, sub, start, inflation=cfg.match_inflation)
                 if m is not None and (best is None or m.inlier_fraction > best.inlier_fraction + 1e-9):
                     best = m
@@ -508,6 +522,17 @@ class ScanSLAM:
         tol_t, per_m, tol_r = cfg.loop_pair_tolerance
         length = float(np.hypot(*leg_new[:2]) + np.hypot(*leg_old[:2]))
         return bool(np.hypot(err[0], err[1]) <= tol_t + per_m * length and abs(err[2]) <= tol_r)
+
+    def _closure_starts(self, pts: np.ndarray, sub: PointMap, here: np.ndarray) -> list[np.ndarray]:
+        """ICP starts of the closure search on one sub-map (``ScanSLAMConfig.loop_search``)."""
+        cfg = self.config
+        if cfg.loop_search == "starts":
+            return self._starts(here)
+        found = correlative_search(pts, sub, here, linear_window=cfg.loop_search_linear,
+                                   angular_window=cfg.loop_search_angular)
+        if found is None or np.allclose(found.pose, here):
+            return [here]
+        return [found.pose, here]
 
     @staticmethod
     def _starts(pose: np.ndarray) -> list[np.ndarray]:

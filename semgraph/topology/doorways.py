@@ -121,24 +121,31 @@ def detect_doorway(ranges: np.ndarray, angles: np.ndarray, template: DoorwayTemp
 
     from scipy.spatial import cKDTree
 
-    # jamb pairs (i < j, in row-major order as np.triu_indices gives them) no wider than the door model
+    # jamb pairs (i < j) no wider than the door model
     pairs = cKDTree(pts).query_pairs((t.max_width + 6 * soft) * (1 + 1e-9), output_type="ndarray")
-    pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))] if len(pairs) else np.zeros((0, 2), dtype=np.intp)
+    if len(pairs) == 0:
+        return none
     i, j = pairs[:, 0], pairs[:, 1]
     d = pts[j] - pts[i]
     w = np.hypot(d[:, 0], d[:, 1])
     keep = (w > t.min_width - 6 * soft) & (w < t.max_width + 6 * soft)
     i, j, d, w = i[keep], j[keep], d[keep], w[keep]
-    if len(w) == 0:
-        return none
-    s_width = _sigmoid((w - t.min_width) / soft) * _sigmoid((t.max_width - w) / soft)
     # Projection of the robot (origin) on the segment p->q and its distance to the segment.
     tt = -np.einsum("ij,ij->i", pts[i], d) / (w * w)
     inside = (tt > 0.05) & (tt < 0.95)
     foot = pts[i] + tt[:, None] * d
     offset = np.hypot(foot[:, 0], foot[:, 1])
+    # Only pairs that can pass the candidate threshold below go on (s_off > 1e-3 needs an offset below
+    # max_offset + 6.9 softness), in row-major (i, j) order as np.triu_indices gives them: the same
+    # candidates in the same order as scoring every pair, at a fraction of the cost.
+    near = inside & (offset < t.max_offset + 8 * soft)
+    order = np.lexsort((j[near], i[near]))
+    i, j, d, w, offset = (x[near][order] for x in (i, j, d, w, offset))
+    if len(w) == 0:
+        return none
+    s_width = _sigmoid((w - t.min_width) / soft) * _sigmoid((t.max_width - w) / soft)
     s_off = _sigmoid((t.max_offset - offset) / soft)
-    score = np.where(inside, s_width * s_off, 0.0)
+    score = s_width * s_off
     cand = np.nonzero(score > 1e-3)[0]
     if len(cand) == 0:
         return none
@@ -151,7 +158,10 @@ def detect_doorway(ranges: np.ndarray, angles: np.ndarray, template: DoorwayTemp
 
     # 3. clearance along +-normal, from the beam closest in bearing (within 10 degrees).
     side_scores = []
-    rel = pts[None, :, :] - mid[:, None, :]                              # (C, N, 2)
+    # only points that can fall in a wall box: within |u| < half + widen_margin, v < depth + band of a mid
+    reach = 0.5 * (t.max_width + 6 * soft) + t.widen_margin + t.depth + t.band
+    near_box = np.all((pts > mid.min(axis=0) - reach) & (pts < mid.max(axis=0) + reach), axis=1)
+    rel = pts[near_box][None, :, :] - mid[:, None, :]                    # (C, N', 2)
     u = np.einsum("cnk,ck->cn", rel, u_dir)
     v_plus = np.einsum("cnk,ck->cn", rel, n_dir)
     half = 0.5 * w[:, None]

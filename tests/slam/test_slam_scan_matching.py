@@ -115,10 +115,11 @@ def _ate(slam: ScanSLAM, truth: np.ndarray) -> float:
     return float(np.max(np.hypot(*(est[:, :2] - rel[:, :2]).T)))
 
 
-def test_scan_slam_beats_dead_reckoning_and_closes_the_loop():
+@pytest.mark.parametrize("loop_search", ["starts", "correlative"])
+def test_scan_slam_beats_dead_reckoning_and_closes_the_loop(loop_search):
     truth = _loop_tour()
     dead = _run(ScanSLAMConfig(scan_matching=False), truth, np.random.default_rng(1))
-    slam = _run(ScanSLAMConfig(loop_min_travel=6.0), truth, np.random.default_rng(1))
+    slam = _run(ScanSLAMConfig(loop_min_travel=6.0, loop_search=loop_search), truth, np.random.default_rng(1))
     assert _ate(dead, truth) > 0.5  # the biased odometry drifts
     assert _ate(slam, truth) < 0.1
     # every scan is matched; the few whose match disagrees with the (biased) odometry beyond chi^2 99.9 % are gated
@@ -183,6 +184,47 @@ def test_closure_budget_defers_the_other_candidates_to_the_next_keyframe(monkeyp
     assert any(nxt & left for left, nxt in deferred)
 
 
+@pytest.mark.parametrize(("loop_search", "most"), [("starts", 7), ("correlative", 2)])
+def test_closure_search_cost_per_candidate_is_bounded(monkeypatch, loop_search, most):
+    """With no candidate ever verified every attempt goes through all its ICP starts on its one
+    candidate sub-map: seven (the estimate and six perturbed starts) or, with the correlative search,
+    at most two."""
+    import semgraph.slam.scan_slam as ss
+
+    icp_runs: list[int] = []  # ICP runs per closure attempt
+    state = {"in_attempt": False}
+    orig_match, orig_try = ss.match_scan, ss.ScanSLAM._try_loop_closure
+
+    def counting(*a, **k):
+        if state["in_attempt"]:
+            icp_runs[-1] += 1
+        return orig_match(*a, **k)
+
+    def attempt(self, pts):
+        icp_runs.append(0)
+        state["in_attempt"] = True
+        try:
+            return orig_try(self, pts)
+        finally:
+            state["in_attempt"] = False
+
+    monkeypatch.setattr(ss, "match_scan", counting)
+    monkeypatch.setattr(ss.ScanSLAM, "_try_loop_closure", attempt)
+    monkeypatch.setattr(ss.ScanSLAM, "_verified", lambda self, m: False)
+    _run(ScanSLAMConfig(loop_min_travel=6.0, loop_candidates_per_scan=1, loop_search=loop_search),
+         _loop_tour(), np.random.default_rng(1))
+    searched = [n for n in icp_runs if n]
+    assert searched, "the second lap must search its first lap's sub-maps"
+    assert max(searched) <= most
+    if loop_search == "starts":
+        assert max(searched) == most  # the cost the correlative search bounds
+
+
+def test_correlative_loop_search_is_rejected_unless_known():
+    with pytest.raises(ValueError, match="loop_search"):
+        ScanSLAMConfig(loop_search="fast")
+
+
 def test_compose_between_inverse():
     rng = np.random.default_rng(3)
     for _ in range(20):
@@ -210,6 +252,41 @@ def test_correlative_search_finds_a_large_start_error():
     # outside the window the search cannot reach the truth: it reports a lower score
     outside = correlative_search(pts, target, truth + np.array([1.5, 1.5, 0.0]), linear_window=0.3, angular_window=0.1)
     assert outside is not None and outside.score < found.score
+
+
+@pytest.mark.parametrize(("start", "linear", "angular"), [((0.12, -0.2, 0.06), 0.3, 0.1), ((-0.05, 0.1, -0.2), 0.2, 0.25)])
+def test_correlative_search_is_the_best_lattice_pose(start, linear, angular):
+    """Against a pose-by-pose evaluation of the lattice on the same (max-filtered) likelihood field:
+    the search returns the lattice pose of highest mean likelihood, with that mean as its score."""
+    import cv2
+
+    from semgraph.slam.scan_matching import correlative_search, likelihood_field
+
+    seg = _room_segments()
+    truth = np.array([3.0, 2.0, 0.4])
+    target = _map_from(seg, [np.array([3.4, 2.2, 0.1]), np.array([4.5, 2.8, 0.6])])
+    pts = scan_to_points(cast(seg, truth), ANGLES, MAX_RANGE)
+    pose0 = truth + np.array(start)
+    found = correlative_search(pts, target, pose0, linear_window=linear, angular_window=angular)
+    # the documented field: cells of 5 cm around the start, sigma 0.1 m, max-filtered over 2 x 2 cells
+    src = pts[np.linspace(0, len(pts) - 1, 200).astype(int)] if len(pts) > 200 else pts
+    reach = float(np.hypot(*src.T).max()) + linear + 0.2
+    lo, n = pose0[:2] - reach, int(np.ceil(2 * reach / 0.05)) + 1
+    near = target.points[np.all(np.abs(target.points - pose0[:2]) <= reach, axis=1)]
+    field = cv2.dilate(likelihood_field(near, lo, (n, n), 0.05, 0.1), np.ones((2, 2), np.uint8))
+    best, best_pose = -1.0, None
+    steps = np.arange(-round(linear / 0.05), round(linear / 0.05) + 1, 2) * 0.05
+    for dth in np.arange(-angular, angular + 1e-12, 0.025):
+        for dx in steps:
+            for dy in steps:
+                q = transform_points(pose0 + np.array([0.0, 0.0, dth]), src) + np.array([dx, dy])
+                ij = np.floor((q - lo) / 0.05).astype(int)
+                score = float(np.mean(field[ij[:, 0], ij[:, 1]].astype(np.float64)))
+                if score > best + 1e-12:
+                    best, best_pose = score, pose0 + np.array([dx, dy, dth])
+    assert found is not None
+    assert found.score == pytest.approx(best, abs=1e-9)
+    np.testing.assert_allclose(found.pose, best_pose, atol=1e-9)
 
 
 def test_correlative_search_without_overlap_or_points():

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from semgraph.topology.doorways import (
     DoorwayTemplate,
@@ -132,3 +134,59 @@ def test_intel_detections_lie_in_narrow_passages(data_path):
     assert 10 <= hits.sum() <= 60
     assert np.all(c[hits] < 0.65)
     assert np.median(c) > 0.7
+
+
+def _exhaustive_doorway_probability(ranges, angles, max_range=8.0, min_range=0.02):
+    """The module docstring's template scored on *every* jamb pair against *every* scan point (no
+    pre-filtering, no candidate limit): an independent reference for :func:`detect_doorway`."""
+    def sig(x):
+        return 1.0 / (1.0 + np.exp(-x))
+
+    t = DoorwayTemplate()
+    r, a = np.asarray(ranges, float), np.asarray(angles, float)
+    valid = np.isfinite(r) & (r > min_range) & (r < max_range)
+    pts = np.column_stack([r[valid] * np.cos(a[valid]), r[valid] * np.sin(a[valid])])
+    open_r = np.where(np.isfinite(r) & (r > min_range), np.minimum(r, max_range), max_range)
+    i, j = np.triu_indices(len(pts), 1)
+    d = pts[j] - pts[i]
+    w = np.hypot(d[:, 0], d[:, 1])
+    s = t.softness
+    tt = -(pts[i] * d).sum(1) / (w * w)
+    foot = pts[i] + tt[:, None] * d
+    score = sig((w - t.min_width) / s) * sig((t.max_width - w) / s) * sig((t.max_offset - np.hypot(*foot.T)) / s)
+    score = np.where((tt > 0.05) & (tt < 0.95), score, 0.0)
+    # the detector's candidate thresholds: width within 6 softness of the door widths, score above 1e-3
+    c = np.nonzero((score > 1e-3) & (w > t.min_width - 6 * s) & (w < t.max_width + 6 * s))[0]
+    if len(c) == 0:
+        return 0.0
+    u_dir = d[c] / w[c, None]
+    n_dir = np.column_stack([-u_dir[:, 1], u_dir[:, 0]])
+    rel = pts[None, :, :] - (0.5 * (pts[i[c]] + pts[j[c]]))[:, None, :]  # (C, N, 2) against every point
+    u, v = (rel * u_dir[:, None]).sum(2), (rel * n_dir[:, None]).sum(2)
+    half = w[c, None] / 2
+    side_sum, n_sides = np.zeros(len(c)), np.zeros(len(c))
+    for sign in (1.0, -1.0):
+        normal = np.arctan2(sign * n_dir[:, 1], sign * n_dir[:, 0])
+        diff = np.abs((a[None, :] - normal[:, None] + np.pi) % (2 * np.pi) - np.pi)  # (C, B) every beam
+        seen = diff.min(1) < np.deg2rad(10.0)
+        k = diff.argmin(1)
+        box = (np.abs(u) > half - 0.15) & (np.abs(u) < half + t.widen_margin) & \
+              (sign * v > t.depth) & (sign * v < t.depth + t.band)
+        side = sig((open_r[k] - t.clearance) / (2 * s)) * np.exp(-box.sum(1) / 3.0)
+        side_sum += np.where(seen, side, 0.0)
+        n_sides += seen
+    best = float(np.max(score[c] * side_sum / np.maximum(n_sides, 1)))
+    return best
+
+
+@settings(max_examples=40, deadline=None)
+@given(x=st.floats(1.0, 9.0), y=st.floats(1.0, 9.0), heading=st.floats(-np.pi, np.pi),
+       world=st.sampled_from(["door", "corridor", "wide door"]))
+def test_detection_equals_the_exhaustive_template(x, y, heading, world):
+    """The detector's shortcuts (pairs only within the door widths, offset pre-filter, points beyond
+    the wall boxes left out) drop nothing: it equals the template evaluated on every pair of scan
+    points against every scan point, with the same candidate thresholds."""
+    view = {"door": door_world(), "corridor": corridor_world(), "wide door": door_world(1.15)}[world]
+    r, a = scan(view, (x, y), heading, FULL)
+    got = detect_doorway(r, a, max_range=8.0, max_candidates=10**6).probability
+    assert got == pytest.approx(_exhaustive_doorway_probability(r, a), rel=1e-9, abs=1e-12)

@@ -42,8 +42,8 @@ LOGS = ("intel", "csail", "freiburg-101", "freiburg-079", "infinite-corridor")
 CANDIDATES = (
     ("no floor", (0.0, 0.0), 0),
     ("floor 0.02 m / 0.01 rad, unregistered out", (0.02, 0.01), 3),
-    ("floor 0.03 m / 0.0065 rad, unregistered out (real_log_config since 2026-12-24)", (0.03, 0.0065), 3),
-    ("floor 0.05 m / 0.005 rad, unregistered out", (0.05, 0.005), 3),
+    ("floor 0.03 m / 0.0065 rad, unregistered out (real_log_config 2026-12-24)", (0.03, 0.0065), 3),
+    ("floor 0.05 m / 0.005 rad, unregistered out (real_log_config since 2026-12-25)", (0.05, 0.005), 3),
     ("floor 0.05 m / 0.02 rad, unregistered out (the former real_log_config)", (0.05, 0.02), 3),
 )
 

@@ -23,7 +23,9 @@ integers (key 0 = the start pose, the origin of the map frame).  Per input:
   window and more than ``loop_min_travel`` metres of travel ago) within ``loop_radius`` metres of the
   current estimate are candidates, nearest first; the scan is registered against the candidate's
   sub-map (keyframes ``c - loop_submap .. c + loop_submap``) from the current estimate and from a few
-  perturbed starts.  A match is *geometrically verified* when its inlier fraction is
+  perturbed starts (``loop_search = "starts"``), or -- real logs -- from the best pose of one
+  correlative search of the sub-map around the estimate and from the estimate (``"correlative"``: at
+  most two ICP runs per candidate).  A match is *geometrically verified* when its inlier fraction is
   ``>= loop_min_inliers``, its RMS residual ``<= loop_max_rms`` metres, it is well constrained in every
   direction (largest translational std ``<= loop_max_std`` metres), it turns the estimate by at most
   ``loop_max_rotation`` and (``loop_centre_check``) the match against the centre keyframe alone lands
@@ -180,16 +182,16 @@ class ScanSLAMConfig:
 
 #: ``match_floor`` for real laser logs (metres, radians).  Chosen among five candidate settings (fixed
 #: before the odometry-noise calibration existed) as the one with the lowest geometric-mean trajectory error
-#: over the six CARMEN logs with the front end as shipped (calibration on): the five Radish logs of the data
-#: and the Intel log with its raw odometry (``benchmarks/log_floor_selection.py --intel-raw DIR``,
-#: 2026-12-24: geometric mean 0.251 m against 0.295 for the former (0.05, 0.02)).  Leaving one log out, the
-#: other logs pick it for all five Radish logs; for raw Intel they pick (0.05, 0.02) (0.911 m there, against
-#: 0.149 m with this floor): the Radish logs' odometry is their corrected poses plus noise and rewards
-#: trusting it, raw Intel's is real dead reckoning.  It costs the Infinite Corridor (3.06 -> 8.80 m).
-#: Re-run with the per-scan closure budget (``loop_candidates_per_scan``): still chosen, 0.259 against 0.371 m.
+#: over the six CARMEN logs with the front end as shipped: the five Radish logs of the data and the Intel log
+#: with its raw odometry (``benchmarks/log_floor_selection.py --intel-raw DIR``).  2026-12-25, with the
+#: correlative closure search (``loop_search``): (0.05, 0.005), geometric mean 0.238 m against 0.259 for
+#: the (0.03, 0.0065) shipped before; leaving any one log out, the other five pick it too (raw Intel
+#: 0.141 m held out).  Before (2026-12-24, seven ICP starts per closure candidate) the rule picked
+#: (0.03, 0.0065), but not for raw Intel held out (1.5 m there): the Radish logs' odometry is their
+#: corrected poses plus noise and rewards trusting it, raw Intel's is real dead reckoning.
 #: Simulated scans (exact ray casting in the true map, Gaussian range noise) have no such model error:
 #: the plain :class:`ScanSLAMConfig` keeps no floor.
-REAL_LOG_MATCH_FLOOR = (0.03, 0.0065)
+REAL_LOG_MATCH_FLOOR = (0.05, 0.005)
 
 
 def real_log_config(**overrides) -> ScanSLAMConfig:
@@ -199,7 +201,10 @@ def real_log_config(**overrides) -> ScanSLAMConfig:
     :func:`semgraph.robot_logs.motion_covariance`, that knows nothing of that robot's wheels), and one
     closure candidate registered per keyframe (``loop_candidates_per_scan``: the 10 Hz budget of a real
     laser; on the six CARMEN logs it halves the front end's per-scan p99, 101-118 -> 50-79 ms, for a
-    geometric-mean trajectory error of 0.259 against 0.251 m, 2026-12-24).  Simulated
+    geometric-mean trajectory error of 0.259 against 0.251 m, 2026-12-24), and each candidate registered
+    from one correlative search instead of seven ICP starts (``loop_search``: Freiburg 079 front end
+    p99 70.2 -> 46.4 ms; geometric-mean trajectory error over the six logs 0.259 m either way with the
+    former floor, 2026-12-25, ``benchmarks/results/log_floor_selection.md``).  Simulated
     streams (plain :class:`ScanSLAMConfig`) draw their odometry noise from the covariance they report:
     no calibration there."""
     return ScanSLAMConfig(**({"match_floor": REAL_LOG_MATCH_FLOOR, "unmatched_keyframe_after": 3,

@@ -167,7 +167,7 @@ def test_run_log_cli_on_a_bag(tmp_path):
     assert main(["run", "--log", str(bag), "-o", str(out), "--quiet"]) == 0
     text = (out / "report.txt").read_text()
     assert "REAL laser + odometry (ros2)" in text and "loop closures found" in text
-    assert "scan-match model floor 0.03 m / 0.0065 rad" in text  # real logs: semgraph.slam.scan_slam.real_log_config
+    assert "scan-match model floor 0.05 m / 0.005 rad" in text  # real logs: semgraph.slam.scan_slam.real_log_config
     assert (out / "semantic_map.json").is_file() and (out / "places.json").is_file()
     for png in ("semantic_map.png", "belief_evolution.png", "trajectory.png"):  # semgraph.viz figures
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", png

@@ -19,7 +19,7 @@ _EXPORTS = {
     "metrics": (
         "AccuracyCurve", "ConfusionMatrix", "accuracy", "accuracy_over_time", "auroc",
         "brier_score", "check_probabilities", "class_averaged_rate", "compare_to_baseline", "confusion_matrix",
-        "expected_calibration_error", "label_indices", "log_loss", "multiclass_auroc", "object_presence_auroc",
+        "ece_if_calibrated", "expected_calibration_error", "label_indices", "log_loss", "multiclass_auroc", "object_presence_auroc",
         "per_class_rates", "predictions", "reliability_table", "summarize",
     ),
     "naive_bayes": ("BernoulliRoomClassifier", "NotFittedClassifierError", "presence_matrix"),
@@ -45,7 +45,8 @@ def __dir__():
 __all__ = [
     "AccuracyCurve", "BatchError", "BernoulliRoomClassifier", "ConfusionMatrix", "EvaluationError", "JobResult",
     "NotFittedClassifierError", "accuracy", "accuracy_over_time", "auroc", "brier_score", "check_probabilities",
-    "class_averaged_rate", "compare_to_baseline", "confusion_matrix", "expected_calibration_error", "job_seed",
+    "class_averaged_rate", "compare_to_baseline", "confusion_matrix", "ece_if_calibrated", "expected_calibration_error",
+    "job_seed",
     "label_indices", "log_loss", "multiclass_auroc", "object_presence_auroc", "parameter_grid", "per_class_rates",
     "predictions", "presence_matrix", "reliability_table", "run_batch", "summarize",
 ]

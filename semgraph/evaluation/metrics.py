@@ -21,6 +21,8 @@ Metrics (all vectorised over samples):
   :class:`ConfusionMatrix`);
 * :func:`expected_calibration_error` and :func:`reliability_table` -- top-label calibration with
   equal-width confidence bins (reused from :mod:`semgraph.properties.base`, see there);
+  :func:`ece_if_calibrated` -- the ECE a perfectly calibrated predictor would show on the same samples
+  (consistency resampling), the yardstick for an observed ECE;
 * :func:`brier_score` -- multi-class Brier score ``mean_i sum_j (p_ij - [y_i = j])^2`` in ``[0, 2]``;
 * :func:`log_loss` -- mean negative natural-log probability of the true class (nats);
 * :func:`auroc` -- binary area under the ROC curve (``sklearn.metrics.roc_auc_score``), e.g. for
@@ -57,6 +59,7 @@ __all__ = [
     "class_averaged_rate",
     "compare_to_baseline",
     "confusion_matrix",
+    "ece_if_calibrated",
     "expected_calibration_error",
     "label_indices",
     "log_loss",
@@ -256,6 +259,49 @@ def expected_calibration_error(proba, y_true, classes, n_bins: int = 10) -> floa
         raise EvaluationError(f"n_bins must be >= 1, got {n_bins}")
     p, y, classes = _proba_and_labels(proba, y_true, classes)
     return _base.expected_calibration_error(p, np.asarray(classes)[y], classes, int(n_bins))
+
+
+def ece_if_calibrated(proba, y_true, classes, n_bins: int = 10, *, n_draws: int = 2000, seed: int = 0,
+                      level: float = 0.9) -> dict[str, float]:
+    """The ECE that a *perfectly calibrated* predictor with these probabilities would show on this many
+    samples: consistency resampling (Bröcker & Smith 2007, "Increasing the reliability of reliability
+    diagrams").  Each sample's top label is drawn correct with probability equal to its confidence
+    (what calibration means), ``n_draws`` times; the samples stay in their confidence bins.
+
+    Returns ``{"observed", "median", "lo", "hi", "level", "p_value", "n_draws"}``: the observed ECE
+    (:func:`expected_calibration_error`), the median and the central ``level`` interval of the
+    resampled ECEs, and the fraction of draws at least as large as the observed one (small: more
+    miscalibration than sampling alone explains).  With few samples per bin even a calibrated model
+    has an ECE well above 0, so an ECE target means little without this band.
+
+    >>> import numpy as np
+    >>> p = np.array([[0.9, 0.1]] * 40 + [[0.6, 0.4]] * 40)
+    >>> band = ece_if_calibrated(p, ["a"] * 36 + ["b"] * 4 + ["a"] * 24 + ["b"] * 16, ["a", "b"])
+    >>> band["observed"] < band["hi"] and 0.0 < band["median"] < 0.1
+    True
+    """
+    if int(n_bins) < 1:
+        raise EvaluationError(f"n_bins must be >= 1, got {n_bins}")
+    if int(n_draws) < 1:
+        raise EvaluationError(f"n_draws must be >= 1, got {n_draws}")
+    if not 0.0 < float(level) < 1.0:
+        raise EvaluationError(f"level must lie in (0, 1), got {level}")
+    p, y, classes = _proba_and_labels(proba, y_true, classes)
+    observed = _base.expected_calibration_error(p, np.asarray(classes)[y], classes, int(n_bins))
+    conf = p.max(axis=1)
+    edges = np.linspace(0.0, 1.0, int(n_bins) + 1)
+    which = np.clip(np.digitize(conf, edges[1:-1]), 0, int(n_bins) - 1)  # the bins of reliability_table
+    onehot = np.zeros((len(conf), int(n_bins)))
+    onehot[np.arange(len(conf)), which] = 1.0
+    count = onehot.sum(axis=0)
+    used = count > 0
+    conf_b = (conf @ onehot)[used] / count[used]
+    correct = np.random.default_rng(seed).random((int(n_draws), len(conf))) < conf  # (draws, n)
+    acc_b = (correct.astype(float) @ onehot)[:, used] / count[used]
+    eces = (np.abs(acc_b - conf_b) * (count[used] / len(conf))).sum(axis=1)
+    lo, med, hi = np.quantile(eces, [(1 - level) / 2, 0.5, (1 + level) / 2])
+    return {"observed": float(observed), "median": float(med), "lo": float(lo), "hi": float(hi),
+            "level": float(level), "p_value": float(np.mean(eces >= observed - 1e-12)), "n_draws": int(n_draws)}
 
 
 def brier_score(proba, y_true, classes) -> float:
@@ -628,7 +674,8 @@ def summarize(proba, y_true, classes, *, n_bins: int = 10) -> dict[str, Any]:
     """All room-category metrics of one evaluation set as a JSON-ready dict.
 
     Keys: ``n``, ``accuracy``, ``class_averaged_rate``, ``per_class_rates``, ``confusion``
-    (:meth:`ConfusionMatrix.to_dict`), ``ece``, ``n_bins``, ``reliability``, ``brier``, ``log_loss``,
+    (:meth:`ConfusionMatrix.to_dict`), ``ece``, ``ece_if_calibrated`` (:func:`ece_if_calibrated` without
+    the observed value), ``n_bins``, ``reliability``, ``brier``, ``log_loss``,
     ``auroc_ovr`` (:func:`multiclass_auroc`).  NaN values become ``None``.
     """
     p, y, classes = _proba_and_labels(proba, y_true, classes)
@@ -645,6 +692,7 @@ def summarize(proba, y_true, classes, *, n_bins: int = 10) -> dict[str, Any]:
         "per_class_rates": {k: clean(v) for k, v in per_class_rates(truth, pred, classes).items()},
         "confusion": confusion_matrix(truth, pred, classes).to_dict(),
         "ece": expected_calibration_error(p, truth, classes, n_bins),
+        "ece_if_calibrated": {k: v for k, v in ece_if_calibrated(p, truth, classes, n_bins).items() if k != "observed"},
         "n_bins": int(n_bins),
         "reliability": reliability_table(p, truth, classes, n_bins),
         "brier": brier_score(p, truth, classes),

@@ -282,3 +282,45 @@ def test_bayes_posterior_matches_direct_products():
     np.testing.assert_allclose(post, direct / direct.sum(axis=1, keepdims=True), atol=1e-12)
     with pytest.raises(EvaluationError, match="zero probability"):
         bayes_posterior(np.log(prior), np.full((1, 3), -np.inf))
+
+
+def test_ece_if_calibrated_matches_the_binomial_law_on_one_bin():
+    """One confidence bin of n samples at confidence c: a calibrated predictor's ECE is |X/n - c| with
+    X ~ Binomial(n, c); the resampled p-value equals the exact tail probability (scipy.stats.binom)."""
+    from scipy.stats import binom
+
+    from semgraph.evaluation.metrics import ece_if_calibrated
+
+    n, c, right = 50, 0.72, 30  # observed accuracy 0.6 at confidence 0.72
+    p = np.tile([c, 1 - c], (n, 1))
+    y = ["a"] * right + ["b"] * (n - right)
+    band = ece_if_calibrated(p, y, ["a", "b"], n_draws=4000, seed=1)
+    assert band["observed"] == pytest.approx(abs(right / n - c))
+    k = np.arange(n + 1)
+    dev = np.abs(k / n - c)
+    exact_p = float(binom.pmf(k, n, c)[dev >= band["observed"] - 1e-12].sum())
+    assert band["p_value"] == pytest.approx(exact_p, abs=0.025)
+    # the band's ends are deviations that the binomial law puts inside its central 90 %
+    cdf = lambda t: float(binom.pmf(k, n, c)[dev <= t + 1e-12].sum())  # noqa: E731
+    assert cdf(band["lo"]) >= 0.02 and cdf(band["hi"]) >= 0.9 and cdf(band["hi"] - 1e-3) <= 0.97
+
+
+def test_ece_if_calibrated_separates_noise_from_miscalibration():
+    from semgraph.evaluation.metrics import ece_if_calibrated
+
+    rng = np.random.default_rng(4)
+    conf = rng.uniform(0.4, 1.0, 150)
+    p = np.column_stack([conf, 1 - conf])
+    inside = 0
+    for _ in range(20):  # outcomes drawn from the predictor's own probabilities: calibrated
+        y = np.where(rng.random(150) < conf, "a", "b")
+        band = ece_if_calibrated(p, y, ["a", "b"], n_draws=500, seed=int(rng.integers(1 << 30)))
+        inside += band["lo"] <= band["observed"] <= band["hi"]
+        assert 0.0 < band["median"] < 0.15  # a calibrated model's ECE on 150 samples is not 0
+    assert inside >= 15
+    # confident and right only half of the time: far outside the band
+    y = np.where(rng.random(150) < 0.5, "a", "b")
+    bad = ece_if_calibrated(p, y, ["a", "b"], n_draws=500)
+    assert bad["observed"] > bad["hi"] and bad["p_value"] < 0.01
+    with pytest.raises(EvaluationError, match="level"):
+        ece_if_calibrated(p, y, ["a", "b"], level=1.5)

@@ -125,9 +125,16 @@ def report_markdown(report: Mapping[str, Any]) -> str:
                           f"{pr['true_rooms']} rooms right in at least 80 % of the runs; Bayes ceiling "
                           f"{pr['ceiling_right_in_at_least_80pc_of_runs']}): {cells}.", ""]
         lines += ["### Ablations (final maps; all variants on the same rooms)", "",
-                  "| variant | accuracy | class-averaged rate | ECE | Brier | log loss |", "|---|---|---|---|---|---|"]
+                  "ECE if calibrated: the ECE a perfectly calibrated predictor with the same probabilities would show on "
+                  "these rooms (consistency resampling, 2000 draws: median [90 % band]; p = share of draws at least as large "
+                  "as the observed ECE) -- with few rooms per confidence bin an ECE near it is sampling noise.", "",
+                  "| variant | accuracy | class-averaged rate | ECE | ECE if calibrated | Brier | log loss |",
+                  "|---|---|---|---|---|---|---|"]
         for v, s in agg["variants"].items():
-            lines.append(f"| {v} | {_pct(s['accuracy'])} | {_pct(s['class_averaged_rate'])} | {_num(s['ece'])} | "
+            band = s.get("ece_if_calibrated")
+            cal = (f"{_num(band['median'])} [{_num(band['lo'])}, {_num(band['hi'])}], p = {band['p_value']:.2f}"
+                   if band else "–")
+            lines.append(f"| {v} | {_pct(s['accuracy'])} | {_pct(s['class_averaged_rate'])} | {_num(s['ece'])} | {cal} | "
                          f"{_num(s['brier'])} | {_num(s['log_loss'])} |")
         lines += ["", "### Per-class rates (full chain graph)", "", "| category | rate |", "|---|---|"]
         for c, r in agg["variants"]["full"]["per_class_rates"].items():
@@ -196,7 +203,7 @@ def report_markdown(report: Mapping[str, Any]) -> str:
             lines.append(f"* **Earlier run {len(hist) - i}** (`{h.get('command')}`) -- superseded because: "
                          f"{h.get('superseded_because')}")
             for name, row in (h.get("headline") or {}).items():
-                bits = ", ".join(f"{k} {_pct(v) if isinstance(v, float) and k not in ('ece', 'mapped_rooms_per_true_room') else v}"
+                bits = ", ".join(f"{k} {_pct(v) if isinstance(v, float) and not k.startswith('ece') and k != 'mapped_rooms_per_true_room' else v}"
                                  for k, v in row.items())
                 lines.append(f"  * {name}: {bits}")
         lines.append("")
@@ -245,6 +252,10 @@ def _headline(report: Mapping[str, Any]) -> dict:
         row = {k: v[k]["accuracy"] for k in ("full", "no_connectivity", "with_connectivity") if k in v}
         if "full" in v:
             row["ece"] = v["full"].get("ece")
+            band = v["full"].get("ece_if_calibrated")
+            if band:
+                row["ece_if_calibrated_median"] = band["median"]
+                row["ece_if_calibrated_hi"] = band["hi"]
         rl = agg.get("room_level") or {}
         for k in ("visited_true_room_accuracy", "visited_ceiling_accuracy", "mapped_rooms_per_true_room", "place_accuracy"):
             if rl.get(k) is not None:

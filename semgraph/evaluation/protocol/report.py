@@ -132,7 +132,7 @@ def report_markdown(report: Mapping[str, Any]) -> str:
                   "|---|---|---|---|---|---|---|"]
         for v, s in agg["variants"].items():
             band = s.get("ece_if_calibrated")
-            cal = (f"{_num(band['median'])} [{_num(band['lo'])}, {_num(band['hi'])}], p = {band['p_value']:.2f}"
+            cal = (f"{_num(band['median'])} [{_num(band['lo'])}, {_num(band['hi'])}], p = {band['p_value']:.3f}"
                    if band else "–")
             lines.append(f"| {v} | {_pct(s['accuracy'])} | {_pct(s['class_averaged_rate'])} | {_num(s['ece'])} | {cal} | "
                          f"{_num(s['brier'])} | {_num(s['log_loss'])} |")

@@ -201,18 +201,22 @@ def update_placeholder_set(tmap: TopologicalMap, poses: Poses, view: GridView,
         owner_d[rows[clear]] = dist[rows[clear], col]
     sel = np.nonzero(owner >= 0)[0]
     sel = sel[np.argsort(owner_d[sel], kind="stable")]
-    existing = [tmap.position(ph.id, poses) for ph in tmap.placeholders()]
-    chosen: list[np.ndarray] = list(existing)
-    for i in sel:
+    sel = sel[owner_d[sel] >= params.min_place_distance]
+    existing = np.array([tmap.position(ph.id, poses) for ph in tmap.placeholders()]).reshape(-1, 2)
+    # distance of every candidate cell to the placeholders kept (one array operation), then only the
+    # placeholders added in this loop are checked per cell: the same greedy choice, in the same order
+    near_existing = np.zeros(len(sel), dtype=bool)
+    if len(existing):
+        near_existing = np.linalg.norm(f_xy[sel][:, None, :] - existing[None], axis=2).min(axis=1) < params.spacing
+    new_xy: list[np.ndarray] = []
+    for i, near in zip(sel, near_existing):
         xy = f_xy[i]
-        if owner_d[i] < params.min_place_distance:
-            continue
-        if chosen and np.min(np.linalg.norm(np.asarray(chosen) - xy, axis=1)) < params.spacing:
+        if near or (new_xy and np.min(np.linalg.norm(np.asarray(new_xy) - xy, axis=1)) < params.spacing):
             continue
         src = int(place_ids[owner[i]])
         offset = to_pose_frame(_pose(poses, tmap.place(src).pose_key), xy)
         ph = tmap.add_placeholder(src, offset)
-        chosen.append(xy)
+        new_xy.append(xy)
         added.append(ph.id)
     return added, removed
 

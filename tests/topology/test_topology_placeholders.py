@@ -101,6 +101,31 @@ def test_open_frontier_placeholders_spacing_and_space():
     assert again == [] and len(tr.tmap.placeholders()) == n
 
 
+def test_placeholders_added_later_keep_their_spacing_and_cover_the_frontier():
+    """The greedy choice against an independent check: after the robot moves on, every new placeholder
+    is >= spacing from every other one (old and new), and every frontier cell within reach of a place
+    (and not too close to it) lies within spacing of some placeholder."""
+    v = open_frontier()
+    p = PlaceholderParams(max_distance=3.0, spacing=1.0)
+    poses = {0: np.array([1.0, 5.0, 0]), 1: np.array([2.0, 5.0, 0])}
+    tr = build(poses)
+    first, _ = refresh_placeholders(tr.tmap, poses, v, p)
+    poses = poses | {2: np.array([2.0, 6.0, 0]), 3: np.array([2.0, 7.0, 0]), 4: np.array([2.0, 8.0, 0])}
+    tr.observe_trajectory([2, 3, 4], poses)
+    added, removed = refresh_placeholders(tr.tmap, poses, v, p)
+    assert added and not removed
+    xy = {ph.id: tr.tmap.position(ph.id, poses) for ph in tr.tmap.placeholders()}
+    for i in added:
+        others = [xy[j] for j in xy if j != i]
+        assert min(np.hypot(*(np.array(others) - xy[i]).T)) >= p.spacing
+    frontier = v.cell_to_world(np.argwhere(frontier_mask(v, p.min_unknown_area, p.min_frontier_length)))
+    places = tr.tmap.place_positions(poses)[1]
+    d_place = np.linalg.norm(frontier[:, None] - places[None], axis=2).min(axis=1)
+    reach = frontier[(d_place <= p.max_distance) & (d_place >= p.min_place_distance)]
+    d_ph = np.linalg.norm(reach[:, None] - np.array(list(xy.values()))[None], axis=2).min(axis=1)
+    assert len(reach) and d_ph.max() < p.spacing + 1e-9
+
+
 def test_associated_space_counts_visible_unassigned_free_cells():
     free = np.ones((100, 100), bool)
     occ = np.zeros_like(free)

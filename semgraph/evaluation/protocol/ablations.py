@@ -95,6 +95,37 @@ def _category_matrix(cmap, rooms: Sequence[str]) -> np.ndarray:
     return np.array([cmap.category(r).probabilities for r in rooms], dtype=float).reshape(len(rooms), -1)
 
 
+def floored_geometry(geometry: Mapping[str, Mapping[str, Mapping[str, float]]], floor: float
+                     ) -> dict[str, dict[str, dict[str, float]]]:
+    """Room-level factors ``{room: {property: {value: likelihood}}}`` with a model-error floor: each
+    likelihood normalised over its values, then mixed with the uniform distribution,
+    ``(1 - floor) * L / sum(L) + floor / k`` for ``k`` values, so one room reading can move a category
+    by at most ``log((1 - floor + floor / k) / (floor / k))`` nats against another (the readings of a
+    model trained in one building stay informative but cannot be certain in another).
+
+    >>> floored_geometry({"r": {"shape": {"a": 1.0, "b": 0.0}}}, 0.2)
+    {'r': {'shape': {'a': 0.9, 'b': 0.1}}}
+    """
+    if not 0.0 <= floor <= 1.0:
+        raise ValueError(f"geometry floor must lie in [0, 1], got {floor}")
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for room, props in geometry.items():
+        out[room] = {}
+        for prop, lik in props.items():
+            vals = np.array([float(v) for v in lik.values()])
+            total = vals.sum()
+            if not (np.all(np.isfinite(vals)) and np.all(vals >= 0) and total > 0):
+                raise ValueError(f"room {room!r} property {prop!r}: likelihood must be finite, >= 0, not all 0 "
+                                 f"(got {dict(lik)})")
+            mixed = (1.0 - floor) * vals / total + floor / len(vals)
+            out[room][prop] = {k: float(m) for k, m in zip(lik, mixed)}
+    return out
+
+
+#: the model-error floors of the ``geometry_floor_*`` ablations (room shape / size factors mixed with uniform)
+GEOMETRY_FLOORS = (0.1, 0.25)
+
+
 def _room_measured(cmap) -> set[str]:
     """Properties some room of ``cmap`` has a room-level (geometry) factor of."""
     return {p for r in cmap.rooms.values() for p in r.geometry}
@@ -141,6 +172,10 @@ def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None,
            # the base ontology's (CogX) object-detector models instead of the ones learned on the training runs
            "base_detector": _category_matrix(rebuild_map(cmap, ontology=with_prior_detectors(cmap.ontology)), rooms),
            "objects_naive_bayes": naive_bayes_proba(cmap, rooms)}
+    own = {r["id"]: r["geometry"] for r in cmap.to_dict(beliefs=False, history=False)["rooms"] if r.get("geometry")}
+    for eps in GEOMETRY_FLOORS:
+        out[f"geometry_floor_{eps:g}"] = _category_matrix(
+            rebuild_map(cmap, replace_room_geometry=floored_geometry(own, eps)), rooms)
     if geo_models.get("fused"):
         out["fused_geometry"] = _category_matrix(rebuild_map(cmap, place_properties=others,
                                                              replace_room_geometry=geo_models["fused"]), rooms)

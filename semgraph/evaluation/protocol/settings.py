@@ -35,7 +35,7 @@ PAPER_APPEARANCE_RATE = 0.849
 ABLATIONS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "joint_connectivity", "no_appearance", "no_objects",
              "evidence_per_place", "evidence_per_room", "evidence_per_room_no_connectivity",
              "no_room_extent", "room_extent_only", "room_extent_and_places", "fused_geometry", "base_detector",
-             "objects_naive_bayes", "prior")
+             "geometry_floor_0.1", "geometry_floor_0.25", "objects_naive_bayes", "prior")
 
 #: Where the mapper's room shape / size evidence comes from in the protocol: ``"extent_and_places"``
 #: (the room-extent factor next to the places' readings) or ``"fused"`` (one factor per room from the

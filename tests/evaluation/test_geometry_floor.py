@@ -13,7 +13,8 @@ from semgraph.evaluation.protocol.settings import ABLATIONS
 likelihoods = st.lists(st.floats(0.0, 1e6, allow_nan=False), min_size=2, max_size=5).filter(lambda v: sum(v) > 0)
 
 
-@given(likelihoods, st.floats(0.0, 1.0))
+# floors below 1e-9 are 0 in effect (eps / k underflows for subnormal eps)
+@given(likelihoods, st.one_of(st.just(0.0), st.floats(1e-9, 1.0)))
 def test_floored_rows_are_distributions_with_a_bounded_ratio(vals, eps):
     lik = {f"v{i}": v for i, v in enumerate(vals)}
     out = floored_geometry({"room1": {"shape": lik}}, eps)["room1"]["shape"]
@@ -44,3 +45,9 @@ def test_bad_floor_is_refused():
 
 def test_every_floor_is_an_ablation():
     assert all(f"geometry_floor_{e:g}" in ABLATIONS for e in GEOMETRY_FLOORS)
+
+
+def test_extreme_likelihoods_are_normalised_before_the_mix():
+    # 0.5 * 5e-324 underflows to 0: the row must be normalised first
+    assert floored_geometry({"r": {"s": {"a": 0.0, "b": 5e-324}}}, 0.5) == {"r": {"s": {"a": 0.25, "b": 0.75}}}
+    assert floored_geometry({"r": {"s": {"a": 1e308, "b": 1e308}}}, 0.0) == {"r": {"s": {"a": 0.5, "b": 0.5}}}

@@ -117,7 +117,8 @@ def floored_geometry(geometry: Mapping[str, Mapping[str, Mapping[str, float]]], 
             if not (np.all(np.isfinite(vals)) and np.all(vals >= 0) and total > 0):
                 raise ValueError(f"room {room!r} property {prop!r}: likelihood must be finite, >= 0, not all 0 "
                                  f"(got {dict(lik)})")
-            mixed = (1.0 - floor) * vals / total + floor / len(vals)
+            norm = vals / vals.max()          # scaled first: no underflow / overflow for extreme likelihoods
+            mixed = (1.0 - floor) * (norm / norm.sum()) + floor / len(vals)
             out[room][prop] = {k: float(m) for k, m in zip(lik, mixed)}
     return out
 

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from semgraph.evaluation.protocol.ablations import GEOMETRY_FLOORS, floored_geometry
-from semgraph.evaluation.protocol.settings import ABLATIONS
+from semgraph.evaluation.protocol.ablations import floored_geometry
+from semgraph.evaluation.protocol.settings import ABLATIONS, GEOMETRY_FLOORS
 
 likelihoods = st.lists(st.floats(0.0, 1e6, allow_nan=False), min_size=2, max_size=5).filter(lambda v: sum(v) > 0)
 

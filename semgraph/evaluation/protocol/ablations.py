@@ -10,6 +10,7 @@ import numpy as np
 
 from semgraph.conceptual import map_from_dict
 from semgraph.evaluation.naive_bayes import BernoulliRoomClassifier
+from semgraph.evaluation.protocol.settings import GEOMETRY_FLOORS
 from semgraph.ontology.learning import with_prior_detectors
 
 
@@ -113,18 +114,13 @@ def floored_geometry(geometry: Mapping[str, Mapping[str, Mapping[str, float]]], 
         out[room] = {}
         for prop, lik in props.items():
             vals = np.array([float(v) for v in lik.values()])
-            total = vals.sum()
-            if not (np.all(np.isfinite(vals)) and np.all(vals >= 0) and total > 0):
+            if not (np.all(np.isfinite(vals)) and np.all(vals >= 0) and vals.max() > 0):
                 raise ValueError(f"room {room!r} property {prop!r}: likelihood must be finite, >= 0, not all 0 "
                                  f"(got {dict(lik)})")
             norm = vals / vals.max()          # scaled first: no underflow / overflow for extreme likelihoods
             mixed = (1.0 - floor) * (norm / norm.sum()) + floor / len(vals)
             out[room][prop] = {k: float(m) for k, m in zip(lik, mixed)}
     return out
-
-
-#: the model-error floors of the ``geometry_floor_*`` ablations (room shape / size factors mixed with uniform)
-GEOMETRY_FLOORS = (0.1, 0.25)
 
 
 def _room_measured(cmap) -> set[str]:

@@ -32,10 +32,14 @@ PAPER_APPEARANCE_RATE = 0.849
 
 
 #: Map variants scored on the same final rooms (see the module docstring).
+#: the model-error floors of the ``geometry_floor_*`` ablations (room shape / size factors mixed with
+#: uniform, :func:`~semgraph.evaluation.protocol.ablations.floored_geometry`); not adopted by the held-out
+#: rule (``benchmarks/results/heldout_floor_selection.md``, 2026-12-25), kept as reported ablations
+GEOMETRY_FLOORS = (0.1, 0.25)
 ABLATIONS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "joint_connectivity", "no_appearance", "no_objects",
              "evidence_per_place", "evidence_per_room", "evidence_per_room_no_connectivity",
              "no_room_extent", "room_extent_only", "room_extent_and_places", "fused_geometry", "base_detector",
-             "geometry_floor_0.1", "geometry_floor_0.25", "objects_naive_bayes", "prior")
+             *(f"geometry_floor_{eps:g}" for eps in GEOMETRY_FLOORS), "objects_naive_bayes", "prior")
 
 #: Where the mapper's room shape / size evidence comes from in the protocol: ``"extent_and_places"``
 #: (the room-extent factor next to the places' readings) or ``"fused"`` (one factor per room from the

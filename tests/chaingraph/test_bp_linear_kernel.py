@@ -8,11 +8,12 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from semgraph.chaingraph import BeliefPropagation, FactorGraph, NonConvergenceWarning, bp_schedules, exact_infer
 from semgraph.chaingraph.bp import BPOptions, _sweep_parallel
+from semgraph.chaingraph.sequential_kernel import available as kernel_available
 
 
 def mixed_loopy(seed: int, n: int, extra: int, triples: int, card: int, zeros: bool) -> FactorGraph:
@@ -43,11 +44,16 @@ def _log_domain_only(monkeypatch):
 @settings(max_examples=25, deadline=None, suppress_health_check=list(HealthCheck))
 @given(st.integers(0, 2**32 - 1), st.integers(2, 25), st.integers(0, 15), st.integers(0, 4), st.integers(2, 4),
        st.booleans(), st.sampled_from(["sum", "max"]), st.booleans(), st.booleans())
+@example(53, 15, 14, 4, 4, False, "max", False, False)  # kernel converges in 277 sweeps, the log domain in 675
 def test_property_linear_kernel_equals_log_domain_sweeps(seed, n, extra, triples, card, zeros, mode, frontier,
                                                          leaves):
+    # loads numba: the parallel schedule then runs the compiled kernel on graphs of every size (below
+    # bp_schedules.SMALL_GRAPH_EDGE_STATES it stays in numpy while numba is not loaded), so the kernel is
+    # what is compared whatever ran before in this process
+    assert kernel_available()
     g = mixed_loopy(seed, n, extra, triples, card, zeros)
-    runs = []
-    for linear in (True, False):
+
+    def run(linear: bool, max_iter: int):
         with pytest.MonkeyPatch.context() as mp:
             if not linear:
                 _log_domain_only(mp)
@@ -55,15 +61,23 @@ def test_property_linear_kernel_equals_log_domain_sweeps(seed, n, extra, triples
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 try:
-                    res = engine.run(mode=mode, frontier=frontier, max_iter=300, tol=1e-9)
+                    return engine.run(mode=mode, frontier=frontier, max_iter=max_iter, tol=1e-9), engine
                 except Exception as exc:  # noqa: BLE001 - both paths must raise the same error
-                    res = type(exc)
-            runs.append((res, engine))
-    (a, ea), (b, eb) = runs
+                    return type(exc), engine
+
+    (a, ea), (b, eb) = run(True, 300), run(False, 300)
     if isinstance(a, type) or isinstance(b, type):
         assert a == b
         return
-    assert a.converged == b.converged
+    if a.converged != b.converged:
+        # loopy max-product can creep towards its fixed point for hundreds of sweeps, and rounding alone
+        # then decides which path gets there within max_iter (e.g. 277 vs 675 sweeps): the other one
+        # must reach the same fixed point given more sweeps
+        if a.converged:
+            b, eb = run(False, 5000)
+        else:
+            a, ea = run(True, 5000)
+        assert a.converged and b.converged
     if a.converged:
         assert a.max_abs_difference(b) < 1e-6
         # the kernel's verdict checked independently: one more log-domain pass moves nothing by tol

@@ -92,6 +92,11 @@ class MapperConfig:
     #: each room's free space on the laser map (geodesically nearest to its places) gives ONE soft
     #: factor per room and property, replaced when re-measured (every placeholder refresh and at the end)
     room_extent_models: Mapping[str, Any] = field(default_factory=dict)
+    #: a fitted :class:`~semgraph.properties.room_extent.RoomCategoryModel` (None: none): each room's
+    #: extent and pooled place readings of the model's properties give ONE soft factor on the room's
+    #: *category* (:meth:`ConceptualMap.set_room_category_evidence`), replaced when re-measured; the
+    #: places' readings of those properties then enter the map only through it (docs/model_factors.md)
+    room_category_model: Any = None
     #: whether the places' own laser readings of the properties the room-extent models measure also
     #: enter the map (True: both sources; False: the room extent replaces them; docs/model_factors.md).
     #: Both by default: on held-out training floors (``benchmarks/heldout_floor_selection.py``,
@@ -258,7 +263,7 @@ class SemanticMapper:
         self.store_place_graph()
         if self.config.room_geometry:
             self._room_geometry()
-        if self.config.room_extent_models:
+        if self.config.room_extent_models or self.config.room_category_model is not None:
             self._room_extents()
         if self.cmap.rooms:
             self.cmap.infer()
@@ -327,7 +332,7 @@ class SemanticMapper:
             self._refresh_placeholders(budget=self.config.placeholder_budget)
             if self.config.room_geometry:
                 self._room_geometry()
-            if self.config.room_extent_models:
+            if self.config.room_extent_models or self.config.room_category_model is not None:
                 self._room_extents(final=False)
         elif self._placeholder_queue is not None:
             self._evaluate_queued_placeholders(self.config.placeholder_budget)
@@ -366,7 +371,11 @@ class SemanticMapper:
         """Whether the places' readings of ``prop`` enter the conceptual map (not when a room-extent
         model measures ``prop`` per room and ``place_geometry_readings`` is off; they are still
         accumulated, see :meth:`place_readings`), and never when the room-level model of ``prop`` is a
-        fused one: it takes the readings as its input, so they enter the map once, through it."""
+        fused one or the room category model takes them: it takes the readings as its input, so they enter
+        the map once, through it."""
+        cat_model = self.config.room_category_model
+        if cat_model is not None and prop in cat_model.properties:
+            return False
         model = self.config.room_extent_models.get(prop)
         if model is not None and getattr(model, "fused", False):
             return False
@@ -609,13 +618,40 @@ class SemanticMapper:
                                                   for v in self.ontology.property_values(prop)}
         return out
 
+    def room_category_likelihoods(self, model: Any, final: bool = True,
+                                  extents: Mapping[str, np.ndarray] | None = None) -> dict[str, dict[str, float]]:
+        """``{room: {category: likelihood}}`` of a fitted
+        :class:`~semgraph.properties.room_extent.RoomCategoryModel` on each measured room: the room's
+        extent features (:meth:`room_extent_features`, or the given ``extents``) and its pooled readings
+        of the model's properties (:meth:`room_reading_features`), over the ontology's categories
+        (:meth:`~semgraph.properties.room_extent.RoomCategoryModel.likelihood_over`: a category the model
+        never saw gets the neutral level)."""
+        if extents is None:
+            extents = self.room_extent_features(final=final)
+        rooms = [r for r in extents if r in self.cmap.rooms]
+        if not rooms:
+            return {}
+        blocks = [np.stack([extents[r] for r in rooms])]
+        for prop, values in model.reading_properties:
+            feats = self.room_reading_features(str(prop), [str(v) for v in values])
+            blocks.append(np.stack([feats[r] for r in rooms]))
+        cats = list(self.cmap.categories)
+        L = model.likelihood_over(np.hstack(blocks), cats)
+        return {room: dict(zip(cats, map(float, row))) for room, row in zip(rooms, L)}
+
     def _room_extents(self, final: bool = True) -> None:
         """Each room's extent through the room-extent models (:meth:`room_geometry_likelihoods`), as ONE
         soft factor per room and property (:meth:`ConceptualMap.set_room_geometry`, replaced on
-        re-measurement)."""
-        for room, liks in self.room_geometry_likelihoods(self.config.room_extent_models, final=final).items():
-            for prop, lik in liks.items():
-                self.cmap.set_room_geometry(room, prop, lik)
+        re-measurement), and through the room category model (:meth:`room_category_likelihoods`) as ONE
+        soft factor on the room's category (:meth:`ConceptualMap.set_room_category_evidence`)."""
+        extents = self.room_extent_features(final=final)
+        if self.config.room_extent_models:
+            for room, liks in self.room_geometry_likelihoods(self.config.room_extent_models, extents=extents).items():
+                for prop, lik in liks.items():
+                    self.cmap.set_room_geometry(room, prop, lik)
+        if self.config.room_category_model is not None:
+            for room, lik in self.room_category_likelihoods(self.config.room_category_model, extents=extents).items():
+                self.cmap.set_room_category_evidence(room, lik)
 
     def _refresh_placeholders(self, budget: int = 0) -> None:
         """Placeholders against the current grid: the set now; the properties of new or changed ones

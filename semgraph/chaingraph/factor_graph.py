@@ -114,7 +114,9 @@ class FactorGraph:
             self.remove_factor(fid)
         del self._variables[var.name]
         del self._var_factors[var.name]
-        if self.evidence.pop(var.name, None) is not None or self.likelihoods.pop(var.name, None) is not None:
+        had_evidence = self.evidence.pop(var.name, None) is not None
+        had_likelihood = self.likelihoods.pop(var.name, None) is not None   # both go, whichever was set
+        if had_evidence or had_likelihood:
             self._log_evidence("clear", var.name)
         self._log_structure("remove_variable", var.name)
 

@@ -94,7 +94,9 @@ class Room:
     """A room: its places and optional informational ``label`` (e.g. "Anna's office"),
     ``position`` ((x, y) metres) and ``description``, kept in map files; and its room-level geometry observations
     ``{property: likelihood over values}`` (at most one per property: e.g. shape / size measured on the
-    laser map, one soft factor on the room-level property variable, never copied onto the places)."""
+    laser map, one soft factor on the room-level property variable, never copied onto the places), and
+    ``category_evidence``: at most one room-level likelihood over the map's categories (e.g. the laser's
+    room model, :meth:`ConceptualMap.set_room_category_evidence`), a soft factor on the category variable."""
 
     id: str
     places: list[str] = field(default_factory=list)
@@ -102,6 +104,7 @@ class Room:
     position: tuple[float, ...] | None = None
     description: str | None = None
     geometry: dict[str, np.ndarray] = field(default_factory=dict)
+    category_evidence: np.ndarray | None = None
 
 
 @dataclass
@@ -584,6 +587,71 @@ class ConceptualMap:
         self._history_dirty.add(room)
         self._mark(f"{prop} of room {room} measured")
         return True
+
+    def set_room_category_evidence(self, room: str, likelihood) -> bool:
+        """Room-level observation that bears on the category directly (e.g. the laser room model's
+        likelihood of the room's measured extent and pooled readings under each category,
+        :class:`~semgraph.properties.room_extent.RoomCategoryModel`): ONE soft factor on the room's
+        category variable -- replaced, never added up, when it is measured again.  ``likelihood``: a
+        vector over :attr:`categories` or a ``{category: weight}`` mapping (every category named;
+        weights >= 0, not all 0; scaled to sum to 1).  Returns True when it changed by more than
+        ``change_threshold``.
+
+        >>> from semgraph.ontology import load_ontology
+        >>> m = ConceptualMap(load_ontology("office"))
+        >>> m.add_room("r1")
+        >>> _ = m.infer(); before = m.category("r1")["kitchen"]
+        >>> lik = {c: (4.0 if c == "kitchen" else 1.0) for c in m.categories}   # 4x more likely in a kitchen
+        >>> m.set_room_category_evidence("r1", lik)
+        True
+        >>> _ = m.infer(); after = m.category("r1")["kitchen"]
+        >>> round(after / (1 - after) / (before / (1 - before)), 6)   # the posterior odds grow 4x
+        4.0
+        """
+        r = self._room(room)
+        if isinstance(likelihood, Mapping):
+            unknown = sorted(str(k) for k in likelihood if str(k) not in self.categories)
+            if unknown:
+                raise did_you_mean("category", unknown[0], self.categories)
+            missing = [c for c in self.categories if c not in likelihood]
+            if missing:
+                raise QueryError(f"room {room!r} category evidence: no weight for {missing} "
+                                 f"(give every category, 1 = neutral)")
+            vals = []
+            for c in self.categories:
+                w = likelihood[c]
+                if isinstance(w, bool) or not isinstance(w, (int, float, np.number)):
+                    raise QueryError(f"room {room!r} category evidence for {c!r} must be a number, got {w!r}")
+                vals.append(float(w))
+            vec = np.array(vals, dtype=float)
+        else:
+            vec = np.array(likelihood, dtype=float).reshape(-1)
+            if vec.shape[0] != len(self.categories):
+                raise QueryError(f"room {room!r} category evidence: {len(self.categories)} categories, "
+                                 f"got {vec.shape[0]} numbers")
+        if not np.all(np.isfinite(vec)) or np.any(vec < 0) or not vec.sum() > 0:
+            raise QueryError(f"room {room!r} category evidence must be finite, non-negative and not all zero: {vec}")
+        total = vec.sum()
+        vec = vec if abs(total - 1.0) <= 1e-12 else vec / total
+        vec.setflags(write=False)
+        old = r.category_evidence
+        if old is not None and float(np.max(np.abs(old - vec))) <= self.change_threshold:
+            return False
+        r.category_evidence = vec
+        self.graph.set_likelihood(self.category_var(room), vec)
+        self._history_dirty.add(room)
+        self._mark(f"category evidence of room {room} measured")
+        return True
+
+    def clear_room_category_evidence(self, room: str) -> None:
+        """Forget the room's category evidence (:meth:`set_room_category_evidence`); no-op without one."""
+        r = self._room(room)
+        if r.category_evidence is None:
+            return
+        r.category_evidence = None
+        self.graph.clear_evidence(self.category_var(room))
+        self._history_dirty.add(room)
+        self._mark(f"category evidence of room {room} removed")
 
     def clear_place_property(self, place: str, prop: str) -> None:
         """Forget a place's observation of a property (its variable and link leave the map)."""

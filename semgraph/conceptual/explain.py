@@ -70,6 +70,8 @@ def explain(cmap, room: str) -> Explanation:
 
     fids = cmap._room_factors[room]
     add("category prior", "prior", engine.message(fids[0], cat_var))
+    if cmap.rooms[room].category_evidence is not None:  # a unary likelihood: its message is itself
+        add("room category evidence (laser room model)", "room", cmap.rooms[room].category_evidence)
     n_props = len(cmap.properties)
     by_room = getattr(cmap, "place_evidence", "place") == "room"
     if by_room:  # the places read the room's property: one row per property, through its room-level factor

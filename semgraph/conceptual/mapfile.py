@@ -11,7 +11,8 @@ a problem can be written by hand::
       "ontology": "office",                      # bundled name or a path to a YAML ontology
       "settings": {"max_count": 16, "change_threshold": 0.05, "placeholder_space_scale": 5.0},
       "rooms": [{"id": "room1", "places": ["p1", "p2"],
-                 "geometry": {"size": {"medium": 0.6, "large": 0.4}}},   # optional room-level factor
+                 "geometry": {"size": {"medium": 0.6, "large": 0.4}},    # optional room-level factor
+                 "category_evidence": {"kitchen": 0.2, ...}},   # optional: every category, room-level
                 {"id": "room2"}],
       "connections": [["room1", "room2"]],
       "places": [{"id": "p1", "properties": {
@@ -144,6 +145,8 @@ def _room_entry(r, cmap=None) -> dict:
             entry[key] = list(value) if key == "position" else value
     if r.geometry and cmap is not None:
         entry["geometry"] = {k: dict(zip(cmap._prop_values[k], v.tolist())) for k, v in r.geometry.items()}
+    if r.category_evidence is not None and cmap is not None:
+        entry["category_evidence"] = dict(zip(cmap.categories, r.category_evidence.tolist()))
     return entry
 
 
@@ -484,7 +487,8 @@ def build_map(data: dict, cls, *, path=None, ontology=None, bp_options=None):
                 place_props[str(p["id"])]["__room__"] = p["room"]
         for i, r in enumerate(_as_list(data["rooms"], path, "rooms")):
             key = f"rooms[{i}]"
-            r = _as_obj(r, path, key, required=("id",), allowed=("id", "places", "label", "position", "description", "geometry"))
+            r = _as_obj(r, path, key, required=("id",), allowed=("id", "places", "label", "position", "description", "geometry",
+                                                                  "category_evidence"))
             room_id = str(r["id"])
             if room_id in cmap.rooms:
                 raise _err(path, f"{key}.id", f"duplicate room id {room_id!r}")
@@ -506,6 +510,12 @@ def build_map(data: dict, cls, *, path=None, ontology=None, bp_options=None):
                     cmap.set_room_geometry(room_id, k, dist)
                 except (ValueError, KeyError, TypeError) as exc:
                     raise _err(path, f"{key}.geometry.{k}", str(exc)) from exc
+            if r.get("category_evidence") is not None:
+                ev = _as_obj(r["category_evidence"], path, f"{key}.category_evidence")
+                try:
+                    cmap.set_room_category_evidence(room_id, dict(ev))
+                except (ValueError, KeyError, TypeError) as exc:
+                    raise _err(path, f"{key}.category_evidence", str(exc)) from exc
         for pid, props in place_props.items():
             room = props.pop("__room__", None)
             key = f"places[{place_index[pid]}]"

@@ -37,6 +37,7 @@ SEMGRAPH_HELPER_TYPES = (
     "semgraph.properties.appearance.AppearanceDescriptor",
     "semgraph.properties.appearance.ORBVocabulary",
     "semgraph.properties.room_extent.RoomExtentModel",
+    "semgraph.properties.room_extent.RoomCategoryModel",
 )
 
 

@@ -39,7 +39,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from semgraph.properties.base import PropertyModelError
 
-__all__ = ["EXTENT_FEATURES", "READING_FLOOR", "RoomExtentModel", "extent_features", "pooled_reading_features",
+__all__ = ["EXTENT_FEATURES", "READING_FLOOR", "RoomCategoryModel", "RoomExtentModel", "extent_features", "pooled_reading_features",
            "room_cell_labels", "room_extents"]
 
 #: names of the columns of :func:`extent_features`
@@ -171,6 +171,11 @@ class RoomExtentModel(ClassifierMixin, BaseEstimator):
         """Whether the model takes the room's pooled place readings (``reading_values`` set)."""
         return self.reading_values is not None
 
+    _what = "room extent"
+
+    def _n_reading_columns(self) -> int:
+        return len(self.reading_values) if self.fused else 0
+
     def fit(self, X, y):
         from sklearn.linear_model import LogisticRegression
         from sklearn.pipeline import make_pipeline
@@ -178,14 +183,15 @@ class RoomExtentModel(ClassifierMixin, BaseEstimator):
         from sklearn.utils.validation import check_X_y
 
         X, y = check_X_y(X, np.asarray(y).astype(str), dtype=np.float64)
-        want = len(EXTENT_FEATURES) + (len(self.reading_values) if self.fused else 0)
+        n_read = self._n_reading_columns()
+        want = len(EXTENT_FEATURES) + n_read
         if X.shape[1] != want:
-            raise PropertyModelError(f"room extent model expects {want} feature columns ({len(EXTENT_FEATURES)} extent"
-                                     + (f" + {len(self.reading_values)} pooled readings" if self.fused else "")
+            raise PropertyModelError(f"{self._what} model expects {want} feature columns ({len(EXTENT_FEATURES)} extent"
+                                     + (f" + {n_read} pooled readings" if n_read else "")
                                      + f"), got {X.shape[1]}")
         self.classes_ = np.unique(y)
         if len(self.classes_) < 2:
-            raise PropertyModelError(f"room extent model needs at least two classes, got {self.classes_.tolist()}")
+            raise PropertyModelError(f"{self._what} model needs at least two classes, got {self.classes_.tolist()}")
         self.pipeline_ = make_pipeline(StandardScaler(), LogisticRegression(C=self.C, class_weight="balanced",
                                                                             max_iter=2000))
         self.pipeline_.fit(X, y)
@@ -203,3 +209,138 @@ class RoomExtentModel(ClassifierMixin, BaseEstimator):
         """``(n, n_classes)`` likelihood vectors (rows sum to 1) over :attr:`classes_`."""
         p = self.predict_proba(X)
         return p / p.sum(axis=1, keepdims=True)
+
+
+class RoomCategoryModel(ClassifierMixin, BaseEstimator):
+    """Likelihood of a room's laser measurements under each *category* (scikit-learn estimator): the
+    room's :func:`extent_features`, optionally followed by its pooled place readings of some
+    properties, as ONE likelihood over categories, learned from the training floors' mapped rooms with
+    their true rooms' categories.
+
+    Where the shape / size route goes extent -> class -> P(class | category), with hard class boundaries
+    and a table counted from a handful of rooms per category, this model learns directly what each
+    category's rooms look like on the laser map (e.g. a double office's short side is longer than a
+    single office's, whatever the shape class).
+
+    A generative model, so that a category seen in few rooms cannot produce a sharp likelihood: the
+    features are standardised over all training rows; each category's mean is shrunk towards the pooled
+    mean with ``shrinkage`` pseudo-rooms, ``(n_c * mean_c + shrinkage * 0) / (n_c + shrinkage)`` with
+    ``n_c`` the number of distinct *true rooms* of the category (``groups`` in :meth:`fit`; the rows of
+    one room in several runs are not independent); the scatter is the pooled within-category covariance
+    (Ledoit-Wolf), widened by ``1 + 1 / (n_c + shrinkage)`` for the uncertain mean; the density is a
+    multivariate Student t with ``df`` degrees of freedom (heavy tails: a room unlike every training room
+    does not get extreme ratios).  A category the model never saw gets the *pooled* density (all rows,
+    Ledoit-Wolf), i.e. the evidence neither for nor against it (:meth:`likelihood_over`).
+
+    ``reading_properties``: ``((property, (value, ...)), ...)`` -- the pooled-reading columns
+    (:func:`pooled_reading_features`, in the given value order) appended to the extent features, one
+    block per property.  The readings of these properties then enter the map only through this
+    model's factor (no place or room-level shape / size factors).
+
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> short = np.r_[rng.normal(2.5, 0.1, 20), rng.normal(3.5, 0.1, 20)]     # singles, doubles
+    >>> X = np.column_stack([np.log(short * short / 0.7), np.full(40, 0.7) + rng.normal(0, 0.02, 40),
+    ...                      np.log(short / 0.7), np.log(short)])
+    >>> y = ["single_office"] * 20 + ["double_office"] * 20
+    >>> m = RoomCategoryModel().fit(X, y, groups=[i % 10 for i in range(40)])
+    >>> m.predict(X[[0, -1]]).tolist()
+    ['single_office', 'double_office']
+    >>> L = m.likelihood_over(X[[0]], ["double_office", "kitchen", "single_office"])
+    >>> bool(L[0, 2] > L[0, 1] > L[0, 0])     # single > unseen (pooled density) > double
+    True
+    """
+
+    def __init__(self, shrinkage: float = 4.0, df: float = 4.0,
+                 reading_properties: Sequence[tuple[str, Sequence[str]]] = ()):
+        self.shrinkage = shrinkage
+        self.df = df
+        self.reading_properties = reading_properties
+
+    fused = False                    # not a per-property room model (see RoomExtentModel)
+    reading_values = None
+
+    @property
+    def properties(self) -> tuple[str, ...]:
+        """The properties whose pooled readings are inputs (in column order)."""
+        return tuple(str(p) for p, _ in self.reading_properties)
+
+    def _n_columns(self) -> int:
+        return len(EXTENT_FEATURES) + int(sum(len(v) for _, v in self.reading_properties))
+
+    def fit(self, X, y, groups=None):
+        """``X`` ``(n, n_columns)``, ``y`` categories, ``groups`` the true room of each row (None: every
+        row its own room)."""
+        from sklearn.covariance import LedoitWolf
+        from sklearn.utils.validation import check_X_y
+
+        X, y = check_X_y(X, np.asarray(y).astype(str), dtype=np.float64)
+        if X.shape[1] != self._n_columns():
+            n_read = self._n_columns() - len(EXTENT_FEATURES)
+            raise PropertyModelError(f"room category model expects {self._n_columns()} feature columns "
+                                     f"({len(EXTENT_FEATURES)} extent" + (f" + {n_read} pooled readings" if n_read else "")
+                                     + f"), got {X.shape[1]}")
+        if not self.shrinkage >= 0 or not self.df > 0:
+            raise PropertyModelError(f"shrinkage must be >= 0 and df > 0, got {self.shrinkage}, {self.df}")
+        groups = np.arange(len(y)) if groups is None else np.asarray(groups).astype(str)
+        if groups.shape != y.shape:
+            raise PropertyModelError(f"{len(groups)} groups for {len(y)} rows")
+        self.classes_ = np.unique(y)
+        if len(self.classes_) < 2:
+            raise PropertyModelError(f"room category model needs at least two classes, got {self.classes_.tolist()}")
+        self.center_ = X.mean(axis=0)
+        self.scale_ = np.where(X.std(axis=0) > 1e-9, X.std(axis=0), 1.0)
+        Z = (X - self.center_) / self.scale_
+        own = np.array([Z[y == c].mean(axis=0) for c in self.classes_])
+        self.n_rooms_ = np.array([len(np.unique(groups[y == c])) for c in self.classes_], dtype=float)
+        k = float(self.shrinkage)
+        self.means_ = own * (self.n_rooms_ / (self.n_rooms_ + k))[:, None]
+        resid = Z - own[np.searchsorted(self.classes_, y)]
+        self.within_ = LedoitWolf(assume_centered=True).fit(resid).covariance_
+        self.pooled_ = LedoitWolf().fit(Z).covariance_
+        self.n_features_in_ = X.shape[1]
+        return self
+
+    def _z(self, X) -> np.ndarray:
+        check_is_fitted(self, "means_")
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != self.n_features_in_ or not np.all(np.isfinite(X)):
+            raise PropertyModelError(f"room category model expects finite rows of {self.n_features_in_} features, "
+                                     f"got shape {X.shape}")
+        return (X - self.center_) / self.scale_
+
+    def log_likelihood(self, X) -> np.ndarray:
+        """``(n, n_classes)`` log densities (standardised features) under each of :attr:`classes_`."""
+        from scipy.stats import multivariate_t
+
+        Z = self._z(X)
+        k = float(self.shrinkage)
+        cols = [np.atleast_1d(multivariate_t(m, self.within_ * (1.0 + 1.0 / (n + k)), df=self.df).logpdf(Z))
+                for m, n in zip(self.means_, self.n_rooms_)]
+        return np.column_stack(cols)
+
+    def pooled_log_likelihood(self, X) -> np.ndarray:
+        """``(n,)`` log density under the pooled model (every training row), the level of unseen categories."""
+        from scipy.stats import multivariate_t
+
+        Z = self._z(X)
+        return np.atleast_1d(multivariate_t(np.zeros(Z.shape[1]), self.pooled_, df=self.df).logpdf(Z))
+
+    def predict_proba(self, X) -> np.ndarray:
+        """Posterior over :attr:`classes_` under a uniform prior (rows sum to 1)."""
+        ll = self.log_likelihood(X)
+        p = np.exp(ll - ll.max(axis=1, keepdims=True))
+        return p / p.sum(axis=1, keepdims=True)
+
+    def predict(self, X) -> np.ndarray:
+        return self.classes_[np.argmax(self.log_likelihood(X), axis=1)]
+
+    def likelihood_over(self, X, categories: Sequence[str]) -> np.ndarray:
+        """``(n, len(categories))`` likelihoods over ``categories`` (e.g. the ontology's), scaled so each
+        row's largest is 1: the category's density for the categories the model was trained on, the
+        pooled density for the others; every entry at least 1e-6."""
+        ll = self.log_likelihood(X)
+        pooled = self.pooled_log_likelihood(X)
+        known = {str(c): i for i, c in enumerate(self.classes_)}
+        out = np.column_stack([ll[:, known[c]] if c in known else pooled for c in categories]).reshape(len(ll), -1)
+        return np.maximum(np.exp(out - out.max(axis=1, keepdims=True)), 1e-6)

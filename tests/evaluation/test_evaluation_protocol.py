@@ -74,12 +74,32 @@ def test_rebuild_drops_appearance_and_objects_on_request():
 def test_ablation_probabilities_cover_every_variant_with_distributions():
     cmap = _toy_map()
     probs = ep.ablation_probabilities(cmap, ["room1", "room3"])
-    assert set(probs) == set(ep.ABLATIONS) - {"fused_geometry"}     # no fused room factors given
+    # no fused room factors, no room category factors given
+    cat_variants = {v for v in ep.ABLATIONS if v.startswith("room_category")}
+    assert len(cat_variants) == 2 * len(ep.CATEGORY_SHRINKAGES)
+    assert set(probs) == set(ep.ABLATIONS) - {"fused_geometry"} - cat_variants
     size = {"small": 0.1, "medium": 0.1, "large": 0.8}
-    with_fused = ep.ablation_probabilities(cmap, ["room1", "room3"], room_geometry={"fused": {"room1": {"size": size}}})
+    kitchen = {c: 5.0 if c == "kitchen" else 1.0 for c in cmap.categories}
+    cat_models = {ep.category_model_name(k, readings=r): {"room1": kitchen} for k in ep.CATEGORY_SHRINKAGES
+                  for r in (True, False)}
+    with_fused = ep.ablation_probabilities(cmap, ["room1", "room3"], room_geometry={"fused": {"room1": {"size": size}}},
+                                           place_geometry={"p2": {"shape": {"rectangular": 0.7, "square": 0.3}}},
+                                           room_categories=cat_models)
     assert set(with_fused) == set(ep.ABLATIONS)
+    # the room category variant: the category factor instead of every shape / size reading and room factor
+    no_geo = ep.rebuild_map(cmap, place_properties=["appearance"], room_geometry=False)
+    no_geo.set_room_category_evidence("room1", kitchen)
+    name = ep.category_ablation_name(4, readings=True)
+    np.testing.assert_allclose(with_fused[name], _cat(no_geo, ["room1", "room3"]), atol=1e-9)
+    assert with_fused[name][0][cmap.categories.index("kitchen")] > probs["full"][0][cmap.categories.index("kitchen")]
+    # the extent-only one keeps the places' shape readings
+    with_places = ep.rebuild_map(cmap, place_properties=["appearance"], room_geometry=False,
+                                 add_place_properties={"p2": {"shape": {"rectangular": 0.7, "square": 0.3}}})
+    with_places.set_room_category_evidence("room1", kitchen)
+    np.testing.assert_allclose(with_fused[ep.category_ablation_name(4, readings=False)],
+                               _cat(with_places, ["room1", "room3"]), atol=1e-9)
     np.testing.assert_allclose(with_fused["fused_geometry"],
-                               _cat(ep.rebuild_map(cmap, place_properties=[p for p in cmap.properties if p != "size"],
+                               _cat(ep.rebuild_map(cmap, place_properties=["appearance"],
                                                    replace_room_geometry={"room1": {"size": size}}),
                                     ["room1", "room3"]), atol=1e-9)
     for v, P in probs.items():
@@ -271,7 +291,10 @@ def test_one_short_floor6_sequence_end_to_end(tiny_models):
     for row in result["rooms"]:
         assert row["true_room"].startswith("6-") and row["true_category"] in result["classes"]
         # the fused variant needs fused room models (the tiny training cannot cross-fit: too few doorways)
-        assert set(row["proba"]) == set(ep.ABLATIONS) - (set() if tiny_models.fused_geometry_models else {"fused_geometry"})
+        missing = (set() if tiny_models.fused_geometry_models else {"fused_geometry"}) | {
+            ep.category_ablation_name(k, readings=r) for k in ep.CATEGORY_SHRINKAGES for r in (True, False)
+            if ep.category_model_name(k, readings=r) not in tiny_models.room_category_models}
+        assert set(row["proba"]) == set(ep.ABLATIONS) - missing
     assert len(result["object_presence"]) == len(result["rooms"]) * 6
     json.dumps(result)  # JSON-ready
     agg = ep.aggregate([result], prior=tiny_models.ontology.category_prior())
@@ -391,3 +414,27 @@ def test_room_geometry_source_defaults_to_fused_only_when_the_models_have_it():
         room_geometry_source(without, "fused")
     with pytest.raises(ep.ProtocolError, match="must be one of"):
         room_geometry_source(with_fused, "rectangle")
+
+
+def test_room_category_sources_need_their_model_and_give_it_to_the_mapper():
+    from types import SimpleNamespace
+
+    from semgraph.evaluation.protocol.settings import (
+        DEFAULT_CATEGORY_SHRINKAGE,
+        room_geometry_source,
+        source_category_model,
+    )
+
+    with_readings, extent_only = object(), object()
+    models = SimpleNamespace(fused_geometry_models={}, room_category_models={
+        ep.category_model_name(DEFAULT_CATEGORY_SHRINKAGE, readings=True): with_readings,
+        ep.category_model_name(DEFAULT_CATEGORY_SHRINKAGE, readings=False): extent_only})
+    assert room_geometry_source(models, "room_category") == "room_category"
+    assert source_category_model(models, "room_category") is with_readings
+    assert source_category_model(models, "room_category_extent_and_places") is extent_only
+    assert source_category_model(models, "fused") is None
+    bare = SimpleNamespace(fused_geometry_models={}, room_category_models={})
+    with pytest.raises(ep.ProtocolError, match="needs a room category model with readings"):
+        room_geometry_source(bare, "room_category")
+    with pytest.raises(ep.ProtocolError, match="needs a room category model"):
+        room_geometry_source(bare, "room_category_extent_and_places")

@@ -91,6 +91,7 @@ from semgraph.evaluation.protocol.scoring import (
 )
 from semgraph.evaluation.protocol.settings import (
     ABLATIONS,
+    CATEGORY_SHRINKAGES,
     DEFAULT_WORLD_MODEL,
     MATCHED_TEST,
     PAPER_APPEARANCE_RATE,
@@ -100,6 +101,8 @@ from semgraph.evaluation.protocol.settings import (
     WORLD_APPEARANCES,
     WORLDS,
     ProtocolError,
+    category_ablation_name,
+    category_model_name,
     input_provenance,
 )
 from semgraph.evaluation.protocol.suite import run_evaluation
@@ -112,9 +115,9 @@ from semgraph.evaluation.protocol.worlds import (
 )
 
 __all__ = [
-    "ABLATIONS", "DEFAULT_WORLD_MODEL", "MATCHED_TEST", "PAPER_APPEARANCE_RATE", "PAPER_FLOOR6", "TRAIN_BUILDING",
+    "ABLATIONS", "CATEGORY_SHRINKAGES", "DEFAULT_WORLD_MODEL", "MATCHED_TEST", "PAPER_APPEARANCE_RATE", "PAPER_FLOOR6", "TRAIN_BUILDING",
     "TRAIN_FLOORS", "WORLDS", "WORLD_APPEARANCES", "ProtocolError", "ProtocolModels", "SequenceRun",
-    "ablation_probabilities", "aggregate", "ceiling_posteriors", "default_train_floors", "evaluate_sequence",
+    "ablation_probabilities", "aggregate", "category_ablation_name", "category_model_name", "ceiling_posteriors", "default_train_floors", "evaluate_sequence",
     "input_provenance", "load_or_train_models", "load_protocol_models", "naive_bayes_proba",
     "object_presence_holdout", "protocol_models_cache_path", "protocol_robot", "rebuild_map", "report_markdown",
     "run_evaluation", "run_robot", "run_sequence", "save_protocol_models", "score_sequence",

@@ -10,7 +10,12 @@ import numpy as np
 
 from semgraph.conceptual import map_from_dict
 from semgraph.evaluation.naive_bayes import BernoulliRoomClassifier
-from semgraph.evaluation.protocol.settings import GEOMETRY_FLOORS
+from semgraph.evaluation.protocol.settings import (
+    CATEGORY_SHRINKAGES,
+    GEOMETRY_FLOORS,
+    category_ablation_name,
+    category_model_name,
+)
 from semgraph.ontology.learning import with_prior_detectors
 
 
@@ -19,13 +24,16 @@ def rebuild_map(cmap, *, connectivity: bool = True, properties: Sequence[str] | 
                 place_evidence: str | None = None, ontology=None, connectivity_factors: bool | None = None,
                 place_properties: Sequence[str] | None = None, room_geometry: bool = True,
                 add_place_properties: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None,
-                replace_room_geometry: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None):
+                replace_room_geometry: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None,
+                category_evidence: Mapping[str, Mapping[str, float]] | None = None):
     """A fresh :class:`~semgraph.conceptual.ConceptualMap` over ``cmap``'s ontology with the same rooms,
     places and evidence, minus what is switched off: room connections (``connectivity=False``:
     independent rooms), place property observations and room geometry not in ``properties`` (None:
     all), object observations (all, or those of the rooms in ``skip_objects_of``), human assertions;
     ``place_properties`` further limits the places' readings (None: as ``properties``) and
-    ``room_geometry=False`` drops the room-level shape / size factors (room extent / rectangle rule);
+    ``room_geometry=False`` drops the room-level shape / size factors (room extent / rectangle rule) and
+    the rooms' category evidence (the laser room model); ``category_evidence`` ``{room: {category:
+    likelihood}}`` replaces every room's category evidence (a room not in it gets none; None: as the map);
     ``add_place_properties`` ``{place: {property: {value: p}}}`` adds readings the map does not hold
     (e.g. the mapper's accumulated shape / size readings when the room extent replaced them), after
     the filters; ``replace_room_geometry`` ``{room: {property: {value: likelihood}}}`` replaces every room's
@@ -52,6 +60,12 @@ def rebuild_map(cmap, *, connectivity: bool = True, properties: Sequence[str] | 
     if not room_geometry:
         for room in data["rooms"]:
             room.pop("geometry", None)
+            room.pop("category_evidence", None)
+    if category_evidence is not None:
+        for room in data["rooms"]:
+            room.pop("category_evidence", None)
+            if category_evidence.get(room["id"]):
+                room["category_evidence"] = dict(category_evidence[room["id"]])
     if replace_room_geometry is not None:
         for room in data["rooms"]:
             room.pop("geometry", None)
@@ -130,19 +144,28 @@ def _room_measured(cmap) -> set[str]:
 
 def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None,
                            place_geometry: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None,
-                           room_geometry: Mapping[str, Mapping[str, Mapping[str, Mapping[str, float]]]] | None = None
+                           room_geometry: Mapping[str, Mapping[str, Mapping[str, Mapping[str, float]]]] | None = None,
+                           room_categories: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None
                            ) -> dict[str, np.ndarray]:
     """Category posteriors of every :data:`ABLATIONS` variant for ``rooms`` (same column order).
     ``joint_ontology``: the ontology with the former joint-distribution phi_rc (default: the map's own).
-    ``place_geometry``: the places' accumulated readings of the room-measured properties
+    ``place_geometry``: the places' accumulated readings of the room-measured properties (they count as
+    room-measured)
     (:meth:`~semgraph.mapper.SemanticMapper.place_readings`), for the variants with place readings
     when the map itself left them out (None: the map's own readings only).  ``room_geometry``
     ``{"extent": {room: {prop: likelihood}}, "fused": {...}}``: the room-level factors of the plain and
     the fused room models (:meth:`~semgraph.mapper.SemanticMapper.room_geometry_likelihoods`) for the
     variants built on them, whichever the map holds (None or a missing key: the map's own factors for
-    the extent variants, no ``fused_geometry`` variant)."""
+    the extent variants, no ``fused_geometry`` variant).  ``room_categories`` ``{model name: {room:
+    {category: likelihood}}}`` (names of :func:`~semgraph.evaluation.protocol.settings.category_model_name`):
+    the room category models' factors (:meth:`~semgraph.mapper.SemanticMapper.room_category_likelihoods`)
+    for the ``room_category_k*`` / ``room_category_extent_and_places_k*`` variants (a missing model: no
+    such variant).  The variants of other
+    room-level laser sources leave the map's own category evidence out (each source alone)."""
     geo_models = room_geometry or {}
-    measured = _room_measured(cmap) | {p for liks in geo_models.values() for d in liks.values() for p in d}
+    cat_models = room_categories or {}
+    measured = (_room_measured(cmap) | {p for liks in geo_models.values() for d in liks.values() for p in d}
+                | {p for d in (place_geometry or {}).values() for p in d})   # e.g. the room category model's
     others = [p for p in cmap.properties if p not in measured]
     extent = geo_models.get("extent")
     geo = {pl: {k: v for k, v in d.items() if k in measured} for pl, d in (place_geometry or {}).items()}
@@ -162,10 +185,11 @@ def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None,
                rebuild_map(cmap, place_evidence="room", connectivity=False), rooms),
            # shape / size from the places' readings, the room extent, or both
            "no_room_extent": _category_matrix(rebuild_map(cmap, room_geometry=False, add_place_properties=geo), rooms),
-           "room_extent_only": _category_matrix(rebuild_map(cmap, place_properties=others,
-                                                            replace_room_geometry=extent), rooms),
+           "room_extent_only": _category_matrix(rebuild_map(cmap, place_properties=others, replace_room_geometry=extent,
+                                                            category_evidence={}), rooms),
            "room_extent_and_places": _category_matrix(rebuild_map(cmap, place_properties=others, add_place_properties=geo,
-                                                                  replace_room_geometry=extent), rooms),
+                                                                  replace_room_geometry=extent, category_evidence={}),
+                                                      rooms),
            # the base ontology's (CogX) object-detector models instead of the ones learned on the training runs
            "base_detector": _category_matrix(rebuild_map(cmap, ontology=with_prior_detectors(cmap.ontology)), rooms),
            "objects_naive_bayes": naive_bayes_proba(cmap, rooms)}
@@ -174,8 +198,19 @@ def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None,
         out[f"geometry_floor_{eps:g}"] = _category_matrix(
             rebuild_map(cmap, replace_room_geometry=floored_geometry(own, eps)), rooms)
     if geo_models.get("fused"):
-        out["fused_geometry"] = _category_matrix(rebuild_map(cmap, place_properties=others,
+        out["fused_geometry"] = _category_matrix(rebuild_map(cmap, place_properties=others, category_evidence={},
                                                              replace_room_geometry=geo_models["fused"]), rooms)
+    # the laser's room-level evidence as ONE factor on the category (no shape / size factors)
+    for k in CATEGORY_SHRINKAGES:
+        with_readings = cat_models.get(category_model_name(k, readings=True))
+        if with_readings:
+            out[category_ablation_name(k, readings=True)] = _category_matrix(
+                rebuild_map(cmap, place_properties=others, room_geometry=False, category_evidence=with_readings), rooms)
+        extent_only = cat_models.get(category_model_name(k, readings=False))
+        if extent_only:
+            out[category_ablation_name(k, readings=False)] = _category_matrix(
+                rebuild_map(cmap, place_properties=others, add_place_properties=geo, room_geometry=False,
+                            category_evidence=extent_only), rooms)
     prior = np.asarray(cmap.ontology.category_prior(), dtype=float)
     out["prior"] = np.tile(prior / prior.sum(), (len(rooms), 1))
     return out

@@ -18,14 +18,27 @@ models that were trained on the very scans being read.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from semgraph.evaluation.protocol.settings import ProtocolModels
+from semgraph.evaluation.protocol.settings import CATEGORY_SHRINKAGES, ProtocolModels, category_model_name
 from semgraph.ontology.geometry_classes import GeometryClasses
 from semgraph.ontology.learning import DetectionRecord
-from semgraph.properties.room_extent import EXTENT_FEATURES, RoomExtentModel
+from semgraph.properties.room_extent import EXTENT_FEATURES, RoomCategoryModel, RoomExtentModel
+
+
+class RoomModels(NamedTuple):
+    """What :func:`train_room_extent_models` learns: ``extent`` / ``fused`` ``{property: RoomExtentModel}``,
+    the room category models ``category`` ``{name: RoomCategoryModel}`` (names of
+    :func:`~semgraph.evaluation.protocol.settings.category_model_name`), the object searches'
+    ``detections`` and ``info`` (JSON-ready)."""
+
+    extent: dict[str, RoomExtentModel]
+    fused: dict[str, RoomExtentModel]
+    category: dict[str, RoomCategoryModel]
+    detections: list[DetectionRecord]
+    info: dict
 
 
 def extent_samples(job: Mapping[str, Any]) -> list[dict]:
@@ -63,7 +76,7 @@ def training_samples(job: Mapping[str, Any]) -> dict[str, list]:
     """One training sequence through the pipeline (``job``: ``building``, ``sequence``, ``models``,
     ``seed``, ``world``, ``world_model``, optional ``max_steps``); returns ``{"rooms": rows, "detections":
     records}``: the object searches' :func:`detection_records` and the room rows ``[{"room", "true_room",
-    "features", "labels", "values", "place_log_likelihood", "reading_features"}]`` for every mapped room
+    "category", "features", "labels", "values", "place_log_likelihood", "reading_features"}]`` for every mapped room
     with an extent and a true room with an annotated outline.  ``place_log_likelihood[prop]``: the sum
     over the room's places of the log of their laser readings of ``prop`` over ``values[prop]`` (the
     ontology's values; None when no place of the room has a reading), for comparing the two sources;
@@ -101,15 +114,17 @@ def training_samples(job: Mapping[str, Any]) -> dict[str, list]:
                 per_place = [readings[p][prop] for p in cmap.rooms[room].places if prop in readings.get(p, {})]
                 pooled[prop] = (np.sum([np.log(np.maximum([d[v] for v in vals], 1e-12)) for d in per_place], axis=0).tolist()
                                 if per_place else None)
-            rows.append({"sequence": job["sequence"], "room": room, "true_room": tid,
+            rows.append({"sequence": job["sequence"], "room": room, "true_room": tid, "category": true_room.category,
                          "features": [float(x) for x in feats], "labels": labels, "values": values,
                          "place_log_likelihood": pooled,
                          "reading_features": {p: pooled_feats[p][room].tolist() for p in values}})
     return {"rooms": rows, "detections": detection_records(run, truth)}
 
 
-def _lofo(rows: list[dict], X: np.ndarray, y: np.ndarray, model: RoomExtentModel) -> dict[str, dict[str, float]]:
-    """Leave-one-floor-out class-averaged accuracy and log loss (nats) of clones of ``model``."""
+def _lofo(rows: list[dict], X: np.ndarray, y: np.ndarray, model, groups: np.ndarray | None = None
+          ) -> dict[str, dict[str, float]]:
+    """Leave-one-floor-out class-averaged accuracy and log loss (nats) of clones of ``model`` (classes of
+    the held-out floor that the other floors lack are left out and listed; ``groups``: passed to ``fit``)."""
     from sklearn.base import clone
 
     floors = np.array([r["sequence"].split("_")[0] for r in rows])
@@ -118,16 +133,22 @@ def _lofo(rows: list[dict], X: np.ndarray, y: np.ndarray, model: RoomExtentModel
         tr, te = floors != f, floors == f
         if len(np.unique(y[tr])) < 2:
             continue
-        m = clone(model).fit(X[tr], y[tr])
+        m = clone(model)
+        m = m.fit(X[tr], y[tr]) if groups is None else m.fit(X[tr], y[tr], groups=groups[tr])
         P = m.predict_proba(X[te])
         classes = list(m.classes_)
-        accs, losses = [], []
+        accs, losses, unseen = [], [], []
         for c in np.unique(y[te]):
+            if c not in classes:
+                unseen.append(str(c))
+                continue
             sel = y[te] == c
             accs.append(float(np.mean(m.classes_[np.argmax(P[sel], axis=1)] == c)))
-            p = P[sel, classes.index(c)] if c in classes else np.zeros(int(sel.sum()))
-            losses.append(float(np.mean(-np.log(np.maximum(p, 1e-12)))))
-        held[f] = {"class_averaged": float(np.mean(accs)), "class_averaged_log_loss": float(np.mean(losses))}
+            losses.append(float(np.mean(-np.log(np.maximum(P[sel, classes.index(c)], 1e-12)))))
+        if accs:
+            held[f] = {"class_averaged": float(np.mean(accs)), "class_averaged_log_loss": float(np.mean(losses))}
+            if unseen:
+                held[f]["classes_not_in_training"] = unseen
     return held
 
 
@@ -135,18 +156,25 @@ def train_room_extent_models(models: ProtocolModels, building: str, sequences: S
                              world: str = "independent", world_model: str, workers: int = 2,
                              C: float = 1.0, max_steps: int | None = None,
                              fold_models: Mapping[str, ProtocolModels] | None = None
-                             ) -> tuple[dict[str, RoomExtentModel], dict[str, RoomExtentModel], list[DetectionRecord], dict]:
-    """``({prop: RoomExtentModel}, {prop: fused RoomExtentModel}, detections, info)`` from the final maps of
+                             ) -> RoomModels:
+    """The room models (:class:`RoomModels`) learned from the final maps of
     ``sequences`` (training floors; ``max_steps``: only the first steps of each, e.g. for a quick smoke
     run).  ``fold_models`` ``{floor: models learned without that floor}`` runs each sequence (floor =
     the name's prefix before ``_``) with its floor's cross-fitted models (module docstring); without
     them every sequence runs with ``models`` and no fused models are fitted (their readings would come
-    from laser models trained on the same scans).
+    from laser models trained on the same scans), nor the room category model with readings.
+
+    The room category models (:class:`~semgraph.properties.room_extent.RoomCategoryModel`) learn each
+    mapped room's true category (rooms whose true room has an ontology category) from its extent
+    (``category_extent``) or its extent and pooled readings of the room-measured properties
+    (``category``; cross-fitted runs only).
 
     ``detections``: the object searches of all runs (:func:`detection_records`), for learning the
     detector models (:func:`~semgraph.ontology.learning.learn_detectors`).
     ``info``: sample counts per class, skipped sequences (with the reason) and the leave-one-floor-out
     class-averaged accuracy and log loss of each model."""
+    from sklearn.base import clone
+
     from semgraph.evaluation import batch
 
     def models_for(q: str) -> ProtocolModels:
@@ -180,4 +208,27 @@ def train_room_extent_models(models: ProtocolModels, building: str, sequences: S
             fused[prop] = RoomExtentModel(C=C, reading_values=values).fit(Xf, y)
             entry["fused_leave_one_floor_out"] = _lofo(sel, Xf, y, RoomExtentModel(C=C, reading_values=values))
         info["per_property"][prop] = entry
-    return fitted, fused, detections, info
+    cat_rows = [r for r in rows if r.get("category") is not None]
+    y = np.array([str(r["category"]) for r in cat_rows])
+    category: dict[str, RoomCategoryModel] = {}
+    if len(np.unique(y)) >= 2:
+        X = np.array([r["features"] for r in cat_rows], dtype=float)
+        groups = np.array([f"{r['sequence'].split('_')[0]}/{r['true_room']}" for r in cat_rows])
+        entry: dict[str, Any] = {"classes": {str(c): int((y == c).sum()) for c in np.unique(y)},
+                                 "true_rooms": {str(c): len(set(groups[y == c])) for c in np.unique(y)},
+                                 "leave_one_floor_out": {}}
+        reading = tuple((p, tuple(cat_rows[0]["values"][p])) for p in props) if fold_models and props else ()
+        Xf = (np.hstack([X] + [np.array([r["reading_features"][p] for r in cat_rows], dtype=float) for p, _ in reading])
+              if reading else None)
+        for k in CATEGORY_SHRINKAGES:
+            for with_readings in (False, True):
+                if with_readings and Xf is None:
+                    continue
+                name = category_model_name(k, readings=with_readings)
+                proto = RoomCategoryModel(shrinkage=k, reading_properties=reading if with_readings else ())
+                Xm = Xf if with_readings else X
+                category[name] = clone(proto).fit(Xm, y, groups=groups)
+                entry["leave_one_floor_out"][name] = _lofo(cat_rows, Xm, y, proto, groups=groups)
+        entry["reading_properties"] = [p for p, _ in reading]
+        info["room_category"] = entry
+    return RoomModels(fitted, fused, category, detections, info)

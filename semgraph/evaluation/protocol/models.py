@@ -256,9 +256,12 @@ def train_protocol_models(
                         folds[f] = ProtocolModels(onto, fold_laser, info, doorway_model=fold_door)
             except PropertyModelError as exc:   # e.g. too few samples of a class without one floor
                 folds, cross_fit_error = {}, f"cross-fitted laser models could not be fitted: {exc}"
-        out.room_extent_models, out.fused_geometry_models, detections, info["room_extent"] = train_room_extent_models(
+        trained = train_room_extent_models(
             out, building, seqs, seed=seed, world=world, world_model=world_model, workers=workers,
             max_steps=room_extent_max_steps, fold_models=folds or None)
+        out.room_extent_models, out.fused_geometry_models = trained.extent, trained.fused
+        out.room_category_models = dict(trained.category)
+        detections, info["room_extent"] = trained.detections, trained.info
         if cross_fit_error:
             info["room_extent"]["no_fused_models"] = cross_fit_error
         info["room_extent"]["seconds"] = time.perf_counter() - t_ext
@@ -280,7 +283,7 @@ def train_protocol_models(
 
 
 #: bump when what :func:`train_protocol_models` produces changes (old cache entries are then not used)
-_MODELS_VERSION = 8  # 5: the doorway model and the joint-connectivity ontology are saved too; 6: room-extent models;
+_MODELS_VERSION = 9  # 9: room category models; 5: the doorway model and the joint-connectivity ontology are saved too; 6: room-extent models;
 # 7: extent training on cross-fitted runs, fused room-geometry models; 8: detector models learned from those runs
 
 
@@ -402,7 +405,8 @@ def save_protocol_models(models: ProtocolModels, path: str | Path) -> Path:
                "doorway_model": {} if models.doorway_model is None else {"doorway": models.doorway_model},
                "joint_ontology_json": "" if joint is None else json.dumps(ontology_to_dict(joint)),
                "room_extent_models": dict(models.room_extent_models),
-               "fused_geometry_models": dict(models.fused_geometry_models)}
+               "fused_geometry_models": dict(models.fused_geometry_models),
+               "room_category_models": dict(models.room_category_models)}
     return write_model_file(payload, path)
 
 
@@ -421,7 +425,8 @@ def load_protocol_models(path: str | Path, *, trusted: Sequence[str] = (), allow
     return ProtocolModels(onto, dict(obj["laser_models"]), json.loads(obj["info_json"]), doorway_model=door,
                           joint_connectivity=ontology_from_dict(json.loads(joint)) if joint else None,
                           room_extent_models=dict(obj.get("room_extent_models") or {}),
-                          fused_geometry_models=dict(obj.get("fused_geometry_models") or {}))
+                          fused_geometry_models=dict(obj.get("fused_geometry_models") or {}),
+                          room_category_models=dict(obj.get("room_category_models") or {}))
 
 
 def load_or_train_models(cache: str | Path | None = None, **kwargs) -> ProtocolModels:

@@ -79,11 +79,19 @@ def report_markdown(report: Mapping[str, Any]) -> str:
                   + ("fused with the room's pooled place readings into that one factor (the readings do not enter "
                      "on their own; the fused model is learned on cross-fitted runs of the training floors)"
                      if mapper.get("room_geometry") == "fused"
+                     else "-- NOT used by the mapper here: the room's extent and pooled shape / size readings give ONE "
+                          "factor on the room's category instead (`RoomCategoryModel`, learned on cross-fitted runs of "
+                          "the training floors; no shape / size factors at all)"
+                     if mapper.get("room_geometry") == "room_category"
+                     else "-- NOT used by the mapper here: the room's extent gives ONE factor on the room's category "
+                          "(`RoomCategoryModel`) next to the places' own shape / size readings"
+                     if mapper.get("room_geometry") == "room_category_extent_and_places"
                      else "next to the places' own laser readings" if mapper.get("place_geometry_readings", True)
                      else "instead of the places' laser readings")
                   + " (chosen on held-out training floors); the ablations `no_room_extent` / `room_extent_only` / "
                   "`room_extent_and_places` / `fused_geometry` score places only / room extent only / both / the fused "
-                  "factor on the same maps.", ""]
+                  "factor on the same maps, `room_category_k*` / `room_category_extent_and_places_k*` the room "
+                  "category models (k: pseudo-rooms of shrinkage).", ""]
     lines.append(f"Paper (floor 6): {PAPER_FLOOR6}.")
     lines += ["", "How rooms are scored: a *mapped room* (the pipeline's own segmentation, so the corridor comes out in "
               "several pieces) gets the category of the true room most of its places lie in; *true rooms* are judged "

@@ -11,7 +11,12 @@ from typing import Any
 
 import numpy as np
 
-from semgraph.evaluation.protocol.settings import DEFAULT_WORLD_MODEL, ProtocolModels, room_geometry_source
+from semgraph.evaluation.protocol.settings import (
+    DEFAULT_WORLD_MODEL,
+    ProtocolModels,
+    room_geometry_source,
+    source_category_model,
+)
 from semgraph.evaluation.protocol.worlds import protocol_robot
 from semgraph.evaluation.runs import grid_bounds_for, run_mapper
 from semgraph.mapper import MapperConfig
@@ -39,6 +44,8 @@ class SequenceRun:
     geometry_classes: Any = None
     #: the protocol's room-level shape / size models ``{"extent": {...}, "fused": {...}}``, for the ablations
     room_models: dict = field(default_factory=dict)
+    #: the protocol's room category models ``{name: RoomCategoryModel}`` (``category_model_name``), for the ablations
+    category_models: dict = field(default_factory=dict)
     #: the room-level shape / size source the mapper used (``ROOM_GEOMETRY_SOURCES``)
     room_geometry: str = "extent_and_places"
 
@@ -134,15 +141,18 @@ def run_robot(robot, models: ProtocolModels, *, probe_placeholders: bool = True,
     # off when the size classes are learned
     room_models = {"extent": dict(getattr(models, "room_extent_models", {}) or {}),
                    "fused": dict(getattr(models, "fused_geometry_models", {}) or {})}
+    category_models = dict(getattr(models, "room_category_models", {}) or {})
     room_geometry = room_geometry_source(models, room_geometry)
     cfg = MapperConfig(ontology=models.ontology, laser_models=dict(models.laser_models),
                        grid_bounds=grid_bounds_for(robot), doorway_model=getattr(models, "doorway_model", None),
                        room_geometry=False,
-                       room_extent_models=room_models["fused" if room_geometry == "fused" else "extent"])
+                       room_extent_models={} if room_geometry.startswith("room_category")
+                       else room_models["fused" if room_geometry == "fused" else "extent"],
+                       room_category_model=source_category_model(models, room_geometry))
     out = SequenceRun(None, building, sequence, joint_ontology=getattr(models, "joint_connectivity", None),
                       geometry_classes={p: GeometryClasses.from_dict(d)
                                         for p, d in models.info.get("geometry_classes", {}).items()},
-                      room_models=room_models, room_geometry=room_geometry)
+                      room_models=room_models, category_models=category_models, room_geometry=room_geometry)
     visited: set[str] = set()
     t_probe = 0.0
 

@@ -124,13 +124,17 @@ def _uncategorised_visited(run) -> dict[str, int]:
     return out
 
 
-def _room_geometry(mapper, room_models: dict) -> dict | None:
-    """``{model set: {room: {prop: likelihood}}}`` of each set of room models on the final map, the rooms'
-    extents measured once (None: no room models)."""
-    if not room_models:
-        return None
+def _room_geometry(mapper, room_models: dict, category_models: dict | None = None) -> tuple[dict | None, dict | None]:
+    """``({model set: {room: {prop: likelihood}}}, {category model: {room: {category: likelihood}}})`` of
+    each set of room models and each room category model on the final map, the rooms' extents measured
+    once (None: no such models)."""
+    if not room_models and not category_models:
+        return None, None
     extents = mapper.room_extent_features()
-    return {k: mapper.room_geometry_likelihoods(v, extents=extents) for k, v in room_models.items()}
+    geo = {k: mapper.room_geometry_likelihoods(v, extents=extents) for k, v in room_models.items()} if room_models else None
+    cats = ({k: mapper.room_category_likelihoods(m, extents=extents) for k, m in category_models.items()}
+            if category_models else None)
+    return geo, cats
 
 
 def score_sequence(srun: SequenceRun, *, object_holdout: bool = True) -> dict:
@@ -144,10 +148,13 @@ def score_sequence(srun: SequenceRun, *, object_holdout: bool = True) -> dict:
     truth = {r: gt[r][1] for r in rooms}
     t0 = time.perf_counter()
     room_models = {k: v for k, v in (getattr(srun, "room_models", None) or {}).items() if v}
-    extent_props = tuple(sorted(set(run.mapper.config.room_extent_models).union(*room_models.values())))
+    category_models = {k: v for k, v in (getattr(srun, "category_models", None) or {}).items() if v is not None}
+    extent_props = tuple(sorted(set(run.mapper.config.room_extent_models).union(
+        *room_models.values(), *(m.properties for m in category_models.values()))))
+    geo, cats = _room_geometry(run.mapper, room_models, category_models)
     probs = ablation_probabilities(cmap, rooms, joint_ontology=getattr(srun, "joint_ontology", None),
                                    place_geometry=run.mapper.place_readings(extent_props) if extent_props else None,
-                                   room_geometry=_room_geometry(run.mapper, room_models))
+                                   room_geometry=geo, room_categories=cats)
     t_abl = time.perf_counter() - t0
     rows = []
     for i, r in enumerate(rooms):

@@ -36,9 +36,29 @@ PAPER_APPEARANCE_RATE = 0.849
 #: uniform, :func:`~semgraph.evaluation.protocol.ablations.floored_geometry`); not adopted by the held-out
 #: rule (``benchmarks/results/heldout_floor_selection.md``, 2026-12-25), kept as reported ablations
 GEOMETRY_FLOORS = (0.1, 0.25)
+#: pseudo-room counts of the room category models (:class:`~semgraph.properties.room_extent.RoomCategoryModel`
+#: ``shrinkage``: each category's mean pulled towards the pooled one), one model of each per training;
+#: ablations ``room_category_k*`` (extent + pooled shape / size readings -> category, nothing else of the
+#: laser) and ``room_category_extent_and_places_k*`` (extent -> category, the place readings as usual)
+CATEGORY_SHRINKAGES = (1.0, 4.0, 16.0)
+
+
+def category_model_name(shrinkage: float, *, readings: bool) -> str:
+    """Key of a room category model in ``ProtocolModels.room_category_models``, e.g. ``"category_k4"``
+    (extent and readings) or ``"category_extent_k4"`` (extent only)."""
+    return f"category{'' if readings else '_extent'}_k{shrinkage:g}"
+
+
+def category_ablation_name(shrinkage: float, *, readings: bool) -> str:
+    """The ablation scoring that model: ``room_category_k4`` / ``room_category_extent_and_places_k4``."""
+    return f"room_category{'' if readings else '_extent_and_places'}_k{shrinkage:g}"
+
+
 ABLATIONS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "joint_connectivity", "no_appearance", "no_objects",
              "evidence_per_place", "evidence_per_room", "evidence_per_room_no_connectivity",
-             "no_room_extent", "room_extent_only", "room_extent_and_places", "fused_geometry", "base_detector",
+             "no_room_extent", "room_extent_only", "room_extent_and_places", "fused_geometry",
+             *(category_ablation_name(k, readings=r) for r in (True, False) for k in CATEGORY_SHRINKAGES),
+             "base_detector",
              *(f"geometry_floor_{eps:g}" for eps in GEOMETRY_FLOORS), "objects_naive_bayes", "prior")
 
 #: Where the mapper's room shape / size evidence comes from in the protocol: ``"extent_and_places"``
@@ -49,7 +69,13 @@ ABLATIONS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "j
 #: the ablations ``room_extent_and_places`` / ``fused_geometry`` score both on every map).  The default
 #: (None) is ``"fused"`` when the models have fused room models (two or more training floors to
 #: cross-fit with), else ``"extent_and_places"``.
-ROOM_GEOMETRY_SOURCES = ("extent_and_places", "fused")
+#: ``"room_category"``: one factor per room on its *category* from the extent and the pooled readings
+#: (:class:`~semgraph.properties.room_extent.RoomCategoryModel`; no shape / size factors at all);
+#: ``"room_category_extent_and_places"``: one factor per room on its category from the extent, the places'
+#: shape / size readings as usual (no room-level shape / size factors).
+ROOM_GEOMETRY_SOURCES = ("extent_and_places", "fused", "room_category", "room_category_extent_and_places")
+#: the shrinkage of the room category model the ``room_category`` source uses
+DEFAULT_CATEGORY_SHRINKAGE = 4.0
 DEFAULT_ROOM_GEOMETRY = "fused"
 
 
@@ -64,7 +90,18 @@ def room_geometry_source(models, requested: str | None = None) -> str:
         raise ProtocolError(f"room_geometry must be one of {ROOM_GEOMETRY_SOURCES}, got {source!r}")
     if source == "fused" and not has_fused:
         raise ProtocolError("room_geometry='fused' needs fused room-geometry models (trained with >= 2 training floors)")
+    if source.startswith("room_category") and source_category_model(models, source) is None:
+        raise ProtocolError(f"room_geometry={source!r} needs a room category model"
+                            + (" with readings (trained with >= 2 training floors)" if source == "room_category" else ""))
     return source
+
+
+def source_category_model(models, source: str):
+    """The room category model a ``room_category*`` source uses (None: the models lack it, or another source)."""
+    if not source.startswith("room_category"):
+        return None
+    name = category_model_name(DEFAULT_CATEGORY_SHRINKAGE, readings=source == "room_category")
+    return (getattr(models, "room_category_models", None) or {}).get(name)
 
 
 #: The paper's floor-6 result (Pronobis & Jensfelt 2012, Sec. VII-B).
@@ -124,3 +161,8 @@ class ProtocolModels:
     #: the same with the room's pooled place readings as further input (``RoomExtentModel(reading_values=...)``,
     #: learned on cross-fitted runs of the training floors): one factor per room that replaces the readings
     fused_geometry_models: dict[str, Any] = field(default_factory=dict)
+    #: ``{"category": model, "category_extent": model}`` of
+    #: :class:`~semgraph.properties.room_extent.RoomCategoryModel` (learned on the training floors' mapped
+    #: rooms with their true categories; "category" also takes the pooled shape / size readings, from
+    #: cross-fitted runs): ONE factor per room on its category (the ``room_category*`` sources / ablations)
+    room_category_models: dict[str, Any] = field(default_factory=dict)

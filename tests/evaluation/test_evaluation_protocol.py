@@ -400,14 +400,17 @@ def test_accuracy_floor_on_a_fixed_short_sequence(tiny_models):
     assert rl["visited_true_room_accuracy"] >= 0.33, result["visited_true_rooms"]
 
 
-def test_room_geometry_source_defaults_to_fused_only_when_the_models_have_it():
+def test_room_geometry_source_defaults_to_what_the_models_have():
     from types import SimpleNamespace
 
     from semgraph.evaluation.protocol.settings import DEFAULT_ROOM_GEOMETRY, room_geometry_source
 
     with_fused = SimpleNamespace(fused_geometry_models={"size": object()})
     without = SimpleNamespace(fused_geometry_models={})
-    assert room_geometry_source(with_fused) == DEFAULT_ROOM_GEOMETRY == "fused"
+    with_all = SimpleNamespace(fused_geometry_models={"size": object()},
+                               room_category_models={ep.category_model_name(4, readings=True): object()})
+    assert room_geometry_source(with_all) == DEFAULT_ROOM_GEOMETRY == "room_category"
+    assert room_geometry_source(with_fused) == "fused"              # no room category model: the next one
     assert room_geometry_source(without) == "extent_and_places"
     assert room_geometry_source(with_fused, "extent_and_places") == "extent_and_places"
     with pytest.raises(ep.ProtocolError, match="needs fused"):

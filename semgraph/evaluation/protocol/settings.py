@@ -74,18 +74,30 @@ ABLATIONS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "j
 #: ``"room_category_extent_and_places"``: one factor per room on its category from the extent, the places'
 #: shape / size readings as usual (no room-level shape / size factors).
 ROOM_GEOMETRY_SOURCES = ("extent_and_places", "fused", "room_category", "room_category_extent_and_places")
-#: the shrinkage of the room category model the ``room_category`` source uses
+#: Since 2026-12-25 the default is ``"room_category"`` with shrinkage 4: held-out training floors, 102 mapped
+#: rooms, pooled log loss 0.562 nats / ECE 0.110 / accuracy 78.4 % against 0.604 / 0.127 / 80.4 % for the
+#: fused maps; shrinkage 1 / 16: 0.723 / 0.702 (``benchmarks/results/heldout_floor_selection.md``).
+#: Models without what the default needs fall back along :data:`ROOM_GEOMETRY_FALLBACK`.
 DEFAULT_CATEGORY_SHRINKAGE = 4.0
-DEFAULT_ROOM_GEOMETRY = "fused"
+DEFAULT_ROOM_GEOMETRY = "room_category"
+#: the default's fallbacks, in order, for models that lack its room models (e.g. one training floor)
+ROOM_GEOMETRY_FALLBACK = ("room_category", "fused", "extent_and_places")
 
 
 def room_geometry_source(models, requested: str | None = None) -> str:
     """The room-level shape / size source a run with ``models`` uses: ``requested`` (checked against
-    :data:`ROOM_GEOMETRY_SOURCES`; ``"fused"`` needs fused models), or for None the default
-    :data:`DEFAULT_ROOM_GEOMETRY` when the models have what it needs, else ``"extent_and_places"``."""
+    :data:`ROOM_GEOMETRY_SOURCES`; ``"fused"`` needs fused models, ``"room_category*"`` their room category
+    model), or for None the default :data:`DEFAULT_ROOM_GEOMETRY` when the models have what it needs, else
+    the first of :data:`ROOM_GEOMETRY_FALLBACK` after it that they have (``"extent_and_places"`` always)."""
     has_fused = bool(getattr(models, "fused_geometry_models", None))
-    source = requested if requested is not None else (
-        DEFAULT_ROOM_GEOMETRY if DEFAULT_ROOM_GEOMETRY != "fused" or has_fused else "extent_and_places")
+    if requested is None:
+        chain = ROOM_GEOMETRY_FALLBACK[ROOM_GEOMETRY_FALLBACK.index(DEFAULT_ROOM_GEOMETRY):] \
+            if DEFAULT_ROOM_GEOMETRY in ROOM_GEOMETRY_FALLBACK else (DEFAULT_ROOM_GEOMETRY,)
+        usable = [s for s in chain if (s != "fused" or has_fused)
+                  and (not s.startswith("room_category") or source_category_model(models, s) is not None)]
+        source = usable[0] if usable else "extent_and_places"
+    else:
+        source = requested
     if source not in ROOM_GEOMETRY_SOURCES:
         raise ProtocolError(f"room_geometry must be one of {ROOM_GEOMETRY_SOURCES}, got {source!r}")
     if source == "fused" and not has_fused:

@@ -40,7 +40,8 @@ RESULTS = Path(__file__).resolve().parent / "results"
 FLOORS = ("floor4", "floor5", "floor7")
 VARIANTS = ("full", "no_connectivity", "with_connectivity", "evidence_per_place", "evidence_per_room",
             "evidence_per_room_no_connectivity", "no_room_extent", "room_extent_only", "room_extent_and_places",
-            "fused_geometry", *(f"room_category{r}_k{k}" for r in ("", "_extent_and_places") for k in (1, 4, 16)),
+            "fused_geometry", *(f"room_category{r}_k{k}" for r in ("", "_extent_and_places", "_extent_only")
+                                 for k in (1, 4, 16)),
             "base_detector", "geometry_floor_0.1", "geometry_floor_0.25")
 
 

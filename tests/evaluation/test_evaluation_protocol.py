@@ -76,7 +76,7 @@ def test_ablation_probabilities_cover_every_variant_with_distributions():
     probs = ep.ablation_probabilities(cmap, ["room1", "room3"])
     # no fused room factors, no room category factors given
     cat_variants = {v for v in ep.ABLATIONS if v.startswith("room_category")}
-    assert len(cat_variants) == 2 * len(ep.CATEGORY_SHRINKAGES)
+    assert len(cat_variants) == 3 * len(ep.CATEGORY_SHRINKAGES)
     assert set(probs) == set(ep.ABLATIONS) - {"fused_geometry"} - cat_variants
     size = {"small": 0.1, "medium": 0.1, "large": 0.8}
     kitchen = {c: 5.0 if c == "kitchen" else 1.0 for c in cmap.categories}
@@ -98,6 +98,8 @@ def test_ablation_probabilities_cover_every_variant_with_distributions():
     with_places.set_room_category_evidence("room1", kitchen)
     np.testing.assert_allclose(with_fused[ep.category_ablation_name(4, readings=False)],
                                _cat(with_places, ["room1", "room3"]), atol=1e-9)
+    # the extent-only one without any shape reading is the readings variant's map with the other factor
+    np.testing.assert_allclose(with_fused["room_category_extent_only_k4"], _cat(no_geo, ["room1", "room3"]), atol=1e-9)
     np.testing.assert_allclose(with_fused["fused_geometry"],
                                _cat(ep.rebuild_map(cmap, place_properties=["appearance"],
                                                    replace_room_geometry={"room1": {"size": size}}),
@@ -293,7 +295,9 @@ def test_one_short_floor6_sequence_end_to_end(tiny_models):
         # the fused variant needs fused room models (the tiny training cannot cross-fit: too few doorways)
         missing = (set() if tiny_models.fused_geometry_models else {"fused_geometry"}) | {
             ep.category_ablation_name(k, readings=r) for k in ep.CATEGORY_SHRINKAGES for r in (True, False)
-            if ep.category_model_name(k, readings=r) not in tiny_models.room_category_models}
+            if ep.category_model_name(k, readings=r) not in tiny_models.room_category_models} | {
+            f"room_category_extent_only_k{k:g}" for k in ep.CATEGORY_SHRINKAGES
+            if ep.category_model_name(k, readings=False) not in tiny_models.room_category_models}
         assert set(row["proba"]) == set(ep.ABLATIONS) - missing
     assert len(result["object_presence"]) == len(result["rooms"]) * 6
     json.dumps(result)  # JSON-ready

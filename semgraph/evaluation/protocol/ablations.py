@@ -159,8 +159,8 @@ def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None,
     the extent variants, no ``fused_geometry`` variant).  ``room_categories`` ``{model name: {room:
     {category: likelihood}}}`` (names of :func:`~semgraph.evaluation.protocol.settings.category_model_name`):
     the room category models' factors (:meth:`~semgraph.mapper.SemanticMapper.room_category_likelihoods`)
-    for the ``room_category_k*`` / ``room_category_extent_and_places_k*`` variants (a missing model: no
-    such variant).  The variants of other
+    for the ``room_category_k*`` / ``room_category_extent_and_places_k*`` / ``room_category_extent_only_k*``
+    variants (a missing model: no such variant).  The variants of other
     room-level laser sources leave the map's own category evidence out (each source alone)."""
     geo_models = room_geometry or {}
     cat_models = room_categories or {}
@@ -211,6 +211,8 @@ def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None,
             out[category_ablation_name(k, readings=False)] = _category_matrix(
                 rebuild_map(cmap, place_properties=others, add_place_properties=geo, room_geometry=False,
                             category_evidence=extent_only), rooms)
+            out[f"room_category_extent_only_k{k:g}"] = _category_matrix(
+                rebuild_map(cmap, place_properties=others, room_geometry=False, category_evidence=extent_only), rooms)
     prior = np.asarray(cmap.ontology.category_prior(), dtype=float)
     out["prior"] = np.tile(prior / prior.sum(), (len(rooms), 1))
     return out

@@ -39,7 +39,8 @@ GEOMETRY_FLOORS = (0.1, 0.25)
 #: pseudo-room counts of the room category models (:class:`~semgraph.properties.room_extent.RoomCategoryModel`
 #: ``shrinkage``: each category's mean pulled towards the pooled one), one model of each per training;
 #: ablations ``room_category_k*`` (extent + pooled shape / size readings -> category, nothing else of the
-#: laser) and ``room_category_extent_and_places_k*`` (extent -> category, the place readings as usual)
+#: laser), ``room_category_extent_and_places_k*`` (extent -> category, the place readings as usual) and
+#: ``room_category_extent_only_k*`` (extent -> category, no shape / size readings at all)
 CATEGORY_SHRINKAGES = (1.0, 4.0, 16.0)
 
 
@@ -58,6 +59,7 @@ ABLATIONS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "j
              "evidence_per_place", "evidence_per_room", "evidence_per_room_no_connectivity",
              "no_room_extent", "room_extent_only", "room_extent_and_places", "fused_geometry",
              *(category_ablation_name(k, readings=r) for r in (True, False) for k in CATEGORY_SHRINKAGES),
+             *(f"room_category_extent_only_k{k:g}" for k in CATEGORY_SHRINKAGES),
              "base_detector",
              *(f"geometry_floor_{eps:g}" for eps in GEOMETRY_FLOORS), "objects_naive_bayes", "prior")
 

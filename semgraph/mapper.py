@@ -643,7 +643,9 @@ class SemanticMapper:
         """Each room's extent through the room-extent models (:meth:`room_geometry_likelihoods`), as ONE
         soft factor per room and property (:meth:`ConceptualMap.set_room_geometry`, replaced on
         re-measurement), and through the room category model (:meth:`room_category_likelihoods`) as ONE
-        soft factor on the room's category (:meth:`ConceptualMap.set_room_category_evidence`)."""
+        soft factor on the room's category (:meth:`ConceptualMap.set_room_category_evidence`; the final
+        measurement replaces the factor even when it changed by less than the map's change threshold: a
+        likelihood over many categories can change several-fold in its small entries below that threshold)."""
         extents = self.room_extent_features(final=final)
         if self.config.room_extent_models:
             for room, liks in self.room_geometry_likelihoods(self.config.room_extent_models, extents=extents).items():
@@ -651,7 +653,7 @@ class SemanticMapper:
                     self.cmap.set_room_geometry(room, prop, lik)
         if self.config.room_category_model is not None:
             for room, lik in self.room_category_likelihoods(self.config.room_category_model, extents=extents).items():
-                self.cmap.set_room_category_evidence(room, lik)
+                self.cmap.set_room_category_evidence(room, lik, force=final)
 
     def _refresh_placeholders(self, budget: int = 0) -> None:
         """Placeholders against the current grid: the set now; the properties of new or changed ones

@@ -588,14 +588,14 @@ class ConceptualMap:
         self._mark(f"{prop} of room {room} measured")
         return True
 
-    def set_room_category_evidence(self, room: str, likelihood) -> bool:
+    def set_room_category_evidence(self, room: str, likelihood, *, force: bool = False) -> bool:
         """Room-level observation that bears on the category directly (e.g. the laser room model's
         likelihood of the room's measured extent and pooled readings under each category,
         :class:`~semgraph.properties.room_extent.RoomCategoryModel`): ONE soft factor on the room's
         category variable -- replaced, never added up, when it is measured again.  ``likelihood``: a
         vector over :attr:`categories` or a ``{category: weight}`` mapping (every category named;
         weights >= 0, not all 0; scaled to sum to 1).  Returns True when it changed by more than
-        ``change_threshold``.
+        ``change_threshold`` (or ``force``: replaced whatever the change, e.g. the final measurement).
 
         >>> from semgraph.ontology import load_ontology
         >>> m = ConceptualMap(load_ontology("office"))
@@ -635,7 +635,9 @@ class ConceptualMap:
         vec = vec if abs(total - 1.0) <= 1e-12 else vec / total
         vec.setflags(write=False)
         old = r.category_evidence
-        if old is not None and float(np.max(np.abs(old - vec))) <= self.change_threshold:
+        if old is not None and not force and float(np.max(np.abs(old - vec))) <= self.change_threshold:
+            return False
+        if old is not None and np.array_equal(old, vec):
             return False
         r.category_evidence = vec
         self.graph.set_likelihood(self.category_var(room), vec)

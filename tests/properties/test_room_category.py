@@ -157,6 +157,10 @@ def test_category_evidence_is_replaced_not_added():
     lik = {c: 3.0 if c == "kitchen" else 1.0 for c in cmap.categories}
     assert cmap.set_room_category_evidence("r1", lik)
     assert not cmap.set_room_category_evidence("r1", lik)     # same: no change
+    small = {**lik, "kitchen": 3.01}                          # below the change threshold ...
+    assert not cmap.set_room_category_evidence("r1", small)
+    assert cmap.set_room_category_evidence("r1", small, force=True)   # ... unless forced
+    assert not cmap.set_room_category_evidence("r1", small, force=True)  # identical: nothing to do
     cmap.set_room_category_evidence("r1", {**lik, "kitchen": 9.0})
     cmap.infer()
     once = _lone_room_map()
@@ -283,8 +287,8 @@ def test_room_category_model_is_the_only_route_of_the_laser_readings():
     want = RoomCategoryModel.likelihood_over(model, last, cmap.categories)
     for i, r in enumerate(rooms):
         assert (cmap.category_var(r) in g.likelihoods) and cmap.rooms[r].category_evidence is not None
-        # (re-measured: replaced when it changed by more than the map's significant-change threshold)
-        np.testing.assert_allclose(cmap.rooms[r].category_evidence, want[i] / want[i].sum(), atol=cmap.change_threshold)
+        # the final measurement is the factor (forced, whatever the change since the last one)
+        np.testing.assert_allclose(cmap.rooms[r].category_evidence, want[i] / want[i].sum(), rtol=1e-12, atol=1e-15)
         assert np.allclose(last[i, :4], measured[r])
         col = 4
         for prop, values in reading:

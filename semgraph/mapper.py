@@ -114,11 +114,12 @@ class MapperConfig:
     place_evidence: str = "room"
     #: whether connected rooms' categories are linked by the connectivity potential phi_rc
     #: (:attr:`semgraph.conceptual.ConceptualMap.connectivity_factors`; False: connections are topology
-    #: only).  Off by default since the room-extent factors: on held-out training floors (Stockholm
-    #: 4/5/7, ``benchmarks/heldout_floor_selection.py``, 2026-12-24, 106 mapped rooms) the map without
-    #: them has the lower log loss (0.689 vs 0.712 nats), accuracy 80.2 vs 78.3 % and ECE 0.184 vs
-    #: 0.198 (before the room extent, with them: 0.674 vs 0.708 nats, so they were on)
-    room_connectivity_factors: bool = False
+    #: only).  On by default again since the room category model (2026-12-25): on held-out training
+    #: floors (Stockholm 4/5/7, ``benchmarks/heldout_floor_selection.py``, 102 mapped rooms) the maps with
+    #: them have the lower pooled log loss (0.549 vs 0.562 nats; accuracy 80.4 vs 78.4 %, ECE 0.134 vs
+    #: 0.110; better on floors 4 and 5, worse on 7).  Off from 2026-12-24 (room-extent factors: 0.689 vs
+    #: 0.712 nats without them) to 2026-12-25; on before the room extent (0.674 vs 0.708)
+    room_connectivity_factors: bool = True
     #: a fitted doorway classifier on scan features (e.g. :class:`semgraph.properties.DoorwayModel`)
     #: used instead of the hand-designed laser template of :func:`semgraph.topology.detect_doorway`
     doorway_model: Any = None

@@ -264,7 +264,7 @@ class SemanticMapper:
         self.store_place_graph()
         if self.config.room_geometry:
             self._room_geometry()
-        if self.config.room_extent_models or self.config.room_category_model is not None:
+        if self._measures_rooms():
             self._room_extents()
         if self.cmap.rooms:
             self.cmap.infer()
@@ -333,7 +333,7 @@ class SemanticMapper:
             self._refresh_placeholders(budget=self.config.placeholder_budget)
             if self.config.room_geometry:
                 self._room_geometry()
-            if self.config.room_extent_models or self.config.room_category_model is not None:
+            if self._measures_rooms():
                 self._room_extents(final=False)
         elif self._placeholder_queue is not None:
             self._evaluate_queued_placeholders(self.config.placeholder_budget)
@@ -367,6 +367,10 @@ class SemanticMapper:
             classes = [str(c) for c in model.classes_]
             p = np.asarray(model.predict_proba(feats))[0][classes.index("doorway")]
         return float(np.clip(p, 0.0, 1.0))
+
+    def _measures_rooms(self) -> bool:
+        """Whether a room-level laser model (room extent, fused, or room category) measures the rooms."""
+        return bool(self.config.room_extent_models) or self.config.room_category_model is not None
 
     def _publishes(self, prop: str) -> bool:
         """Whether the places' readings of ``prop`` enter the conceptual map (not when a room-extent

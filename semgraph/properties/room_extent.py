@@ -171,11 +171,6 @@ class RoomExtentModel(ClassifierMixin, BaseEstimator):
         """Whether the model takes the room's pooled place readings (``reading_values`` set)."""
         return self.reading_values is not None
 
-    _what = "room extent"
-
-    def _n_reading_columns(self) -> int:
-        return len(self.reading_values) if self.fused else 0
-
     def fit(self, X, y):
         from sklearn.linear_model import LogisticRegression
         from sklearn.pipeline import make_pipeline
@@ -183,15 +178,14 @@ class RoomExtentModel(ClassifierMixin, BaseEstimator):
         from sklearn.utils.validation import check_X_y
 
         X, y = check_X_y(X, np.asarray(y).astype(str), dtype=np.float64)
-        n_read = self._n_reading_columns()
-        want = len(EXTENT_FEATURES) + n_read
+        want = len(EXTENT_FEATURES) + (len(self.reading_values) if self.fused else 0)
         if X.shape[1] != want:
-            raise PropertyModelError(f"{self._what} model expects {want} feature columns ({len(EXTENT_FEATURES)} extent"
-                                     + (f" + {n_read} pooled readings" if n_read else "")
+            raise PropertyModelError(f"room extent model expects {want} feature columns ({len(EXTENT_FEATURES)} extent"
+                                     + (f" + {len(self.reading_values)} pooled readings" if self.fused else "")
                                      + f"), got {X.shape[1]}")
         self.classes_ = np.unique(y)
         if len(self.classes_) < 2:
-            raise PropertyModelError(f"{self._what} model needs at least two classes, got {self.classes_.tolist()}")
+            raise PropertyModelError(f"room extent model needs at least two classes, got {self.classes_.tolist()}")
         self.pipeline_ = make_pipeline(StandardScaler(), LogisticRegression(C=self.C, class_weight="balanced",
                                                                             max_iter=2000))
         self.pipeline_.fit(X, y)
@@ -342,5 +336,5 @@ class RoomCategoryModel(ClassifierMixin, BaseEstimator):
         ll = self.log_likelihood(X)
         pooled = self.pooled_log_likelihood(X)
         known = {str(c): i for i, c in enumerate(self.classes_)}
-        out = np.column_stack([ll[:, known[c]] if c in known else pooled for c in categories]).reshape(len(ll), -1)
+        out = np.column_stack([ll[:, known[c]] if c in known else pooled for c in categories])
         return np.maximum(np.exp(out - out.max(axis=1, keepdims=True)), 1e-6)

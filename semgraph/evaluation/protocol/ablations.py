@@ -14,6 +14,7 @@ from semgraph.evaluation.protocol.settings import (
     CATEGORY_SHRINKAGES,
     GEOMETRY_FLOORS,
     category_ablation_name,
+    category_extent_only_ablation_name,
     category_model_name,
 )
 from semgraph.ontology.learning import with_prior_detectors
@@ -211,7 +212,7 @@ def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None,
             out[category_ablation_name(k, readings=False)] = _category_matrix(
                 rebuild_map(cmap, place_properties=others, add_place_properties=geo, room_geometry=False,
                             category_evidence=extent_only), rooms)
-            out[f"room_category_extent_only_k{k:g}"] = _category_matrix(
+            out[category_extent_only_ablation_name(k)] = _category_matrix(
                 rebuild_map(cmap, place_properties=others, room_geometry=False, category_evidence=extent_only), rooms)
     prior = np.asarray(cmap.ontology.category_prior(), dtype=float)
     out["prior"] = np.tile(prior / prior.sum(), (len(rooms), 1))

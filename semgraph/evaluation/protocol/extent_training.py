@@ -164,10 +164,11 @@ def train_room_extent_models(models: ProtocolModels, building: str, sequences: S
     them every sequence runs with ``models`` and no fused models are fitted (their readings would come
     from laser models trained on the same scans), nor the room category model with readings.
 
-    The room category models (:class:`~semgraph.properties.room_extent.RoomCategoryModel`) learn each
-    mapped room's true category (rooms whose true room has an ontology category) from its extent
-    (``category_extent``) or its extent and pooled readings of the room-measured properties
-    (``category``; cross-fitted runs only).
+    The room category models (:class:`~semgraph.properties.room_extent.RoomCategoryModel`, one per
+    shrinkage in :data:`~semgraph.evaluation.protocol.settings.CATEGORY_SHRINKAGES`) learn each mapped
+    room's true category (rooms whose true room has an ontology category) from its extent
+    (``category_extent_k*``) or its extent and pooled readings of the room-measured properties
+    (``category_k*``; cross-fitted runs only).
 
     ``detections``: the object searches of all runs (:func:`detection_records`), for learning the
     detector models (:func:`~semgraph.ontology.learning.learn_detectors`).

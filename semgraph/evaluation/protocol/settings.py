@@ -55,11 +55,16 @@ def category_ablation_name(shrinkage: float, *, readings: bool) -> str:
     return f"room_category{'' if readings else '_extent_and_places'}_k{shrinkage:g}"
 
 
+def category_extent_only_ablation_name(shrinkage: float) -> str:
+    """The ablation scoring the extent-only model without any shape / size reading: ``room_category_extent_only_k4``."""
+    return f"room_category_extent_only_k{shrinkage:g}"
+
+
 ABLATIONS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "joint_connectivity", "no_appearance", "no_objects",
              "evidence_per_place", "evidence_per_room", "evidence_per_room_no_connectivity",
              "no_room_extent", "room_extent_only", "room_extent_and_places", "fused_geometry",
              *(category_ablation_name(k, readings=r) for r in (True, False) for k in CATEGORY_SHRINKAGES),
-             *(f"room_category_extent_only_k{k:g}" for k in CATEGORY_SHRINKAGES),
+             *(category_extent_only_ablation_name(k) for k in CATEGORY_SHRINKAGES),
              "base_detector",
              *(f"geometry_floor_{eps:g}" for eps in GEOMETRY_FLOORS), "objects_naive_bayes", "prior")
 
@@ -68,9 +73,7 @@ ABLATIONS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "j
 #: extent and the pooled readings, which then do not enter the map on their own).  Chosen by pooled log
 #: loss on held-out training floors (``benchmarks/heldout_floor_selection.py``, 2026-12-24, 106 mapped
 #: rooms: fused 0.674 nats / ECE 0.153 / accuracy 77.4 %, extent and places 0.698 / 0.164 / 80.2 %;
-#: the ablations ``room_extent_and_places`` / ``fused_geometry`` score both on every map).  The default
-#: (None) is ``"fused"`` when the models have fused room models (two or more training floors to
-#: cross-fit with), else ``"extent_and_places"``.
+#: the ablations ``room_extent_and_places`` / ``fused_geometry`` score both on every map).
 #: ``"room_category"``: one factor per room on its *category* from the extent and the pooled readings
 #: (:class:`~semgraph.properties.room_extent.RoomCategoryModel`; no shape / size factors at all);
 #: ``"room_category_extent_and_places"``: one factor per room on its category from the extent, the places'
@@ -81,9 +84,10 @@ ROOM_GEOMETRY_SOURCES = ("extent_and_places", "fused", "room_category", "room_ca
 #: fused maps; shrinkage 1 / 16: 0.723 / 0.702 (``benchmarks/results/heldout_floor_selection.md``).
 #: Models without what the default needs fall back along :data:`ROOM_GEOMETRY_FALLBACK`.
 DEFAULT_CATEGORY_SHRINKAGE = 4.0
-DEFAULT_ROOM_GEOMETRY = "room_category"
-#: the default's fallbacks, in order, for models that lack its room models (e.g. one training floor)
+#: the default source first, then its fallbacks in order for models that lack its room models (e.g. one
+#: training floor: no cross-fitted readings); the last needs only the plain room-extent models
 ROOM_GEOMETRY_FALLBACK = ("room_category", "fused", "extent_and_places")
+DEFAULT_ROOM_GEOMETRY = ROOM_GEOMETRY_FALLBACK[0]
 
 
 def room_geometry_source(models, requested: str | None = None) -> str:
@@ -92,14 +96,9 @@ def room_geometry_source(models, requested: str | None = None) -> str:
     model), or for None the default :data:`DEFAULT_ROOM_GEOMETRY` when the models have what it needs, else
     the first of :data:`ROOM_GEOMETRY_FALLBACK` after it that they have (``"extent_and_places"`` always)."""
     has_fused = bool(getattr(models, "fused_geometry_models", None))
-    if requested is None:
-        chain = ROOM_GEOMETRY_FALLBACK[ROOM_GEOMETRY_FALLBACK.index(DEFAULT_ROOM_GEOMETRY):] \
-            if DEFAULT_ROOM_GEOMETRY in ROOM_GEOMETRY_FALLBACK else (DEFAULT_ROOM_GEOMETRY,)
-        usable = [s for s in chain if (s != "fused" or has_fused)
-                  and (not s.startswith("room_category") or source_category_model(models, s) is not None)]
-        source = usable[0] if usable else "extent_and_places"
-    else:
-        source = requested
+    source = requested if requested is not None else next(
+        s for s in ROOM_GEOMETRY_FALLBACK if (s != "fused" or has_fused)
+        and (not s.startswith("room_category") or source_category_model(models, s) is not None))
     if source not in ROOM_GEOMETRY_SOURCES:
         raise ProtocolError(f"room_geometry must be one of {ROOM_GEOMETRY_SOURCES}, got {source!r}")
     if source == "fused" and not has_fused:
@@ -175,8 +174,8 @@ class ProtocolModels:
     #: the same with the room's pooled place readings as further input (``RoomExtentModel(reading_values=...)``,
     #: learned on cross-fitted runs of the training floors): one factor per room that replaces the readings
     fused_geometry_models: dict[str, Any] = field(default_factory=dict)
-    #: ``{"category": model, "category_extent": model}`` of
-    #: :class:`~semgraph.properties.room_extent.RoomCategoryModel` (learned on the training floors' mapped
-    #: rooms with their true categories; "category" also takes the pooled shape / size readings, from
-    #: cross-fitted runs): ONE factor per room on its category (the ``room_category*`` sources / ablations)
+    #: ``{name: model}`` of :class:`~semgraph.properties.room_extent.RoomCategoryModel`, named by
+    #: :func:`category_model_name` (one per shrinkage in :data:`CATEGORY_SHRINKAGES`, with and without the
+    #: pooled shape / size readings; learned on the training floors' mapped rooms with their true categories,
+    #: from cross-fitted runs): ONE factor per room on its category (the ``room_category*`` sources / ablations)
     room_category_models: dict[str, Any] = field(default_factory=dict)

@@ -19,7 +19,11 @@ compared on the same rooms:
 Size classes: ``--size-classes selected`` (three or four classes chosen on the two training floors)
 and, with ``--compare-size``, ``selected-3`` as a second run per fold.  Pooled over the folds:
 mapped-room accuracy, log loss (nats) and ECE per variant; the decision rule is the lowest pooled
-log loss (a proper score; accuracy alone is too coarse on ~20 rooms per fold).
+log loss (a proper score; accuracy alone is too coarse on ~20 rooms per fold), and -- since
+2026-12-25, fixed before the run with all eight sequences per floor -- only when the difference is
+resolved: each variant's log loss minus the lowest's on the same rooms comes with a standard error
+from a bootstrap over true rooms (the runs of one room are not independent), and the current default
+(``full``: the map as the mapper builds it) stays unless the lowest is below it by more than 2 SE.
 
 Run::
 
@@ -40,8 +44,8 @@ RESULTS = Path(__file__).resolve().parent / "results"
 FLOORS = ("floor4", "floor5", "floor7")
 VARIANTS = ("full", "no_connectivity", "with_connectivity", "evidence_per_place", "evidence_per_room",
             "evidence_per_room_no_connectivity", "no_room_extent", "room_extent_only", "room_extent_and_places",
-            "fused_geometry", *(f"room_category{r}_k{k}" for r in ("", "_extent_and_places", "_extent_only")
-                                 for k in (1, 4, 16)),
+            "fused_geometry", *(f"room_category{r}_k{k}{s}" for s in ("", "_s1")
+                                 for r in ("", "_extent_and_places", "_extent_only") for k in (1, 4, 16)),
             "base_detector", "geometry_floor_0.1", "geometry_floor_0.25")
 
 
@@ -71,6 +75,46 @@ def _fold_rows(path: Path) -> dict:
             "variants": rows}
 
 
+def _room_nll(paths: list[Path]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Per mapped room of the fold files: its cluster (held-out floor / true room: the rows of one true room
+    in several runs are not independent) and each variant's log loss (nats); rooms without per-variant
+    scores (results files written before ``p_true`` was stored) are skipped."""
+    clusters, nll = [], {}
+    for path in paths:
+        d = json.loads(Path(path).read_text())
+        for val in d.get("sequences", {}).values():
+            floor = val["sequence"].split("_")[0]
+            for row in val.get("rooms", []):
+                pt = row.get("p_true") or {}
+                if not pt:
+                    continue
+                clusters.append(f"{floor}/{row['true_room']}")
+                for v in VARIANTS:
+                    if v in pt:
+                        nll.setdefault(v, []).append(-np.log(max(float(pt[v]), 1e-12)))
+    n = len(clusters)
+    return np.array(clusters), {v: np.array(x) for v, x in nll.items() if len(x) == n}
+
+
+def paired_bootstrap(clusters: np.ndarray, nll: dict[str, np.ndarray], reference: str, *, n_boot: int = 2000,
+                     seed: int = 0) -> dict[str, dict[str, float]]:
+    """Each variant's pooled log loss minus ``reference``'s, with its standard error from a cluster
+    bootstrap (whole true rooms resampled, ``n_boot`` times, the same resamples for every variant):
+    ``{variant: {"difference": d, "se": s}}``."""
+    if reference not in nll or not len(clusters):
+        return {}
+    ids, inv = np.unique(clusters, return_inverse=True)
+    rng = np.random.default_rng(seed)
+    draws = rng.integers(0, len(ids), size=(n_boot, len(ids)))
+    weight = np.stack([np.bincount(inv, minlength=len(ids))[d] for d in draws])   # rooms per drawn cluster
+    out = {}
+    for v, x in nll.items():
+        diff = np.bincount(inv, weights=x - nll[reference], minlength=len(ids))      # per-cluster sums
+        boot = diff[draws].sum(axis=1) / weight.sum(axis=1)
+        out[v] = {"difference": float(diff.sum() / len(x)), "se": float(boot.std(ddof=1))}
+    return out
+
+
 def summarise(paths: list[Path]) -> dict:
     folds = [_fold_rows(p) for p in paths]
     groups: dict[str, list[dict]] = {}
@@ -90,7 +134,13 @@ def summarise(paths: list[Path]) -> dict:
             out[v]["folds"] = sorted(h for f in fs for h in f["held_out"])
         pooled[key] = out
     best = {k: min(v, key=lambda name: v[name]["log_loss"]) for k, v in pooled.items()}
-    return {"folds": folds, "pooled": pooled, "lowest_log_loss": best,
+    paired = {}
+    for key, fs in groups.items():
+        clusters, nll = _room_nll([f["file"] for f in fs])
+        paired[key] = paired_bootstrap(clusters, nll, best[key])
+    return {"folds": folds, "pooled": pooled, "lowest_log_loss": best, "paired_vs_lowest": paired,
+            "paired_note": "log loss minus the lowest's on the same rooms, standard error from a bootstrap over "
+                           "true rooms (2000 resamples); a difference within 2 SE is not resolved by these folds",
             "note": "ECE pooled as a room-weighted mean of the per-fold ECE (not recomputed from pooled bins)"}
 
 
@@ -101,11 +151,14 @@ def to_markdown(rep: dict, command: str) -> str:
              "pipeline on sequences of the third; floor 6 (the test floor) is not used. Variants re-infer the same "
              "final maps. Log loss in nats (lower is better).", ""]
     for key, pooled in rep["pooled"].items():
+        paired = (rep.get("paired_vs_lowest") or {}).get(key) or {}
         lines += [f"## Size classes `{key}` (pooled over folds)", "",
-                  "| variant | rooms | mapped-room accuracy | log loss | ECE |", "|---|---|---|---|---|"]
+                  "| variant | rooms | mapped-room accuracy | log loss | vs lowest (± SE) | ECE |", "|---|---|---|---|---|---|"]
         for v, s in pooled.items():
             mark = " (lowest log loss)" if rep["lowest_log_loss"].get(key) == v else ""
-            lines.append(f"| {v}{mark} | {s['rooms']} | {100 * s['accuracy']:.1f} % | {s['log_loss']:.3f} | {s['ece']:.3f} |")
+            pv = paired.get(v)
+            vs = "" if pv is None else f"{pv['difference']:+.3f} ± {pv['se']:.3f}"
+            lines.append(f"| {v}{mark} | {s['rooms']} | {100 * s['accuracy']:.1f} % | {s['log_loss']:.3f} | {vs} | {s['ece']:.3f} |")
         lines.append("")
     lines += ["## Per fold", "", "| held out | trained on | size classes | variant | rooms | accuracy | log loss | ECE |",
               "|---|---|---|---|---|---|---|---|"]
@@ -114,6 +167,8 @@ def to_markdown(rep: dict, command: str) -> str:
             lines.append(f"| {', '.join(f['held_out'])} | {', '.join(f['trained_on'])} | {f['size_classes']} | {v} | "
                          f"{s['n']} | {100 * s['accuracy']:.1f} % | {s['log_loss']:.3f} | {s['ece']:.3f} |")
     lines += ["", rep["note"] + ".", ""]
+    if rep.get("paired_vs_lowest"):
+        lines += ["'vs lowest': " + rep["paired_note"] + ".", ""]
     return "\n".join(lines)
 
 

@@ -246,10 +246,12 @@ class RoomCategoryModel(ClassifierMixin, BaseEstimator):
     """
 
     def __init__(self, shrinkage: float = 4.0, df: float = 4.0,
-                 reading_properties: Sequence[tuple[str, Sequence[str]]] = ()):
+                 reading_properties: Sequence[tuple[str, Sequence[str]]] = (),
+                 scatter_shrinkage: float | None = None):
         self.shrinkage = shrinkage
         self.df = df
         self.reading_properties = reading_properties
+        self.scatter_shrinkage = scatter_shrinkage
 
     fused = False                    # not a per-property room model (see RoomExtentModel)
     reading_values = None
@@ -276,6 +278,8 @@ class RoomCategoryModel(ClassifierMixin, BaseEstimator):
                                      + f"), got {X.shape[1]}")
         if not self.shrinkage >= 0 or not self.df > 0:
             raise PropertyModelError(f"shrinkage must be >= 0 and df > 0, got {self.shrinkage}, {self.df}")
+        if self.scatter_shrinkage is not None and not float(self.scatter_shrinkage) > 0:
+            raise PropertyModelError(f"scatter_shrinkage must be None or > 0, got {self.scatter_shrinkage}")
         groups = np.arange(len(y)) if groups is None else np.asarray(groups).astype(str)
         if groups.shape != y.shape:
             raise PropertyModelError(f"{len(groups)} groups for {len(y)} rows")
@@ -291,9 +295,19 @@ class RoomCategoryModel(ClassifierMixin, BaseEstimator):
         self.means_ = own * (self.n_rooms_ / (self.n_rooms_ + k))[:, None]
         resid = Z - own[np.searchsorted(self.classes_, y)]
         self.within_ = LedoitWolf(assume_centered=True).fit(resid).covariance_
+        self.scatters_ = np.array([self._category_scatter(resid[y == c], n) for c, n in zip(self.classes_, self.n_rooms_)])
         self.pooled_ = LedoitWolf().fit(Z).covariance_
         self.n_features_in_ = X.shape[1]
         return self
+
+    def _category_scatter(self, resid: np.ndarray, n_rooms: float) -> np.ndarray:
+        """One category's scatter (``resid``: its rows' residuals about its own mean): the pooled one, or
+        with :attr:`scatter_shrinkage` its own shrunk towards the pooled one (class docstring)."""
+        if self.scatter_shrinkage is None:
+            return self.within_
+        m = float(self.scatter_shrinkage)
+        own = resid.T @ resid / len(resid)
+        return (n_rooms * own + m * self.within_) / (n_rooms + m)
 
     def _z(self, X) -> np.ndarray:
         check_is_fitted(self, "means_")
@@ -309,8 +323,8 @@ class RoomCategoryModel(ClassifierMixin, BaseEstimator):
 
         Z = self._z(X)
         k = float(self.shrinkage)
-        cols = [np.atleast_1d(multivariate_t(m, self.within_ * (1.0 + 1.0 / (n + k)), df=self.df).logpdf(Z))
-                for m, n in zip(self.means_, self.n_rooms_)]
+        cols = [np.atleast_1d(multivariate_t(m, S * (1.0 + 1.0 / (n + k)), df=self.df).logpdf(Z))
+                for m, S, n in zip(self.means_, self.scatters_, self.n_rooms_)]
         return np.column_stack(cols)
 
     def pooled_log_likelihood(self, X) -> np.ndarray:

@@ -76,12 +76,12 @@ def test_ablation_probabilities_cover_every_variant_with_distributions():
     probs = ep.ablation_probabilities(cmap, ["room1", "room3"])
     # no fused room factors, no room category factors given
     cat_variants = {v for v in ep.ABLATIONS if v.startswith("room_category")}
-    assert len(cat_variants) == 3 * len(ep.CATEGORY_SHRINKAGES)
+    assert len(cat_variants) == 3 * len(ep.CATEGORY_MODEL_VARIANTS)
     assert set(probs) == set(ep.ABLATIONS) - {"fused_geometry"} - cat_variants
     size = {"small": 0.1, "medium": 0.1, "large": 0.8}
     kitchen = {c: 5.0 if c == "kitchen" else 1.0 for c in cmap.categories}
-    cat_models = {ep.category_model_name(k, readings=r): {"room1": kitchen} for k in ep.CATEGORY_SHRINKAGES
-                  for r in (True, False)}
+    cat_models = {ep.category_model_name(k, readings=r, scatter=sc): {"room1": kitchen}
+                  for k, sc in ep.CATEGORY_MODEL_VARIANTS for r in (True, False)}
     with_fused = ep.ablation_probabilities(cmap, ["room1", "room3"], room_geometry={"fused": {"room1": {"size": size}}},
                                            place_geometry={"p2": {"shape": {"rectangular": 0.7, "square": 0.3}}},
                                            room_categories=cat_models)
@@ -294,10 +294,11 @@ def test_one_short_floor6_sequence_end_to_end(tiny_models):
         assert row["true_room"].startswith("6-") and row["true_category"] in result["classes"]
         # the fused variant needs fused room models (the tiny training cannot cross-fit: too few doorways)
         missing = (set() if tiny_models.fused_geometry_models else {"fused_geometry"}) | {
-            ep.category_ablation_name(k, readings=r) for k in ep.CATEGORY_SHRINKAGES for r in (True, False)
-            if ep.category_model_name(k, readings=r) not in tiny_models.room_category_models} | {
-            f"room_category_extent_only_k{k:g}" for k in ep.CATEGORY_SHRINKAGES
-            if ep.category_model_name(k, readings=False) not in tiny_models.room_category_models}
+            ep.category_ablation_name(k, readings=r, scatter=sc) for k, sc in ep.CATEGORY_MODEL_VARIANTS
+            for r in (True, False)
+            if ep.category_model_name(k, readings=r, scatter=sc) not in tiny_models.room_category_models} | {
+            ep.category_extent_only_ablation_name(k, sc) for k, sc in ep.CATEGORY_MODEL_VARIANTS
+            if ep.category_model_name(k, readings=False, scatter=sc) not in tiny_models.room_category_models}
         assert set(row["proba"]) == set(ep.ABLATIONS) - missing
     assert len(result["object_presence"]) == len(result["rooms"]) * 6
     json.dumps(result)  # JSON-ready

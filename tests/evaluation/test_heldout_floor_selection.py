@@ -41,3 +41,54 @@ def test_folds_are_pooled_by_rooms_and_the_lowest_log_loss_wins(tmp_path):
     assert rep["lowest_log_loss"]["selected"] == "full"            # 0.55 < 0.575
     md = mod.to_markdown(rep, "cmd")
     assert "| full (lowest log loss) | 40 |" in md and "area 9/16/24" in md
+
+
+def test_paired_bootstrap_difference_and_standard_error():
+    """The difference is the mean per-room log-loss difference; its standard error is zero for a constant
+    difference and close to sd / sqrt(n) for n independent one-room clusters (analytic, not resampled)."""
+    import numpy as np
+
+    mod = _module()
+    rng = np.random.default_rng(1)
+    n = 400
+    clusters = np.array([f"floor4/r{i}" for i in range(n)])
+    base = rng.uniform(0.1, 2.0, n)
+    noisy = base + rng.normal(0.0, 1.0, n)
+    out = mod.paired_bootstrap(clusters, {"a": base, "b": base + 0.25, "c": noisy}, "a")
+    assert out["a"] == {"difference": 0.0, "se": 0.0}
+    assert out["b"]["difference"] == pytest.approx(0.25) and out["b"]["se"] == pytest.approx(0.0, abs=1e-12)
+    assert out["c"]["difference"] == pytest.approx(float(np.mean(noisy - base)))
+    assert out["c"]["se"] == pytest.approx(np.std(noisy - base, ddof=1) / np.sqrt(n), rel=0.15)
+    # rooms of one true room move together: two clusters of 200 rooms are two draws, not 400
+    two = np.array(["floor4/x"] * 200 + ["floor7/y"] * 200)
+    split = mod.paired_bootstrap(two, {"a": base, "d": base + np.r_[np.ones(200), -np.ones(200)]}, "a")
+    assert split["d"]["difference"] == pytest.approx(0.0) and split["d"]["se"] > 0.3
+    assert mod.paired_bootstrap(clusters, {"a": base}, "missing") == {}
+
+
+def test_per_room_scores_are_read_from_the_sequences(tmp_path):
+    mod = _module()
+    f = _fold(tmp_path / "floor4_selected", "floor4", 2, {"full": (0.5, 1.0, 0.3)})
+    d = json.loads(f.read_text())
+    d["sequences"] = {"s / floor4_cloudy_a1": {"sequence": "floor4_cloudy_a1", "rooms": [
+        {"true_room": "4-1PO-1", "p_true": {"full": 0.5, "evidence_per_room": 0.25}},
+        {"true_room": "4-CR-1", "p_true": {"full": 1.0, "evidence_per_room": 0.5}},
+        {"true_room": "4-CR-2"}]}}                      # written before p_true was stored: skipped
+    f.write_text(json.dumps(d))
+    clusters, nll = mod._room_nll([f])
+    assert clusters.tolist() == ["floor4/4-1PO-1", "floor4/4-CR-1"]
+    import numpy as np
+    np.testing.assert_allclose(nll["evidence_per_room"], -np.log([0.25, 0.5]))
+    rep = mod.summarise([f])
+    assert rep["paired_vs_lowest"]["selected"]["evidence_per_room"]["difference"] == pytest.approx(np.log(2))
+
+
+def test_results_files_keep_each_variants_probability_of_the_true_category():
+    from semgraph.evaluation.protocol.report import _compact
+
+    result = {"classes": ["kitchen", "hallway"], "rooms": [
+        {"room": "r1", "true_category": "hallway", "proba": {"full": [0.2, 0.8], "prior": [0.6, 0.4]}},
+        {"room": "r2", "true_category": "lab", "proba": {"full": [0.5, 0.5], "prior": [0.6, 0.4]}}]}
+    rows = _compact(result)["rooms"]
+    assert rows[0]["p_true"] == {"full": 0.8, "prior": 0.4} and rows[0]["proba_full"] == [0.2, 0.8]
+    assert rows[1]["p_true"] == {}                       # a category the map does not know: no score

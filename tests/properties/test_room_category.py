@@ -79,6 +79,37 @@ def test_category_densities_are_shrunk_student_t_by_true_room():
     assert np.all(np.abs(far[:, 0] - far[:, 1]) < np.abs(ll[:3, 0] - ll[:3, 1]).min() + 1e-9)
 
 
+def test_per_category_scatter_is_its_own_shrunk_towards_the_pooled():
+    """``scatter_shrinkage=m``: each category's scatter is ``(n_c S_c + m W) / (n_c + m)`` with S_c its
+    own residual covariance (recomputed by hand); a large m gives back the pooled-scatter model."""
+    from sklearn.covariance import LedoitWolf
+
+    rng = np.random.default_rng(6)
+    X, y = _office_rows(rng, 40)
+    X[:, 1] += np.where(y == "double_office", rng.normal(0, 0.2, 40), rng.normal(0, 0.01, 40))  # doubles vary more
+    groups = np.arange(40) % 8
+    m = RoomCategoryModel(shrinkage=2.0, scatter_shrinkage=3.0).fit(X, y, groups=groups)
+    Z = (X - X.mean(axis=0)) / X.std(axis=0)
+    own = {c: Z[y == c].mean(axis=0) for c in m.classes_}
+    resid = Z - np.array([own[c] for c in y])
+    W = LedoitWolf(assume_centered=True).fit(resid).covariance_
+    ll = m.log_likelihood(X[:4])
+    for j, c in enumerate(m.classes_):
+        n = len(np.unique(groups[y == c]))
+        R = resid[y == c]
+        S = (n * (R.T @ R / len(R)) + 3.0 * W) / (n + 3.0)
+        for i in range(4):
+            want = _mvt_logpdf(Z[i], own[c] * n / (n + 2.0), S * (1 + 1 / (n + 2.0)), 4.0)
+            assert ll[i, j] == pytest.approx(want, rel=1e-9)
+    i_d, i_s = list(m.classes_).index("double_office"), list(m.classes_).index("single_office")
+    assert m.scatters_[i_d][1, 1] > m.scatters_[i_s][1, 1]          # the doubles' own spread is kept
+    pooled = RoomCategoryModel(shrinkage=2.0).fit(X, y, groups=groups).log_likelihood(X[:4])
+    near = RoomCategoryModel(shrinkage=2.0, scatter_shrinkage=1e9).fit(X, y, groups=groups).log_likelihood(X[:4])
+    np.testing.assert_allclose(near, pooled, rtol=1e-6)
+    with pytest.raises(PropertyModelError, match="scatter_shrinkage must be"):
+        RoomCategoryModel(scatter_shrinkage=0).fit(X, y)
+
+
 def test_likelihood_over_gives_unseen_categories_the_pooled_density():
     X, y = _office_rows(np.random.default_rng(1))
     m = RoomCategoryModel().fit(X, y)
@@ -110,7 +141,7 @@ def test_category_model_checks_its_input_and_keeps_its_parameters():
     with pytest.raises(PropertyModelError, match="finite rows of 4 features"):
         fitted.likelihood_over(np.full((1, 4), np.nan), ["kitchen"])
     m = RoomCategoryModel(shrinkage=2.0, df=3.0, reading_properties=reading)
-    assert clone(m).get_params() == {"shrinkage": 2.0, "df": 3.0, "reading_properties": reading}
+    assert clone(m).get_params() == {"shrinkage": 2.0, "df": 3.0, "reading_properties": reading, "scatter_shrinkage": None}
     assert m.properties == ("shape", "size")
 
 
@@ -245,8 +276,8 @@ def test_rebuild_map_replaces_or_drops_the_category_evidence():
 class _RecordingCategoryModel(RoomCategoryModel):
     """A fitted room category model that remembers the rows it was given."""
 
-    def __init__(self, shrinkage=4.0, df=4.0, reading_properties=()):
-        super().__init__(shrinkage, df, reading_properties)
+    def __init__(self, shrinkage=4.0, df=4.0, reading_properties=(), scatter_shrinkage=None):
+        super().__init__(shrinkage, df, reading_properties, scatter_shrinkage)
         self.seen = []
 
     def log_likelihood(self, X):

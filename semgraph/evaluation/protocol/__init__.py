@@ -91,6 +91,7 @@ from semgraph.evaluation.protocol.scoring import (
 )
 from semgraph.evaluation.protocol.settings import (
     ABLATIONS,
+    CATEGORY_MODEL_VARIANTS,
     CATEGORY_SHRINKAGES,
     DEFAULT_WORLD_MODEL,
     MATCHED_TEST,
@@ -102,6 +103,7 @@ from semgraph.evaluation.protocol.settings import (
     WORLDS,
     ProtocolError,
     category_ablation_name,
+    category_extent_only_ablation_name,
     category_model_name,
     input_provenance,
 )
@@ -115,9 +117,9 @@ from semgraph.evaluation.protocol.worlds import (
 )
 
 __all__ = [
-    "ABLATIONS", "CATEGORY_SHRINKAGES", "DEFAULT_WORLD_MODEL", "MATCHED_TEST", "PAPER_APPEARANCE_RATE", "PAPER_FLOOR6", "TRAIN_BUILDING",
+    "ABLATIONS", "CATEGORY_MODEL_VARIANTS", "CATEGORY_SHRINKAGES", "DEFAULT_WORLD_MODEL", "MATCHED_TEST", "PAPER_APPEARANCE_RATE", "PAPER_FLOOR6", "TRAIN_BUILDING",
     "TRAIN_FLOORS", "WORLDS", "WORLD_APPEARANCES", "ProtocolError", "ProtocolModels", "SequenceRun",
-    "ablation_probabilities", "aggregate", "category_ablation_name", "category_model_name", "ceiling_posteriors", "default_train_floors", "evaluate_sequence",
+    "ablation_probabilities", "aggregate", "category_ablation_name", "category_extent_only_ablation_name", "category_model_name", "ceiling_posteriors", "default_train_floors", "evaluate_sequence",
     "input_provenance", "load_or_train_models", "load_protocol_models", "naive_bayes_proba",
     "object_presence_holdout", "protocol_models_cache_path", "protocol_robot", "rebuild_map", "report_markdown",
     "run_evaluation", "run_robot", "run_sequence", "save_protocol_models", "score_sequence",

@@ -11,7 +11,7 @@ import numpy as np
 from semgraph.conceptual import map_from_dict
 from semgraph.evaluation.naive_bayes import BernoulliRoomClassifier
 from semgraph.evaluation.protocol.settings import (
-    CATEGORY_SHRINKAGES,
+    CATEGORY_MODEL_VARIANTS,
     GEOMETRY_FLOORS,
     category_ablation_name,
     category_extent_only_ablation_name,
@@ -202,17 +202,17 @@ def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None,
         out["fused_geometry"] = _category_matrix(rebuild_map(cmap, place_properties=others, category_evidence={},
                                                              replace_room_geometry=geo_models["fused"]), rooms)
     # the laser's room-level evidence as ONE factor on the category (no shape / size factors)
-    for k in CATEGORY_SHRINKAGES:
-        with_readings = cat_models.get(category_model_name(k, readings=True))
+    for k, sc in CATEGORY_MODEL_VARIANTS:
+        with_readings = cat_models.get(category_model_name(k, readings=True, scatter=sc))
         if with_readings:
-            out[category_ablation_name(k, readings=True)] = _category_matrix(
+            out[category_ablation_name(k, readings=True, scatter=sc)] = _category_matrix(
                 rebuild_map(cmap, place_properties=others, room_geometry=False, category_evidence=with_readings), rooms)
-        extent_only = cat_models.get(category_model_name(k, readings=False))
+        extent_only = cat_models.get(category_model_name(k, readings=False, scatter=sc))
         if extent_only:
-            out[category_ablation_name(k, readings=False)] = _category_matrix(
+            out[category_ablation_name(k, readings=False, scatter=sc)] = _category_matrix(
                 rebuild_map(cmap, place_properties=others, add_place_properties=geo, room_geometry=False,
                             category_evidence=extent_only), rooms)
-            out[category_extent_only_ablation_name(k)] = _category_matrix(
+            out[category_extent_only_ablation_name(k, sc)] = _category_matrix(
                 rebuild_map(cmap, place_properties=others, room_geometry=False, category_evidence=extent_only), rooms)
     prior = np.asarray(cmap.ontology.category_prior(), dtype=float)
     out["prior"] = np.tile(prior / prior.sum(), (len(rooms), 1))

@@ -22,7 +22,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from semgraph.evaluation.protocol.settings import CATEGORY_SHRINKAGES, ProtocolModels, category_model_name
+from semgraph.evaluation.protocol.settings import CATEGORY_MODEL_VARIANTS, ProtocolModels, category_model_name
 from semgraph.ontology.geometry_classes import GeometryClasses
 from semgraph.ontology.learning import DetectionRecord
 from semgraph.properties.room_extent import EXTENT_FEATURES, RoomCategoryModel, RoomExtentModel
@@ -165,7 +165,7 @@ def train_room_extent_models(models: ProtocolModels, building: str, sequences: S
     from laser models trained on the same scans), nor the room category model with readings.
 
     The room category models (:class:`~semgraph.properties.room_extent.RoomCategoryModel`, one per
-    shrinkage in :data:`~semgraph.evaluation.protocol.settings.CATEGORY_SHRINKAGES`) learn each mapped
+    (shrinkage, scatter) in :data:`~semgraph.evaluation.protocol.settings.CATEGORY_MODEL_VARIANTS`) learn each mapped
     room's true category (rooms whose true room has an ontology category) from its extent
     (``category_extent_k*``) or its extent and pooled readings of the room-measured properties
     (``category_k*``; cross-fitted runs only).
@@ -221,12 +221,13 @@ def train_room_extent_models(models: ProtocolModels, building: str, sequences: S
         reading = tuple((p, tuple(cat_rows[0]["values"][p])) for p in props) if fold_models and props else ()
         Xf = (np.hstack([X] + [np.array([r["reading_features"][p] for r in cat_rows], dtype=float) for p, _ in reading])
               if reading else None)
-        for k in CATEGORY_SHRINKAGES:
+        for k, sc in CATEGORY_MODEL_VARIANTS:
             for with_readings in (False, True):
                 if with_readings and Xf is None:
                     continue
-                name = category_model_name(k, readings=with_readings)
-                proto = RoomCategoryModel(shrinkage=k, reading_properties=reading if with_readings else ())
+                name = category_model_name(k, readings=with_readings, scatter=sc)
+                proto = RoomCategoryModel(shrinkage=k, reading_properties=reading if with_readings else (),
+                                          scatter_shrinkage=sc)
                 Xm = Xf if with_readings else X
                 category[name] = clone(proto).fit(Xm, y, groups=groups)
                 entry["leave_one_floor_out"][name] = _lofo(cat_rows, Xm, y, proto, groups=groups)

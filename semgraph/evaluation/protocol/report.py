@@ -242,10 +242,21 @@ def _round_floats(obj, digits: int = 5):
 
 
 def _compact(result: dict) -> dict:
-    """A per-sequence result for the JSON file: full-map probabilities only (4 decimals), no presence pairs."""
+    """A per-sequence result for the JSON file: full-map probabilities (4 decimals) and each variant's
+    probability of the true category (``p_true``, 4 significant digits: per-room scores for paired
+    comparisons), no presence pairs."""
     out = {k: v for k, v in result.items() if k not in ("rooms", "object_presence")}
+    classes = list(result.get("classes") or [])
+
+    def p_true(row) -> dict:
+        if row.get("true_category") not in classes:
+            return {}
+        i = classes.index(row["true_category"])
+        return {v: float(f"{float(p[i]):.4g}") for v, p in row["proba"].items()}
+
     out["rooms"] = [{**{k: v for k, v in row.items() if k != "proba"},
-                     "proba_full": [round(float(x), 4) for x in row["proba"]["full"]]} for row in result["rooms"]]
+                     "proba_full": [round(float(x), 4) for x in row["proba"]["full"]],
+                     "p_true": p_true(row)} for row in result["rooms"]]
     out["object_presence_pairs"] = len(result.get("object_presence", []))
     if "figures" in out:  # file names only: the folder moves with the results
         out["figures"] = [Path(f).name for f in out["figures"]]

@@ -42,29 +42,41 @@ GEOMETRY_FLOORS = (0.1, 0.25)
 #: laser), ``room_category_extent_and_places_k*`` (extent -> category, the place readings as usual) and
 #: ``room_category_extent_only_k*`` (extent -> category, no shape / size readings at all)
 CATEGORY_SHRINKAGES = (1.0, 4.0, 16.0)
+#: the category models' scatter (``RoomCategoryModel.scatter_shrinkage``): None -- one pooled
+#: within-category scatter; 1 -- each category's own, shrunk towards the pooled one by one pseudo-room
+#: (leave-one-floor-out on the training rows of 2026-12-25 preferred it for the extent-only model,
+#: 1.349 vs 1.556 nats at k = 4, and not with the readings, 2.089 vs 1.240; both are candidates)
+CATEGORY_SCATTERS = (None, 1.0)
+#: ``(shrinkage, scatter)`` of every room category model the protocol learns (and scores as ablations)
+CATEGORY_MODEL_VARIANTS = tuple((k, sc) for sc in CATEGORY_SCATTERS for k in CATEGORY_SHRINKAGES)
 
 
-def category_model_name(shrinkage: float, *, readings: bool) -> str:
+def _scatter_suffix(scatter: float | None) -> str:
+    return "" if scatter is None else f"_s{scatter:g}"
+
+
+def category_model_name(shrinkage: float, *, readings: bool, scatter: float | None = None) -> str:
     """Key of a room category model in ``ProtocolModels.room_category_models``, e.g. ``"category_k4"``
-    (extent and readings) or ``"category_extent_k4"`` (extent only)."""
-    return f"category{'' if readings else '_extent'}_k{shrinkage:g}"
+    (extent and readings), ``"category_extent_k4"`` (extent only), ``"category_extent_k4_s1"`` (extent only,
+    per-category scatter with ``scatter_shrinkage`` 1)."""
+    return f"category{'' if readings else '_extent'}_k{shrinkage:g}{_scatter_suffix(scatter)}"
 
 
-def category_ablation_name(shrinkage: float, *, readings: bool) -> str:
-    """The ablation scoring that model: ``room_category_k4`` / ``room_category_extent_and_places_k4``."""
-    return f"room_category{'' if readings else '_extent_and_places'}_k{shrinkage:g}"
+def category_ablation_name(shrinkage: float, *, readings: bool, scatter: float | None = None) -> str:
+    """The ablation scoring that model: ``room_category_k4`` / ``room_category_extent_and_places_k4`` (``_s1``...)."""
+    return f"room_category{'' if readings else '_extent_and_places'}_k{shrinkage:g}{_scatter_suffix(scatter)}"
 
 
-def category_extent_only_ablation_name(shrinkage: float) -> str:
+def category_extent_only_ablation_name(shrinkage: float, scatter: float | None = None) -> str:
     """The ablation scoring the extent-only model without any shape / size reading: ``room_category_extent_only_k4``."""
-    return f"room_category_extent_only_k{shrinkage:g}"
+    return f"room_category_extent_only_k{shrinkage:g}{_scatter_suffix(scatter)}"
 
 
 ABLATIONS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "joint_connectivity", "no_appearance", "no_objects",
              "evidence_per_place", "evidence_per_room", "evidence_per_room_no_connectivity",
              "no_room_extent", "room_extent_only", "room_extent_and_places", "fused_geometry",
-             *(category_ablation_name(k, readings=r) for r in (True, False) for k in CATEGORY_SHRINKAGES),
-             *(category_extent_only_ablation_name(k) for k in CATEGORY_SHRINKAGES),
+             *(category_ablation_name(k, readings=r, scatter=sc) for r in (True, False) for k, sc in CATEGORY_MODEL_VARIANTS),
+             *(category_extent_only_ablation_name(k, sc) for k, sc in CATEGORY_MODEL_VARIANTS),
              "base_detector",
              *(f"geometry_floor_{eps:g}" for eps in GEOMETRY_FLOORS), "objects_naive_bayes", "prior")
 
@@ -175,7 +187,7 @@ class ProtocolModels:
     #: learned on cross-fitted runs of the training floors): one factor per room that replaces the readings
     fused_geometry_models: dict[str, Any] = field(default_factory=dict)
     #: ``{name: model}`` of :class:`~semgraph.properties.room_extent.RoomCategoryModel`, named by
-    #: :func:`category_model_name` (one per shrinkage in :data:`CATEGORY_SHRINKAGES`, with and without the
+    #: :func:`category_model_name` (one per variant in :data:`CATEGORY_MODEL_VARIANTS`, with and without the
     #: pooled shape / size readings; learned on the training floors' mapped rooms with their true categories,
     #: from cross-fitted runs): ONE factor per room on its category (the ``room_category*`` sources / ablations)
     room_category_models: dict[str, Any] = field(default_factory=dict)

@@ -13,6 +13,8 @@ compared on the same rooms:
 * ``evidence_per_room_no_connectivity`` -- the same without the room-room potentials;
 * ``full`` / ``no_connectivity`` / ``with_connectivity`` -- the map as the mapper built it, without the
   connections, and with phi_rc on every connection;
+* ``uniform_prior`` / ``joint_connectivity`` -- a uniform category prior factor (the original system's)
+  instead of the learned one; the former joint-distribution phi_rc instead of the PMI one;
 * ``no_room_extent`` / ``room_extent_only`` / ``room_extent_and_places`` -- shape / size from the places'
   laser readings, from the room-extent factors, or from both.
 
@@ -42,7 +44,7 @@ import numpy as np
 
 RESULTS = Path(__file__).resolve().parent / "results"
 FLOORS = ("floor4", "floor5", "floor7")
-VARIANTS = ("full", "no_connectivity", "with_connectivity", "evidence_per_place", "evidence_per_room",
+VARIANTS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "joint_connectivity", "evidence_per_place", "evidence_per_room",
             "evidence_per_room_no_connectivity", "no_room_extent", "room_extent_only", "room_extent_and_places",
             "fused_geometry", *(f"room_category{r}_k{k}{s}" for s in ("", "_s1")
                                  for r in ("", "_extent_and_places", "_extent_only") for k in (1, 4, 16)),

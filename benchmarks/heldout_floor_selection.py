@@ -48,6 +48,7 @@ VARIANTS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "jo
             "evidence_per_room_no_connectivity", "no_room_extent", "room_extent_only", "room_extent_and_places",
             "fused_geometry", *(f"room_category{r}_k{k}{s}" for s in ("", "_s1")
                                  for r in ("", "_extent_and_places", "_extent_only") for k in (1, 4, 16)),
+            *(f"room_category_k{k}_mean" for k in (1, 4, 16)),
             "base_detector", "geometry_floor_0.1", "geometry_floor_0.25")
 
 
@@ -77,11 +78,11 @@ def _fold_rows(path: Path) -> dict:
             "variants": rows}
 
 
-def _room_nll(paths: list[Path]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def _room_scores(paths: list[Path]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Per mapped room of the fold files: its cluster (held-out floor / true room: the rows of one true room
-    in several runs are not independent) and each variant's log loss (nats); rooms without per-variant
-    scores (results files written before ``p_true`` was stored) are skipped."""
-    clusters, nll = [], {}
+    in several runs are not independent) and each variant's probability of the true category; rooms
+    without per-variant scores (results files written before ``p_true`` was stored) are skipped."""
+    clusters, p_true = [], {}
     for path in paths:
         d = json.loads(Path(path).read_text())
         for val in d.get("sequences", {}).values():
@@ -93,27 +94,24 @@ def _room_nll(paths: list[Path]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
                 clusters.append(f"{floor}/{row['true_room']}")
                 for v in VARIANTS:
                     if v in pt:
-                        nll.setdefault(v, []).append(-np.log(max(float(pt[v]), 1e-12)))
+                        p_true.setdefault(v, []).append(float(pt[v]))
     n = len(clusters)
-    return np.array(clusters), {v: np.array(x) for v, x in nll.items() if len(x) == n}
+    return np.array(clusters), {v: np.array(x) for v, x in p_true.items() if len(x) == n}
 
 
-def paired_bootstrap(clusters: np.ndarray, nll: dict[str, np.ndarray], reference: str, *, n_boot: int = 2000,
-                     seed: int = 0) -> dict[str, dict[str, float]]:
-    """Each variant's pooled log loss minus ``reference``'s, with its standard error from a cluster
-    bootstrap (whole true rooms resampled, ``n_boot`` times, the same resamples for every variant):
-    ``{variant: {"difference": d, "se": s}}``."""
-    if reference not in nll or not len(clusters):
+def paired_bootstrap(clusters: np.ndarray, p_true: dict[str, np.ndarray], reference: str
+                     ) -> dict[str, dict[str, float]]:
+    """Each variant's pooled log loss minus ``reference``'s on the same rooms, with its standard error from
+    a bootstrap over whole true rooms (:func:`semgraph.evaluation.metrics.paired_log_loss_difference`,
+    2000 resamples, the same for every variant): ``{variant: {"difference": d, "se": s}}``."""
+    from semgraph.evaluation.metrics import paired_log_loss_difference
+
+    if reference not in p_true or not len(clusters):
         return {}
-    ids, inv = np.unique(clusters, return_inverse=True)
-    rng = np.random.default_rng(seed)
-    draws = rng.integers(0, len(ids), size=(n_boot, len(ids)))
-    weight = np.stack([np.bincount(inv, minlength=len(ids))[d] for d in draws])   # rooms per drawn cluster
     out = {}
-    for v, x in nll.items():
-        diff = np.bincount(inv, weights=x - nll[reference], minlength=len(ids))      # per-cluster sums
-        boot = diff[draws].sum(axis=1) / weight.sum(axis=1)
-        out[v] = {"difference": float(diff.sum() / len(x)), "se": float(boot.std(ddof=1))}
+    for v, x in p_true.items():
+        d = paired_log_loss_difference(x, p_true[reference], clusters)
+        out[v] = {"difference": d["difference"], "se": d["se"]}
     return out
 
 
@@ -138,8 +136,8 @@ def summarise(paths: list[Path]) -> dict:
     best = {k: min(v, key=lambda name: v[name]["log_loss"]) for k, v in pooled.items()}
     paired = {}
     for key, fs in groups.items():
-        clusters, nll = _room_nll([f["file"] for f in fs])
-        paired[key] = paired_bootstrap(clusters, nll, best[key])
+        clusters, p_true = _room_scores([f["file"] for f in fs])
+        paired[key] = paired_bootstrap(clusters, p_true, best[key])
     return {"folds": folds, "pooled": pooled, "lowest_log_loss": best, "paired_vs_lowest": paired,
             "paired_note": "log loss minus the lowest's on the same rooms, standard error from a bootstrap over "
                            "true rooms (2000 resamples); a difference within 2 SE is not resolved by these folds",

@@ -573,10 +573,11 @@ class SemanticMapper:
                            max_distance=max_distance)
         return {self.room_name(rid): f for rid, f in ext.items()}
 
-    def room_reading_features(self, prop: str, values: Sequence[str]) -> dict[str, np.ndarray]:
+    def room_reading_features(self, prop: str, values: Sequence[str], pooling: str = "product") -> dict[str, np.ndarray]:
         """``{room name: (len(values),)}`` pooled place readings of ``prop`` per room of the conceptual map
-        (:func:`semgraph.properties.room_extent.pooled_reading_features` over the accumulated readings of
-        the room's places, columns in ``values`` order; a room without readings gets the uniform row)."""
+        (:func:`semgraph.properties.room_extent.pooled_reading_features` with ``pooling`` over the
+        accumulated readings of the room's places, columns in ``values`` order; a room without readings
+        gets the uniform row)."""
         from semgraph.properties.room_extent import pooled_reading_features
 
         acc = self.accumulators.get(prop)
@@ -589,7 +590,7 @@ class SemanticMapper:
         out = {}
         for room, r in self.cmap.rooms.items():
             rows = [np.asarray(acc.distribution(id_of[pl]))[order] for pl in r.places if pl in id_of and id_of[pl] in acc]
-            out[room] = pooled_reading_features(np.array(rows).reshape(len(rows), len(values)))
+            out[room] = pooled_reading_features(np.array(rows).reshape(len(rows), len(values)), pooling)
         return out
 
     def room_geometry_likelihoods(self, models: Mapping[str, Any], final: bool = True,
@@ -638,7 +639,8 @@ class SemanticMapper:
             return {}
         blocks = [np.stack([extents[r] for r in rooms])]
         for prop, values in model.reading_properties:
-            feats = self.room_reading_features(str(prop), [str(v) for v in values])
+            feats = self.room_reading_features(str(prop), [str(v) for v in values],
+                                               getattr(model, "reading_pooling", "product"))
             blocks.append(np.stack([feats[r] for r in rooms]))
         cats = list(self.cmap.categories)
         L = model.likelihood_over(np.hstack(blocks), cats)

@@ -65,6 +65,7 @@ __all__ = [
     "log_loss",
     "multiclass_auroc",
     "object_presence_auroc",
+    "paired_log_loss_difference",
     "per_class_rates",
     "predictions",
     "reliability_table",
@@ -302,6 +303,44 @@ def ece_if_calibrated(proba, y_true, classes, n_bins: int = 10, *, n_draws: int 
     lo, med, hi = np.quantile(eces, [(1 - level) / 2, 0.5, (1 + level) / 2])
     return {"observed": float(observed), "median": float(med), "lo": float(lo), "hi": float(hi),
             "level": float(level), "p_value": float(np.mean(eces >= observed - 1e-12)), "n_draws": int(n_draws)}
+
+
+def paired_log_loss_difference(p_true, p_true_reference, clusters, *, n_boot: int = 2000,
+                               seed: int = 0) -> dict[str, float]:
+    """Mean log loss (nats) of one predictor minus a reference's on the same samples, with the standard
+    error of that difference from a *cluster* bootstrap: ``clusters`` (one label per sample, e.g. the
+    true room a mapped room lies in) are resampled whole, ``n_boot`` times, because samples of one
+    cluster (the same room seen in several runs) are not independent.  ``p_true`` /
+    ``p_true_reference``: ``(n,)`` probabilities each gave the true class (floored at 1e-15).
+
+    Returns ``{"difference", "se", "clusters", "n"}``; a difference within about 2 SE is not resolved
+    by these samples.
+
+    >>> d = paired_log_loss_difference([0.5, 0.5, 0.25], [1.0, 0.5, 0.5], ["r1", "r1", "r2"])
+    >>> round(d["difference"], 3), d["clusters"], d["n"]
+    (0.462, 2, 3)
+    """
+    a = np.asarray(p_true, dtype=float)
+    b = np.asarray(p_true_reference, dtype=float)
+    c = np.asarray(clusters)
+    if a.ndim != 1 or a.shape != b.shape or c.shape != a.shape:
+        raise EvaluationError(f"p_true, p_true_reference and clusters must be 1-D of one length, got shapes "
+                              f"{a.shape}, {b.shape}, {c.shape}")
+    if not len(a):
+        raise EvaluationError("no samples to compare")
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))) or np.any(a < 0) or np.any(b < 0) \
+            or np.any(a > 1 + 1e-9) or np.any(b > 1 + 1e-9):
+        raise EvaluationError("p_true values must be probabilities in [0, 1]")
+    if int(n_boot) < 2:
+        raise EvaluationError(f"n_boot must be >= 2, got {n_boot}")
+    diff = np.log(np.maximum(b, 1e-15)) - np.log(np.maximum(a, 1e-15))      # loss(a) - loss(reference)
+    _, inv = np.unique(c, return_inverse=True)
+    k = int(inv.max()) + 1
+    sums = np.bincount(inv, weights=diff, minlength=k)
+    sizes = np.bincount(inv, minlength=k).astype(float)
+    draws = np.random.default_rng(seed).integers(0, k, size=(int(n_boot), k))
+    boot = sums[draws].sum(axis=1) / sizes[draws].sum(axis=1)
+    return {"difference": float(diff.mean()), "se": float(boot.std(ddof=1)), "clusters": k, "n": int(len(a))}
 
 
 def brier_score(proba, y_true, classes) -> float:

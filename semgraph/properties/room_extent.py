@@ -39,7 +39,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from semgraph.properties.base import PropertyModelError
 
-__all__ = ["EXTENT_FEATURES", "READING_FLOOR", "RoomCategoryModel", "RoomExtentModel", "extent_features", "pooled_reading_features",
+__all__ = ["EXTENT_FEATURES", "READING_FLOOR", "READING_POOLINGS", "RoomCategoryModel", "RoomExtentModel", "extent_features", "pooled_reading_features",
            "room_cell_labels", "room_extents"]
 
 #: names of the columns of :func:`extent_features`
@@ -50,16 +50,26 @@ MIN_CELLS = 10
 READING_FLOOR = -20.0
 
 
-def pooled_reading_features(readings) -> np.ndarray:
+READING_POOLINGS = ("product", "mean")
+
+
+def pooled_reading_features(readings, pooling: str = "product") -> np.ndarray:
     """``(K,)`` features of a room's place readings of one property: the log of the product of the
-    places' distributions (``(n_places, K)``, each over the same K values), normalised to sum to one in
-    probability and clipped below at :data:`READING_FLOOR`.  No reading: the uniform ``-log K``.
+    places' distributions (``(n_places, K)``, each over the same K values) -- or with ``pooling="mean"``
+    of their geometric mean (the product's log divided by the number of places: one reading's worth of
+    evidence whatever the number of places, since the places of one room see much the same walls) --
+    normalised to sum to one in probability and clipped below at :data:`READING_FLOOR`.  No reading:
+    the uniform ``-log K``.
 
     >>> pooled_reading_features([[0.5, 0.5], [0.9, 0.1]]).round(3).tolist()
     [-0.105, -2.303]
+    >>> pooled_reading_features([[0.5, 0.5], [0.9, 0.1]], pooling="mean").round(3).tolist()
+    [-0.288, -1.386]
     >>> pooled_reading_features(np.zeros((0, 2))).round(3).tolist()
     [-0.693, -0.693]
     """
+    if pooling not in READING_POOLINGS:
+        raise PropertyModelError(f"pooling must be one of {READING_POOLINGS}, got {pooling!r}")
     R = np.asarray(readings, dtype=np.float64)
     if R.ndim != 2:
         raise PropertyModelError(f"readings must be (n_places, n_values), got shape {R.shape}")
@@ -70,6 +80,8 @@ def pooled_reading_features(readings) -> np.ndarray:
     if not np.all(np.isfinite(R)) or np.any(R < 0):
         raise PropertyModelError("readings must be finite and non-negative")
     s = np.log(np.maximum(R, 1e-12)).sum(axis=0)
+    if pooling == "mean":
+        s = s / len(R)
     s = s - (s.max() + np.log(np.exp(s - s.max()).sum()))
     return np.maximum(s, READING_FLOOR)
 
@@ -227,8 +239,8 @@ class RoomCategoryModel(ClassifierMixin, BaseEstimator):
     Ledoit-Wolf), i.e. the evidence neither for nor against it (:meth:`likelihood_over`).
 
     ``reading_properties``: ``((property, (value, ...)), ...)`` -- the pooled-reading columns
-    (:func:`pooled_reading_features`, in the given value order) appended to the extent features, one
-    block per property.  The readings of these properties then enter the map only through this
+    (:func:`pooled_reading_features` with ``reading_pooling``, in the given value order) appended to the
+    extent features, one block per property.  The readings of these properties then enter the map only through this
     model's factor (no place or room-level shape / size factors).
 
     >>> import numpy as np
@@ -247,11 +259,12 @@ class RoomCategoryModel(ClassifierMixin, BaseEstimator):
 
     def __init__(self, shrinkage: float = 4.0, df: float = 4.0,
                  reading_properties: Sequence[tuple[str, Sequence[str]]] = (),
-                 scatter_shrinkage: float | None = None):
+                 scatter_shrinkage: float | None = None, reading_pooling: str = "product"):
         self.shrinkage = shrinkage
         self.df = df
         self.reading_properties = reading_properties
         self.scatter_shrinkage = scatter_shrinkage
+        self.reading_pooling = reading_pooling
 
     fused = False                    # not a per-property room model (see RoomExtentModel)
     reading_values = None
@@ -278,6 +291,8 @@ class RoomCategoryModel(ClassifierMixin, BaseEstimator):
                                      + f"), got {X.shape[1]}")
         if not self.shrinkage >= 0 or not self.df > 0:
             raise PropertyModelError(f"shrinkage must be >= 0 and df > 0, got {self.shrinkage}, {self.df}")
+        if self.reading_pooling not in READING_POOLINGS:
+            raise PropertyModelError(f"reading_pooling must be one of {READING_POOLINGS}, got {self.reading_pooling!r}")
         if self.scatter_shrinkage is not None and not float(self.scatter_shrinkage) > 0:
             raise PropertyModelError(f"scatter_shrinkage must be None or > 0, got {self.scatter_shrinkage}")
         groups = np.arange(len(y)) if groups is None else np.asarray(groups).astype(str)
@@ -323,8 +338,10 @@ class RoomCategoryModel(ClassifierMixin, BaseEstimator):
 
         Z = self._z(X)
         k = float(self.shrinkage)
+        scatters = getattr(self, "scatters_", None)      # None: a model saved before per-category scatters
+        scatters = [self.within_] * len(self.means_) if scatters is None else scatters
         cols = [np.atleast_1d(multivariate_t(m, S * (1.0 + 1.0 / (n + k)), df=self.df).logpdf(Z))
-                for m, S, n in zip(self.means_, self.scatters_, self.n_rooms_)]
+                for m, S, n in zip(self.means_, scatters, self.n_rooms_)]
         return np.column_stack(cols)
 
     def pooled_log_likelihood(self, X) -> np.ndarray:

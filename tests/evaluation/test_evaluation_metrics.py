@@ -324,3 +324,33 @@ def test_ece_if_calibrated_separates_noise_from_miscalibration():
     assert bad["observed"] > bad["hi"] and bad["p_value"] < 0.01
     with pytest.raises(EvaluationError, match="level"):
         ece_if_calibrated(p, y, ["a", "b"], level=1.5)
+
+
+def test_paired_log_loss_difference_against_brute_force_enumeration():
+    """Two clusters: the bootstrap distribution of the ratio estimator has only three distinct outcomes
+    (both draws the same cluster, or one of each), so its SD can be written out exactly."""
+    from semgraph.evaluation.metrics import paired_log_loss_difference
+
+    a = np.array([0.5, 0.5, 0.5, 0.9])          # cluster x: rooms 0-2, cluster y: room 3
+    ref = np.array([0.9, 0.9, 0.9, 0.9])
+    d = paired_log_loss_difference(a, ref, ["x", "x", "x", "y"], n_boot=20000, seed=3)
+    per_room = np.log(ref) - np.log(a)
+    assert d["difference"] == pytest.approx(per_room.mean()) and d["clusters"] == 2 and d["n"] == 4
+    # outcomes: (x, x) mean = log(1.8); (y, y) = 0; (x, y) or (y, x) = 3 log(1.8) / 4
+    vals = np.array([np.log(1.8), 0.0, 3 * np.log(1.8) / 4])
+    probs = np.array([0.25, 0.25, 0.5])
+    sd = np.sqrt(probs @ (vals - probs @ vals) ** 2)
+    assert d["se"] == pytest.approx(sd, rel=0.03)
+
+
+@pytest.mark.parametrize("args, match", [
+    (([0.5], [0.5, 0.5], ["a"]), "1-D of one length"),
+    (([], [], []), "no samples"),
+    (([1.5], [0.5], ["a"]), "probabilities in"),
+    (([np.nan], [0.5], ["a"]), "probabilities in"),
+])
+def test_paired_log_loss_difference_rejects_bad_input(args, match):
+    from semgraph.evaluation.metrics import EvaluationError, paired_log_loss_difference
+
+    with pytest.raises(EvaluationError, match=match):
+        paired_log_loss_difference(*args)

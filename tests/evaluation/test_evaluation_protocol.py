@@ -76,12 +76,13 @@ def test_ablation_probabilities_cover_every_variant_with_distributions():
     probs = ep.ablation_probabilities(cmap, ["room1", "room3"])
     # no fused room factors, no room category factors given
     cat_variants = {v for v in ep.ABLATIONS if v.startswith("room_category")}
-    assert len(cat_variants) == 3 * len(ep.CATEGORY_MODEL_VARIANTS)
+    n_product = sum(pool == "product" for _, _, pool in ep.CATEGORY_MODEL_VARIANTS)
+    assert len(cat_variants) == len(ep.CATEGORY_MODEL_VARIANTS) + 2 * n_product
     assert set(probs) == set(ep.ABLATIONS) - {"fused_geometry"} - cat_variants
     size = {"small": 0.1, "medium": 0.1, "large": 0.8}
     kitchen = {c: 5.0 if c == "kitchen" else 1.0 for c in cmap.categories}
-    cat_models = {ep.category_model_name(k, readings=r, scatter=sc): {"room1": kitchen}
-                  for k, sc in ep.CATEGORY_MODEL_VARIANTS for r in (True, False)}
+    cat_models = {ep.category_model_name(k, readings=r, scatter=sc, pooling=pool): {"room1": kitchen}
+                  for k, sc, pool in ep.CATEGORY_MODEL_VARIANTS for r in (True, False)}
     with_fused = ep.ablation_probabilities(cmap, ["room1", "room3"], room_geometry={"fused": {"room1": {"size": size}}},
                                            place_geometry={"p2": {"shape": {"rectangular": 0.7, "square": 0.3}}},
                                            room_categories=cat_models)
@@ -200,6 +201,14 @@ def test_aggregate_pools_rooms_parts_presence_and_placeholders():
     assert agg["accuracy_over_time"]["mean_accuracy"][-1] == 1.0
     md = ep.report_markdown({"tests": {"toy": agg}})
     assert "| full | 66.7 % |" in md and "floor6_cloudy_b" in md
+    # paired against the full model, clustered by true room (T0 is seen in both runs: 2 clusters)
+    r2["rooms"][0]["proba"]["prior"] = [0.5, 0.5]
+    agg = ep.aggregate([r1, r2], prior=np.array([0.75, 0.25]))
+    vs = agg["variants"]["prior"]["log_loss_vs_full"]
+    assert vs["clusters"] == 2 and vs["n"] == 3
+    assert vs["difference"] == pytest.approx((np.log(0.8) - np.log(0.5)) / 3)
+    assert agg["variants"]["full"]["log_loss_vs_full"]["difference"] == 0.0
+    assert "(2 true rooms)" in ep.report_markdown({"tests": {"toy": agg}})
 
 
 def test_aggregate_rejects_results_without_rooms():
@@ -294,10 +303,10 @@ def test_one_short_floor6_sequence_end_to_end(tiny_models):
         assert row["true_room"].startswith("6-") and row["true_category"] in result["classes"]
         # the fused variant needs fused room models (the tiny training cannot cross-fit: too few doorways)
         missing = (set() if tiny_models.fused_geometry_models else {"fused_geometry"}) | {
-            ep.category_ablation_name(k, readings=r, scatter=sc) for k, sc in ep.CATEGORY_MODEL_VARIANTS
+            ep.category_ablation_name(k, readings=r, scatter=sc, pooling=pool) for k, sc, pool in ep.CATEGORY_MODEL_VARIANTS
             for r in (True, False)
-            if ep.category_model_name(k, readings=r, scatter=sc) not in tiny_models.room_category_models} | {
-            ep.category_extent_only_ablation_name(k, sc) for k, sc in ep.CATEGORY_MODEL_VARIANTS
+            if ep.category_model_name(k, readings=r, scatter=sc, pooling=pool) not in tiny_models.room_category_models} | {
+            ep.category_extent_only_ablation_name(k, sc) for k, sc, _ in ep.CATEGORY_MODEL_VARIANTS
             if ep.category_model_name(k, readings=False, scatter=sc) not in tiny_models.room_category_models}
         assert set(row["proba"]) == set(ep.ABLATIONS) - missing
     assert len(result["object_presence"]) == len(result["rooms"]) * 6

@@ -52,18 +52,19 @@ def test_paired_bootstrap_difference_and_standard_error():
     rng = np.random.default_rng(1)
     n = 400
     clusters = np.array([f"floor4/r{i}" for i in range(n)])
-    base = rng.uniform(0.1, 2.0, n)
-    noisy = base + rng.normal(0.0, 1.0, n)
-    out = mod.paired_bootstrap(clusters, {"a": base, "b": base + 0.25, "c": noisy}, "a")
+    base = rng.uniform(0.1, 2.0, n)                                   # log losses
+    noisy = np.maximum(base + rng.normal(0.0, 1.0, n), 0.0)
+    p = {"a": np.exp(-base), "b": np.exp(-(base + 0.25)), "c": np.exp(-noisy)}
+    out = mod.paired_bootstrap(clusters, p, "a")
     assert out["a"] == {"difference": 0.0, "se": 0.0}
     assert out["b"]["difference"] == pytest.approx(0.25) and out["b"]["se"] == pytest.approx(0.0, abs=1e-12)
     assert out["c"]["difference"] == pytest.approx(float(np.mean(noisy - base)))
     assert out["c"]["se"] == pytest.approx(np.std(noisy - base, ddof=1) / np.sqrt(n), rel=0.15)
     # rooms of one true room move together: two clusters of 200 rooms are two draws, not 400
     two = np.array(["floor4/x"] * 200 + ["floor7/y"] * 200)
-    split = mod.paired_bootstrap(two, {"a": base, "d": base + np.r_[np.ones(200), -np.ones(200)]}, "a")
-    assert split["d"]["difference"] == pytest.approx(0.0) and split["d"]["se"] > 0.3
-    assert mod.paired_bootstrap(clusters, {"a": base}, "missing") == {}
+    split = mod.paired_bootstrap(two, {"a": np.exp(-base), "d": np.exp(-base - np.r_[np.full(200, 0.5), np.zeros(200)])}, "a")
+    assert split["d"]["difference"] == pytest.approx(0.25) and split["d"]["se"] > 0.15
+    assert mod.paired_bootstrap(clusters, {"a": np.exp(-base)}, "missing") == {}
 
 
 def test_per_room_scores_are_read_from_the_sequences(tmp_path):
@@ -75,10 +76,10 @@ def test_per_room_scores_are_read_from_the_sequences(tmp_path):
         {"true_room": "4-CR-1", "p_true": {"full": 1.0, "evidence_per_room": 0.5}},
         {"true_room": "4-CR-2"}]}}                      # written before p_true was stored: skipped
     f.write_text(json.dumps(d))
-    clusters, nll = mod._room_nll([f])
+    clusters, p_true = mod._room_scores([f])
     assert clusters.tolist() == ["floor4/4-1PO-1", "floor4/4-CR-1"]
     import numpy as np
-    np.testing.assert_allclose(nll["evidence_per_room"], -np.log([0.25, 0.5]))
+    np.testing.assert_allclose(p_true["evidence_per_room"], [0.25, 0.5])
     rep = mod.summarise([f])
     assert rep["paired_vs_lowest"]["selected"]["evidence_per_room"]["difference"] == pytest.approx(np.log(2))
 

@@ -110,6 +110,19 @@ def test_per_category_scatter_is_its_own_shrunk_towards_the_pooled():
         RoomCategoryModel(scatter_shrinkage=0).fit(X, y)
 
 
+def test_mean_pooling_is_one_readings_worth_whatever_the_number_of_places():
+    """The geometric mean of n identical readings is that reading; the product sharpens with n."""
+    one = np.array([[0.7, 0.2, 0.1]])
+    for n in (1, 3, 12):
+        np.testing.assert_allclose(np.exp(pooled_reading_features(np.repeat(one, n, 0), pooling="mean")), one[0])
+    assert pooled_reading_features(np.repeat(one, 12, 0))[0] > pooled_reading_features(np.repeat(one, 3, 0))[0]
+    with pytest.raises(PropertyModelError, match="pooling must be one of"):
+        pooled_reading_features(one, pooling="median")
+    X, y = _office_rows(np.random.default_rng(2))
+    with pytest.raises(PropertyModelError, match="reading_pooling must be one of"):
+        RoomCategoryModel(reading_pooling="sum").fit(X, y)
+
+
 def test_likelihood_over_gives_unseen_categories_the_pooled_density():
     X, y = _office_rows(np.random.default_rng(1))
     m = RoomCategoryModel().fit(X, y)
@@ -141,7 +154,8 @@ def test_category_model_checks_its_input_and_keeps_its_parameters():
     with pytest.raises(PropertyModelError, match="finite rows of 4 features"):
         fitted.likelihood_over(np.full((1, 4), np.nan), ["kitchen"])
     m = RoomCategoryModel(shrinkage=2.0, df=3.0, reading_properties=reading)
-    assert clone(m).get_params() == {"shrinkage": 2.0, "df": 3.0, "reading_properties": reading, "scatter_shrinkage": None}
+    assert clone(m).get_params() == {"shrinkage": 2.0, "df": 3.0, "reading_properties": reading, "scatter_shrinkage": None,
+                                      "reading_pooling": "product"}
     assert m.properties == ("shape", "size")
 
 
@@ -276,8 +290,8 @@ def test_rebuild_map_replaces_or_drops_the_category_evidence():
 class _RecordingCategoryModel(RoomCategoryModel):
     """A fitted room category model that remembers the rows it was given."""
 
-    def __init__(self, shrinkage=4.0, df=4.0, reading_properties=(), scatter_shrinkage=None):
-        super().__init__(shrinkage, df, reading_properties, scatter_shrinkage)
+    def __init__(self, shrinkage=4.0, df=4.0, reading_properties=(), scatter_shrinkage=None, reading_pooling="product"):
+        super().__init__(shrinkage, df, reading_properties, scatter_shrinkage, reading_pooling)
         self.seen = []
 
     def log_likelihood(self, X):
@@ -286,7 +300,8 @@ class _RecordingCategoryModel(RoomCategoryModel):
 
 
 
-def test_room_category_model_is_the_only_route_of_the_laser_readings():
+@pytest.mark.parametrize("pooling", ["product", "mean"])
+def test_room_category_model_is_the_only_route_of_the_laser_readings(pooling):
     """With a room category model the places' shape / size readings enter the map only through it:
     no place factor of shape or size, no room-level shape / size factor, one category factor per
     measured room -- the model's likelihood over the ontology's categories of the room's extent
@@ -303,7 +318,7 @@ def test_room_category_model_is_the_only_route_of_the_laser_readings():
     X, y = _office_rows(rng, 60)
     y = np.where(np.arange(60) % 3 == 0, "hallway", y)
     reading = (("shape", ("square", "elongated", "rectangular")), ("size", SIZES))   # not the ontology's order
-    model = _RecordingCategoryModel(reading_properties=reading).fit(np.hstack([X, rng.normal(size=(60, 6))]), y)
+    model = _RecordingCategoryModel(reading_properties=reading, reading_pooling=pooling).fit(np.hstack([X, rng.normal(size=(60, 6))]), y)
     run = run_mapper(robot, MapperConfig(laser_models=laser, room_category_model=model, placeholder_every=50,
                                          place_geometry_readings=True))
     cmap, g = run.cmap, run.cmap.graph
@@ -324,7 +339,8 @@ def test_room_category_model_is_the_only_route_of_the_laser_readings():
         col = 4
         for prop, values in reading:
             per_place = [[readings[p][prop][v] for v in values] for p in cmap.rooms[r].places if p in readings]
-            assert np.allclose(last[i, col:col + 3], pooled_reading_features(np.array(per_place).reshape(-1, 3)))
+            assert np.allclose(last[i, col:col + 3], pooled_reading_features(np.array(per_place).reshape(-1, 3),
+                                                                                  pooling))
             col += 3
     for r in set(cmap.rooms) - set(measured):
         assert cmap.category_var(r) not in g.likelihoods

@@ -202,12 +202,12 @@ def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None,
         out["fused_geometry"] = _category_matrix(rebuild_map(cmap, place_properties=others, category_evidence={},
                                                              replace_room_geometry=geo_models["fused"]), rooms)
     # the laser's room-level evidence as ONE factor on the category (no shape / size factors)
-    for k, sc in CATEGORY_MODEL_VARIANTS:
-        with_readings = cat_models.get(category_model_name(k, readings=True, scatter=sc))
+    for k, sc, pool in CATEGORY_MODEL_VARIANTS:
+        with_readings = cat_models.get(category_model_name(k, readings=True, scatter=sc, pooling=pool))
         if with_readings:
-            out[category_ablation_name(k, readings=True, scatter=sc)] = _category_matrix(
+            out[category_ablation_name(k, readings=True, scatter=sc, pooling=pool)] = _category_matrix(
                 rebuild_map(cmap, place_properties=others, room_geometry=False, category_evidence=with_readings), rooms)
-        extent_only = cat_models.get(category_model_name(k, readings=False, scatter=sc))
+        extent_only = cat_models.get(category_model_name(k, readings=False, scatter=sc)) if pool == "product" else None
         if extent_only:
             out[category_ablation_name(k, readings=False, scatter=sc)] = _category_matrix(
                 rebuild_map(cmap, place_properties=others, add_place_properties=geo, room_geometry=False,

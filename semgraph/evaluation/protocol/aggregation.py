@@ -9,7 +9,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from semgraph.evaluation.metrics import auroc, summarize
+from semgraph.evaluation.metrics import auroc, paired_log_loss_difference, summarize
 from semgraph.evaluation.protocol.settings import ABLATIONS, ProtocolError
 from semgraph.ontology import load_ontology
 
@@ -134,7 +134,9 @@ def _pooled_room_level(results: Sequence[dict], per_seq: Sequence[dict]) -> dict
 
 def aggregate(results: Sequence[dict], *, prior: np.ndarray | None = None) -> dict:
     """Pool per-sequence :func:`score_sequence` results: per-variant metrics (H9's
-    :func:`~semgraph.evaluation.metrics.summarize` over all scored rooms), per-sequence and per-part
+    :func:`~semgraph.evaluation.metrics.summarize` over all scored rooms, and ``log_loss_vs_full``: the
+    log loss minus the full model's on the same rooms with its standard error from a bootstrap over true
+    rooms, :func:`~semgraph.evaluation.metrics.paired_log_loss_difference`), per-sequence and per-part
     accuracy, true-room accuracy, accuracy over (normalised) time, object presence, placeholders, speed."""
     results = [r for r in results if r and r.get("rooms")]
     if not results:
@@ -142,6 +144,10 @@ def aggregate(results: Sequence[dict], *, prior: np.ndarray | None = None) -> di
     classes = results[0]["classes"]
     y = [row["true_category"] for r in results for row in r["rooms"]]
     variants = {}
+    truth_idx = np.array([classes.index(c) for c in y])
+    # the rooms of one true room (one map) over the runs are one cluster for the paired comparisons
+    clusters = np.array([f"{r['sequence'].split('_')[0]}/{row['true_room']}" for r in results for row in r["rooms"]])
+    p_true = {}
     for v in ABLATIONS:
         if not all(v in row["proba"] for r in results for row in r["rooms"]):
             continue
@@ -150,6 +156,10 @@ def aggregate(results: Sequence[dict], *, prior: np.ndarray | None = None) -> di
         s = summarize(P, y, classes)
         s.pop("reliability", None)
         variants[v] = s
+        p_true[v] = P[np.arange(len(P)), truth_idx]
+    if "full" in p_true:
+        for v, s in variants.items():
+            s["log_loss_vs_full"] = paired_log_loss_difference(p_true[v], p_true["full"], clusters)
     per_seq = []
     for r in results:
         cor = [int(np.argmax(row["proba"]["full"]) == classes.index(row["true_category"])) for row in r["rooms"]]

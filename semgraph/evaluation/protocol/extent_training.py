@@ -81,7 +81,8 @@ def training_samples(job: Mapping[str, Any]) -> dict[str, list]:
     over the room's places of the log of their laser readings of ``prop`` over ``values[prop]`` (the
     ontology's values; None when no place of the room has a reading), for comparing the two sources;
     ``reading_features[prop]``: the fused models' input
-    (:meth:`~semgraph.mapper.SemanticMapper.room_reading_features`, same value order)."""
+    (:meth:`~semgraph.mapper.SemanticMapper.room_reading_features`, same value order);
+    ``reading_features_mean[prop]``: the same pooled by the readings' geometric mean."""
     from semgraph.evaluation.protocol.running import run_sequence
     from semgraph.evaluation.runs import room_ground_truth
 
@@ -96,6 +97,7 @@ def training_samples(job: Mapping[str, Any]) -> dict[str, list]:
     readings = run.mapper.place_readings(tuple(classes))
     values = {p: list(cmap.ontology.property_values(p)) for p in classes if p in cmap.ontology.property_names}
     pooled_feats = {prop: run.mapper.room_reading_features(prop, vals) for prop, vals in values.items()}
+    mean_feats = {prop: run.mapper.room_reading_features(prop, vals, "mean") for prop, vals in values.items()}
     rows = []
     for room, feats in run.mapper.room_extent_features().items():
         tid = truth.get(room, (None, None))[0]
@@ -117,7 +119,8 @@ def training_samples(job: Mapping[str, Any]) -> dict[str, list]:
             rows.append({"sequence": job["sequence"], "room": room, "true_room": tid, "category": true_room.category,
                          "features": [float(x) for x in feats], "labels": labels, "values": values,
                          "place_log_likelihood": pooled,
-                         "reading_features": {p: pooled_feats[p][room].tolist() for p in values}})
+                         "reading_features": {p: pooled_feats[p][room].tolist() for p in values},
+                         "reading_features_mean": {p: mean_feats[p][room].tolist() for p in values}})
     return {"rooms": rows, "detections": detection_records(run, truth)}
 
 
@@ -219,16 +222,16 @@ def train_room_extent_models(models: ProtocolModels, building: str, sequences: S
                                  "true_rooms": {str(c): len(set(groups[y == c])) for c in np.unique(y)},
                                  "leave_one_floor_out": {}}
         reading = tuple((p, tuple(cat_rows[0]["values"][p])) for p in props) if fold_models and props else ()
-        Xf = (np.hstack([X] + [np.array([r["reading_features"][p] for r in cat_rows], dtype=float) for p, _ in reading])
-              if reading else None)
-        for k, sc in CATEGORY_MODEL_VARIANTS:
+        Xf = {pool: np.hstack([X] + [np.array([r[key][p] for r in cat_rows], dtype=float) for p, _ in reading])
+              for pool, key in (("product", "reading_features"), ("mean", "reading_features_mean"))} if reading else {}
+        for k, sc, pool in CATEGORY_MODEL_VARIANTS:
             for with_readings in (False, True):
-                if with_readings and Xf is None:
+                if (with_readings and not Xf) or (not with_readings and pool != "product"):
                     continue
-                name = category_model_name(k, readings=with_readings, scatter=sc)
+                name = category_model_name(k, readings=with_readings, scatter=sc, pooling=pool)
                 proto = RoomCategoryModel(shrinkage=k, reading_properties=reading if with_readings else (),
-                                          scatter_shrinkage=sc)
-                Xm = Xf if with_readings else X
+                                          scatter_shrinkage=sc, reading_pooling=pool)
+                Xm = Xf[pool] if with_readings else X
                 category[name] = clone(proto).fit(Xm, y, groups=groups)
                 entry["leave_one_floor_out"][name] = _lofo(cat_rows, Xm, y, proto, groups=groups)
         entry["reading_properties"] = [p for p, _ in reading]

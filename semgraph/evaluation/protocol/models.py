@@ -283,7 +283,7 @@ def train_protocol_models(
 
 
 #: bump when what :func:`train_protocol_models` produces changes (old cache entries are then not used)
-_MODELS_VERSION = 10  # 10: per-category-scatter room category models; 9: room category models; 5: the doorway model and the joint-connectivity ontology are saved too; 6: room-extent models;
+_MODELS_VERSION = 11  # 11: mean-pooled readings; 10: per-category-scatter room category models; 9: room category models; 5: the doorway model and the joint-connectivity ontology are saved too; 6: room-extent models;
 # 7: extent training on cross-fitted runs, fused room-geometry models; 8: detector models learned from those runs
 
 

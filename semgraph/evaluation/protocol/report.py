@@ -135,15 +135,21 @@ def report_markdown(report: Mapping[str, Any]) -> str:
         lines += ["### Ablations (final maps; all variants on the same rooms)", "",
                   "ECE if calibrated: the ECE a perfectly calibrated predictor with the same probabilities would show on "
                   "these rooms (consistency resampling, 2000 draws: median [90 % band]; p = share of draws at least as large "
-                  "as the observed ECE) -- with few rooms per confidence bin an ECE near it is sampling noise.", "",
-                  "| variant | accuracy | class-averaged rate | ECE | ECE if calibrated | Brier | log loss |",
-                  "|---|---|---|---|---|---|---|"]
+                  "as the observed ECE) -- with few rooms per confidence bin an ECE near it is sampling noise.  "
+                  "vs full: the log loss minus the full model's on the same rooms, ± its standard error from a "
+                  "bootstrap over true rooms (2000 resamples; the runs revisit the same rooms, so the true rooms, not "
+                  "the mapped rooms, are the independent samples); a difference within about 2 SE is not resolved "
+                  "by this test set.", "",
+                  "| variant | accuracy | class-averaged rate | ECE | ECE if calibrated | Brier | log loss | vs full (± SE) |",
+                  "|---|---|---|---|---|---|---|---|"]
         for v, s in agg["variants"].items():
             band = s.get("ece_if_calibrated")
             cal = (f"{_num(band['median'])} [{_num(band['lo'])}, {_num(band['hi'])}], p = {band['p_value']:.3f}"
                    if band else "–")
+            vs = s.get("log_loss_vs_full")
+            vs_cell = "–" if not vs or v == "full" else f"{vs['difference']:+.3f} ± {vs['se']:.3f} ({vs['clusters']} true rooms)"
             lines.append(f"| {v} | {_pct(s['accuracy'])} | {_pct(s['class_averaged_rate'])} | {_num(s['ece'])} | {cal} | "
-                         f"{_num(s['brier'])} | {_num(s['log_loss'])} |")
+                         f"{_num(s['brier'])} | {_num(s['log_loss'])} | {vs_cell} |")
         lines += ["", "### Per-class rates (full chain graph)", "", "| category | rate |", "|---|---|"]
         for c, r in agg["variants"]["full"]["per_class_rates"].items():
             if r is not None:

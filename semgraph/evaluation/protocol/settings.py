@@ -45,38 +45,48 @@ CATEGORY_SHRINKAGES = (1.0, 4.0, 16.0)
 #: the category models' scatter (``RoomCategoryModel.scatter_shrinkage``): None -- one pooled
 #: within-category scatter; 1 -- each category's own, shrunk towards the pooled one by one pseudo-room
 #: (leave-one-floor-out on the training rows of 2026-12-25 preferred it for the extent-only model,
-#: 1.349 vs 1.556 nats at k = 4, and not with the readings, 2.089 vs 1.240; both are candidates)
+#: 1.349 vs 1.556 nats at k = 4, and not with the readings, 2.089 vs 1.240; the held-out floors rejected
+#: it in every variant, ``benchmarks/results/heldout_floor_selection.md``)
 CATEGORY_SCATTERS = (None, 1.0)
-#: ``(shrinkage, scatter)`` of every room category model the protocol learns (and scores as ablations)
-CATEGORY_MODEL_VARIANTS = tuple((k, sc) for sc in CATEGORY_SCATTERS for k in CATEGORY_SHRINKAGES)
+#: ``(shrinkage, scatter, reading pooling)`` of every room category model the protocol learns (and scores
+#: as ablations); the pooling (:func:`~semgraph.properties.room_extent.pooled_reading_features`) matters
+#: only with readings, so the extent-only models exist for ``"product"`` only
+CATEGORY_MODEL_VARIANTS = (*((k, sc, "product") for sc in CATEGORY_SCATTERS for k in CATEGORY_SHRINKAGES),
+                           *((k, None, "mean") for k in CATEGORY_SHRINKAGES))
 
 
-def _scatter_suffix(scatter: float | None) -> str:
-    return "" if scatter is None else f"_s{scatter:g}"
+def _suffix(scatter: float | None, pooling: str = "product") -> str:
+    return ("" if scatter is None else f"_s{scatter:g}") + ("" if pooling == "product" else f"_{pooling}")
 
 
-def category_model_name(shrinkage: float, *, readings: bool, scatter: float | None = None) -> str:
+def category_model_name(shrinkage: float, *, readings: bool, scatter: float | None = None,
+                        pooling: str = "product") -> str:
     """Key of a room category model in ``ProtocolModels.room_category_models``, e.g. ``"category_k4"``
     (extent and readings), ``"category_extent_k4"`` (extent only), ``"category_extent_k4_s1"`` (extent only,
-    per-category scatter with ``scatter_shrinkage`` 1)."""
-    return f"category{'' if readings else '_extent'}_k{shrinkage:g}{_scatter_suffix(scatter)}"
+    per-category scatter with ``scatter_shrinkage`` 1), ``"category_k4_mean"`` (readings pooled by their
+    geometric mean)."""
+    return f"category{'' if readings else '_extent'}_k{shrinkage:g}{_suffix(scatter, pooling if readings else 'product')}"
 
 
-def category_ablation_name(shrinkage: float, *, readings: bool, scatter: float | None = None) -> str:
+def category_ablation_name(shrinkage: float, *, readings: bool, scatter: float | None = None,
+                           pooling: str = "product") -> str:
     """The ablation scoring that model: ``room_category_k4`` / ``room_category_extent_and_places_k4`` (``_s1``...)."""
-    return f"room_category{'' if readings else '_extent_and_places'}_k{shrinkage:g}{_scatter_suffix(scatter)}"
+    return (f"room_category{'' if readings else '_extent_and_places'}_k{shrinkage:g}"
+            f"{_suffix(scatter, pooling if readings else 'product')}")
 
 
 def category_extent_only_ablation_name(shrinkage: float, scatter: float | None = None) -> str:
     """The ablation scoring the extent-only model without any shape / size reading: ``room_category_extent_only_k4``."""
-    return f"room_category_extent_only_k{shrinkage:g}{_scatter_suffix(scatter)}"
+    return f"room_category_extent_only_k{shrinkage:g}{_suffix(scatter)}"
 
 
 ABLATIONS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "joint_connectivity", "no_appearance", "no_objects",
              "evidence_per_place", "evidence_per_room", "evidence_per_room_no_connectivity",
              "no_room_extent", "room_extent_only", "room_extent_and_places", "fused_geometry",
-             *(category_ablation_name(k, readings=r, scatter=sc) for r in (True, False) for k, sc in CATEGORY_MODEL_VARIANTS),
-             *(category_extent_only_ablation_name(k, sc) for k, sc in CATEGORY_MODEL_VARIANTS),
+             *(category_ablation_name(k, readings=True, scatter=sc, pooling=pool) for k, sc, pool in CATEGORY_MODEL_VARIANTS),
+             *(category_ablation_name(k, readings=False, scatter=sc) for k, sc, pool in CATEGORY_MODEL_VARIANTS
+               if pool == "product"),
+             *(category_extent_only_ablation_name(k, sc) for k, sc, pool in CATEGORY_MODEL_VARIANTS if pool == "product"),
              "base_detector",
              *(f"geometry_floor_{eps:g}" for eps in GEOMETRY_FLOORS), "objects_naive_bayes", "prior")
 

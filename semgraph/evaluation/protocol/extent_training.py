@@ -168,7 +168,7 @@ def train_room_extent_models(models: ProtocolModels, building: str, sequences: S
     from laser models trained on the same scans), nor the room category model with readings.
 
     The room category models (:class:`~semgraph.properties.room_extent.RoomCategoryModel`, one per
-    (shrinkage, scatter) in :data:`~semgraph.evaluation.protocol.settings.CATEGORY_MODEL_VARIANTS`) learn each mapped
+    (shrinkage, scatter, pooling) in :data:`~semgraph.evaluation.protocol.settings.CATEGORY_MODEL_VARIANTS`) learn each mapped
     room's true category (rooms whose true room has an ontology category) from its extent
     (``category_extent_k*``) or its extent and pooled readings of the room-measured properties
     (``category_k*``; cross-fitted runs only).

@@ -93,3 +93,20 @@ def test_results_files_keep_each_variants_probability_of_the_true_category():
     rows = _compact(result)["rooms"]
     assert rows[0]["p_true"] == {"full": 0.8, "prior": 0.4} and rows[0]["proba_full"] == [0.2, 0.8]
     assert rows[1]["p_true"] == {}                       # a category the map does not know: no score
+
+
+def test_nested_selection_pools_the_other_sets_and_pairs_against_the_default():
+    import numpy as np
+
+    mod = load_benchmark("nested_selection")
+    a = (np.array(["floor4/x", "floor4/y"]), {"full": np.array([0.5, 0.6]), "other": np.array([0.25, 1.0])})
+    b = (np.array(["seq1/z"]), {"full": np.array([0.8]), "other": np.array([0.8]), "only_here": np.array([0.1])})
+    ch = mod.pooled_choice([a, b])
+    assert ch["rooms"] == 3 and ch["true_rooms"] == 3 and set(ch["variants"]) == {"full", "other"}
+    assert ch["variants"]["full"]["log_loss"] == pytest.approx(-np.mean(np.log([0.5, 0.6, 0.8])))
+    assert ch["variants"]["other"]["vs_default"] == pytest.approx(np.mean([np.log(2), np.log(0.6), 0.0]))
+    assert ch["lowest"] == "full"                        # 0.476 < 0.536 nats
+    report = {"sequences": {"Saarbrücken (trained on Stockholm) / seq1_cloudy1": {
+        "sequence": "seq1_cloudy1", "rooms": [{"true_room": "1-CR-1", "p_true": {"full": 0.9}}, {"true_room": "1-BA-1"}]}}}
+    clusters, p = mod.test_scores(report, "Saarbr")
+    assert clusters.tolist() == ["seq1/1-CR-1"] and p["full"].tolist() == [0.9]

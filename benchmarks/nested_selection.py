@@ -63,7 +63,7 @@ def pooled_choice(sets: list[tuple[np.ndarray, dict[str, np.ndarray]]], referenc
 
 
 def main(argv=None) -> int:
-    from semgraph.atomicio import atomic_write_text
+    from results_io import write_results
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--folds", required=True, help="folder of heldout_floor_selection.py fold runs (floor*_selected)")
@@ -95,11 +95,8 @@ def main(argv=None) -> int:
         for v, r in sorted(ch["variants"].items(), key=lambda kv: kv[1]["log_loss"]):
             lines.append(f"| {v} | {r['log_loss']:.3f} | {r['vs_default']:+.3f} ± {r['se']:.3f} |")
         lines.append("")
-    outdir = Path(a.out)
-    outdir.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(outdir / "nested_selection.json", json.dumps(out, indent=1))
     md = "\n".join(lines)
-    atomic_write_text(outdir / "nested_selection.md", md)
+    write_results(a.out, "nested_selection", out, md)
     print(md)
     return 0
 

@@ -28,7 +28,6 @@ Run::
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from collections import Counter
@@ -92,7 +91,8 @@ def _summary(rows: list[dict]) -> dict:
 
 
 def main(argv=None) -> int:
-    from semgraph.atomicio import atomic_write_text
+    from results_io import write_results
+
     from semgraph.evaluation import batch
     from semgraph.evaluation.protocol import load_or_train_models, select_test_sequences
     from semgraph.evaluation.protocol.settings import DEFAULT_WORLD_MODEL, TRAIN_BUILDING, TRAIN_FLOORS
@@ -147,11 +147,8 @@ def main(argv=None) -> int:
                     lines.append(f"| {prop} | {s['rooms']} | {src} | {100 * s[src]['class_averaged']:.1f} % | "
                                  f"{100 * s[src]['accuracy']:.1f} % |")
         lines.append("")
-    out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "room_extent.json", json.dumps(report, indent=1, default=str))
     md = "\n".join(lines)
-    atomic_write_text(out / "room_extent.md", md)
+    write_results(a.out, "room_extent", report, md, default=str)
     print(md)
     return 0
 

@@ -78,25 +78,35 @@ def _fold_rows(path: Path) -> dict:
             "variants": rows}
 
 
-def _room_scores(paths: list[Path]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Per mapped room of the fold files: its cluster (held-out floor / true room: the rows of one true room
-    in several runs are not independent) and each variant's probability of the true category; rooms
-    without per-variant scores (results files written before ``p_true`` was stored) are skipped."""
+def report_room_scores(report: dict, prefix: str = "", variants=VARIANTS) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Per mapped room of a results file's sequences (keys starting with ``prefix``): its cluster (map /
+    true room, the map being the sequence name's prefix: the rows of one true room in several runs are
+    not independent) and each variant's probability of the true category (only ``variants``; None: all
+    that every room has); rooms without per-variant scores (files written before ``p_true`` was stored)
+    are skipped."""
     clusters, p_true = [], {}
-    for path in paths:
-        d = json.loads(Path(path).read_text())
-        for val in d.get("sequences", {}).values():
-            floor = val["sequence"].split("_")[0]
-            for row in val.get("rooms", []):
-                pt = row.get("p_true") or {}
-                if not pt:
-                    continue
-                clusters.append(f"{floor}/{row['true_room']}")
-                for v in VARIANTS:
-                    if v in pt:
-                        p_true.setdefault(v, []).append(float(pt[v]))
+    for key, val in report.get("sequences", {}).items():
+        if not key.startswith(prefix):
+            continue
+        floor = val["sequence"].split("_")[0]
+        for row in val.get("rooms", []):
+            pt = row.get("p_true") or {}
+            if not pt:
+                continue
+            clusters.append(f"{floor}/{row['true_room']}")
+            for v, p in pt.items():
+                if variants is None or v in variants:
+                    p_true.setdefault(v, []).append(float(p))
     n = len(clusters)
     return np.array(clusters), {v: np.array(x) for v, x in p_true.items() if len(x) == n}
+
+
+def _room_scores(paths: list[Path]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """:func:`report_room_scores` of several fold files, concatenated (the variants every file scores)."""
+    parts = [report_room_scores(json.loads(Path(path).read_text())) for path in paths]
+    common = set.intersection(*(set(p) for _, p in parts)) if parts else set()
+    return (np.concatenate([c for c, _ in parts]) if parts else np.array([]),
+            {v: np.concatenate([p[v] for _, p in parts]) for v in VARIANTS if v in common})
 
 
 def paired_bootstrap(clusters: np.ndarray, p_true: dict[str, np.ndarray], reference: str

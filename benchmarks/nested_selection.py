@@ -30,18 +30,8 @@ TESTS = {"floor6": "Stockholm floor 6", "saarbrucken": "Saarbrücken"}
 
 def test_scores(report: dict, prefix: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Clusters (map / true room) and each variant's P(true category) of one test set of a
-    ``paper_eval.json`` (sequences whose key starts with ``prefix``)."""
-    clusters, p_true = [], {}
-    for key, val in report["sequences"].items():
-        if not key.startswith(prefix):
-            continue
-        for row in val["rooms"]:
-            if row.get("p_true"):
-                clusters.append(f"{val['sequence'].split('_')[0]}/{row['true_room']}")
-                for v, p in row["p_true"].items():
-                    p_true.setdefault(v, []).append(float(p))
-    n = len(clusters)
-    return np.array(clusters), {v: np.array(x) for v, x in p_true.items() if len(x) == n}
+    ``paper_eval.json`` (sequences whose key starts with ``prefix``; every variant)."""
+    return heldout.report_room_scores(report, prefix, variants=None)
 
 
 def pooled_choice(sets: list[tuple[np.ndarray, dict[str, np.ndarray]]], reference: str = "full") -> dict:

@@ -51,6 +51,7 @@ from semgraph.properties.base import (
 )
 from semgraph.properties.doorway import DoorwayModel
 from semgraph.properties.laser_features import FEATURE_NAMES, scan_features
+from semgraph.properties.scan_stretch import ScanStretch, stretched_copies
 from semgraph.properties.shape_size import ShapeModel, SizeModel
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -273,6 +274,31 @@ def _rate(model, X, y) -> float:
     return class_averaged_rate_from_confusion(confusion_matrix(y, pred, list(model.classes_)))
 
 
+#: training-time stretch of the ``*_stretched`` variants (fixed before their first run, not tuned)
+STRETCH = ScanStretch(max_factor=1.5, copies=3)
+
+
+def _stretched_rows(s, polygons: dict, chosen: dict, seed: int):
+    """Features ``(c n, n_features)`` of :data:`STRETCH` copies of every scan of ``s`` whose room has an
+    outline, their labels ``{prop: (c n,)}`` under the building's ``chosen`` classes, and the source rows."""
+    has = np.array([bool(lab) and (f, r) in polygons for f, r, lab in zip(s.floor, s.room, s.size)])
+    idx = np.flatnonzero(has)
+
+    def label(poly):
+        out = {}
+        for prop in ("shape", "size"):
+            try:
+                out[prop] = chosen[prop].label(poly)
+            except ValueError:
+                out[prop] = ""
+        return out
+
+    polys = [polygons[(s.floor[i], s.room[i])] for i in idx]
+    ranges, labs, src = stretched_copies(s.ranges[idx], s.angles, s.heading[idx], polys, label, STRETCH,
+                                         s.max_range, rng=seed + 20)
+    return scan_features(ranges, s.angles, s.max_range), labs, idx[src]
+
+
 def cross_building(seed: int = 0, cap: int | None = CROSS_CAP) -> dict:
     """Leave-one-building-out (Stockholm <-> Saarbrücken) class-averaged rates of shape and size, plus
     leave-one-floor-out on Stockholm; see the module docstring."""
@@ -310,24 +336,43 @@ def cross_building(seed: int = 0, cap: int | None = CROSS_CAP) -> dict:
 
     out = {"n_scans": {b: len(s) for b, s in samples.items()}, "places_per_sequence": cap, "simulation": SIM,
            "size_classes_m2": {b: list(classes[b].thresholds) for b in bld},
-           "selected_classes": {b: {p: c.describe() for p, c in chosen[b].items()} for b in bld}, "properties": {}}
+           "selected_classes": {b: {p: c.describe() for p, c in chosen[b].items()} for b in bld}, "properties": {},
+           "stretch": STRETCH.describe()}
+    stretched = {b: _stretched_rows(samples[b], polygons[b], chosen[b], seed) for b in bld}
+
+    def training_rows(prop, b, rows):
+        """Features, labels and room groups of building ``b``'s scans selected by ``rows`` (bool), plus their
+        stretched copies for the ``*_stretched`` variants."""
+        y = labels(prop.replace("_stretched", "_selected"), b, b)
+        xs, ys, gs = [X[b][rows]], [y[rows]], [samples[b].room[rows]]
+        if prop.endswith("_stretched"):
+            xc, yc, src = stretched[b]
+            keep = rows[src]
+            xs.append(xc[keep]), ys.append(yc[prop.split("_")[0]][keep]), gs.append(samples[b].room[src][keep])
+        xa, ya, ga = np.vstack(xs), np.concatenate(ys), np.concatenate(gs)
+        m = ya != ""
+        return xa[m], ya[m], ga[m]
+
     with threadpool_limits(1):
-        for prop in ("shape", "size", "size_learned", "shape_selected", "size_selected"):
+        for prop in ("shape", "size", "size_learned", "shape_selected", "size_selected", "shape_stretched",
+                     "size_stretched"):
             cls = ShapeModel if prop.startswith("shape") else SizeModel
+            test_prop = prop.replace("_stretched", "_selected")
             res = {}
             for clf in CROSS_CLASSIFIERS:
                 r = {}
                 for tr, te in (bld, bld[::-1]):
-                    ytr, yte = labels(prop, tr, tr), labels(prop, te, tr)
-                    mtr, mte = ytr != "", yte != ""
-                    m = cls(classifier=clf, cv=CALIBRATION_FOLDS).fit(X[tr][mtr], ytr[mtr], groups=samples[tr].room[mtr])
+                    xtr, ytr, gtr = training_rows(prop, tr, np.ones(len(samples[tr]), bool))
+                    yte = labels(test_prop, te, tr)
+                    mte = yte != ""
+                    m = cls(classifier=clf, cv=CALIBRATION_FOLDS).fit(xtr, ytr, groups=gtr)
                     r[f"{tr}->{te}"] = _rate(m, X[te][mte], yte[mte])
                 s = samples["Stockholm"]
-                y = labels(prop, "Stockholm", "Stockholm")
+                y = labels(test_prop, "Stockholm", "Stockholm")
                 lofo = []
                 for f in np.unique(s.floor):
-                    tr_, te_ = (y != "") & (s.floor != f), (y != "") & (s.floor == f)
-                    m = cls(classifier=clf, cv=CALIBRATION_FOLDS).fit(X["Stockholm"][tr_], y[tr_], groups=s.room[tr_])
+                    te_ = (y != "") & (s.floor == f)
+                    m = cls(classifier=clf, cv=CALIBRATION_FOLDS).fit(*training_rows(prop, "Stockholm", s.floor != f))
                     lofo.append(_rate(m, X["Stockholm"][te_], y[te_]))
                 r["lofo_stockholm"] = float(np.mean(lofo))
                 r["selection_score"] = float(np.mean([r["Stockholm->Saarbrucken"], r["Saarbrucken->Stockholm"],
@@ -348,7 +393,9 @@ def _cross_markdown(c: dict, same: dict | None) -> list[str]:
               "longest-edge rule; `size_learned` uses size classes learned from the *training* building's room "
               "areas (natural breaks; Stockholm: small < {:.1f} m² <= medium < {:.1f} m² <= large), applied to both "
               "buildings' labels; `shape_selected` / `size_selected` use the classes the evaluation protocol chooses "
-              "on the *training* building's annotated maps (leave one map out; {}). Selection of the classifier: "
+              "on the *training* building's annotated maps (leave one map out; {}); `shape_stretched` / `size_stretched` "
+              "are trained on the same labels plus " + c.get("stretch", "stretched copies") + " and tested on the real "
+              "scans. Selection of the classifier: "
               "mean of both cross-building rates and Stockholm leave-one-floor-out (LOFO), so the cross-building "
               "rates took part in the choice.").format(*c["size_classes_m2"]["Stockholm"],
                                                        "; ".join(f"{b}: {', '.join(d.values())}"
@@ -368,6 +415,40 @@ def _cross_markdown(c: dict, same: dict | None) -> list[str]:
     lines += ["", ("Paper figures are the paper's (real scans, one building), not measured here. The issue-10 target "
                    "is >= 80 % class-averaged for shape and size trained on Stockholm and tested on Saarbrücken."), ""]
     return lines
+
+
+def _seeds_markdown(runs: dict) -> list[str]:
+    """The stretched-copies variants against the same labels without them, over several seeds (places,
+    headings, noise and stretch factors drawn anew per seed)."""
+    pairs = (("shape_selected", "shape_stretched"), ("size_selected", "size_stretched"))
+    cols = ("Stockholm->Saarbrucken", "Saarbrucken->Stockholm", "lofo_stockholm")
+    lines = ["### Stretched training copies over seeds", "",
+             f"Same section re-run with seeds {', '.join(sorted(runs))} (`--extra-seeds`); svm; class-averaged rates. "
+             "`score` is the selection score above (mean of the three); `score w/o test` leaves out the "
+             "Stockholm -> Saarbrücken direction, the one the issue's target is measured on.", "",
+             "| variant | seed | Stockholm -> Saarbrücken | Saarbrücken -> Stockholm | LOFO Stockholm | score | score w/o test |",
+             "|---|---|---|---|---|---|---|"]
+    for pair in pairs:
+        for prop in pair:
+            vals = []
+            for seed in sorted(runs, key=int):
+                v = runs[seed]["properties"][prop]["classifiers"]["svm"]
+                row = [v[c] for c in cols]
+                vals.append(row)
+                lines.append(f"| {prop} | {seed} | " + " | ".join(_fmt(x) for x in row)
+                             + f" | {_fmt(float(np.mean(row)))} | {_fmt(float(np.mean(row[1:])))} |")
+            m = np.mean(vals, axis=0)
+            lines.append(f"| **{prop}** | mean | " + " | ".join(_fmt(float(x)) for x in m)
+                         + f" | {_fmt(float(np.mean(m)))} | {_fmt(float(np.mean(m[1:])))} |")
+    means = {}
+    for prop in (q for pair in pairs for q in pair):
+        rows = [[runs[sd]["properties"][prop]["classifiers"]["svm"][c] for c in cols] for sd in runs]
+        means[prop] = np.mean(rows, axis=0)
+    lines += ["", "Stretched minus unstretched, mean over the seeds (percentage points): " + "; ".join(
+        f"{b.split('_')[0]}: Stockholm -> Saarbrücken {100 * (means[b][0] - means[a][0]):+.1f}, "
+        f"Saarbrücken -> Stockholm {100 * (means[b][1] - means[a][1]):+.1f}, LOFO {100 * (means[b][2] - means[a][2]):+.1f}, "
+        f"score w/o test {100 * (np.mean(means[b][1:]) - np.mean(means[a][1:])):+.1f}" for a, b in pairs) + "."]
+    return lines + [""]
 
 
 def _fmt(v) -> str:
@@ -459,6 +540,8 @@ def to_markdown(rep: dict) -> str:
     ]
     if rep.get("cross_building"):
         lines += _cross_markdown(rep["cross_building"], rep.get("properties"))
+    if rep.get("cross_building_seeds"):
+        lines += _seeds_markdown(rep["cross_building_seeds"])
     t = rep["timing_s"]
     lines += [(f"Timing: ray casting {t['ray_casting']:.1f} s, features {t['features']:.1f} s, total {t['total']:.1f} s "
                f"(one thread; Python {rep['environment']['python']})."), ""]
@@ -473,11 +556,16 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cross-building-only", action="store_true",
                     help="only (re)compute the cross-building section and merge it into the saved results")
+    ap.add_argument("--extra-seeds", type=int, nargs="*", default=[1, 2],
+                    help="with --cross-building-only: also re-run the section with these seeds and tabulate the "
+                    "stretched-copies variants over all seeds (default: 1 2)")
     args = ap.parse_args(argv)
     if args.cross_building_only:
         path = RESULTS / "laser_properties.json"
         rep = json.loads(path.read_text())
         rep["cross_building"] = cross_building(seed=args.seed)
+        rep["cross_building_seeds"] = {str(args.seed): rep["cross_building"],
+                                       **{str(sd): cross_building(seed=sd) for sd in args.extra_seeds if sd != args.seed}}
         md = to_markdown(rep)
         print(md)
         atomic_write_text(path, json.dumps(rep, indent=1))

@@ -64,6 +64,10 @@ def register(subparsers) -> None:
                    help="object-count model of the learned ontology: Poisson rates or per-category count "
                    "histograms, chosen with its prior weight by leave-one-floor-out on the training rooms "
                    "(default), or forced (with the prior weight still chosen)")
+    p.add_argument("--laser-stretch", type=float, default=1.0, metavar="FACTOR",
+                   help="train the shape / size models also on copies of the training scans in the map stretched "
+                   "along each room's axes by factors in [1/FACTOR, FACTOR] (labels from the stretched outline); "
+                   "1 (default): real scans only")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--history-note", default=None, metavar="TEXT",
                    help="why the figures of the results file being replaced changed (kept in its history section)")
@@ -83,6 +87,8 @@ def run(args) -> int:
         raise CLIError(f"--max-steps must be >= 1, got {args.max_steps}")
     if args.saarbrucken_per_map < 0:
         raise CLIError(f"--saarbrucken-per-map must be >= 0, got {args.saarbrucken_per_map}")
+    if not (args.laser_stretch >= 1.0 and args.laser_stretch < float("inf")):
+        raise CLIError(f"--laser-stretch must be a number >= 1 (1: off), got {args.laser_stretch}")
     if args.per_map < 0:
         raise CLIError(f"--per-map must be >= 0, got {args.per_map}")
     from semgraph.cli import fresh_folder
@@ -98,7 +104,8 @@ def run(args) -> int:
                                        progress=not args.quiet, train_building=args.train,
                                        train_floors=args.train_floors, test_buildings=args.test,
                                        per_map=args.per_map or None, size_classes=args.size_classes, shape_classes=args.shape_classes,
-                                       count_model=args.count_model, history_note=args.history_note)
+                                       count_model=args.count_model, laser_stretch=args.laser_stretch,
+                                       history_note=args.history_note)
     except ProtocolError as exc:
         raise CLIError(str(exc)) from None
     print(paths["md"].read_text())

@@ -51,6 +51,9 @@ _LAZY = {
     "SceneGrid": "semgraph.properties.scene_grid",
     "calibrate_laser_camera": "semgraph.properties.calibration",
     "CameraIntrinsics": "semgraph.properties.calibration",
+    "ScanStretch": "semgraph.properties.scan_stretch",
+    "stretch_scans": "semgraph.properties.scan_stretch",
+    "stretched_copies": "semgraph.properties.scan_stretch",
 }
 
 
@@ -70,6 +73,7 @@ __all__ = [
     "KalmanPosition",
     "ObjectMapper",
     "ObjectObservation",
+    "ScanStretch",
     "SceneGrid",
     "SimulatedAppearanceSensor",
     "SpatialAssociator",
@@ -97,5 +101,7 @@ __all__ = [
     "shape_label",
     "shape_size",
     "size_label",
+    "stretch_scans",
+    "stretched_copies",
     "unregister_property_model",
 ]

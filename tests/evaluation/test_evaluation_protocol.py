@@ -455,3 +455,29 @@ def test_room_category_sources_need_their_model_and_give_it_to_the_mapper():
         room_geometry_source(bare, "room_category")
     with pytest.raises(ep.ProtocolError, match="needs a room category model"):
         room_geometry_source(bare, "room_category_extent_and_places")
+
+
+def test_laser_stretch_must_be_at_least_one(capsys, tmp_path):
+    with pytest.raises(ep.ProtocolError, match="laser_stretch"):
+        ep.train_protocol_models(laser_stretch=0.5)
+    assert main(["eval", "--laser-stretch", "0.9", "-o", str(tmp_path)]) == 2
+    assert "--laser-stretch" in capsys.readouterr().err
+
+
+@pytest.mark.realdata
+def test_stretched_training_copies_are_labelled_from_their_stretched_rooms(shared_data):
+    from semgraph.datasets.cold_laser import cold_laser_samples
+    from semgraph.evaluation.protocol import models as pm
+    from semgraph.properties.scan_stretch import ScanStretch
+
+    s = cold_laser_samples(["floor4_cloudy_a1"], building="Stockholm", max_places_per_sequence=6, rng=0)
+    mask = s.has_room_label
+    classes = {"size": pm.PAPER_CLASSES["size"]}
+    x, labs, src = pm._stretched_training_copies(s, mask, "Stockholm", classes, ScanStretch(max_factor=1.5, copies=2), 0)
+    assert x.shape[0] == 2 * int(mask.sum()) and np.all(mask[src]) and set(labs) == {"size"}
+    assert np.all(np.isfinite(x))
+    # a copy's label is the paper's size rule on its room's outline stretched by at most 1.5 per axis:
+    # the longest edge stays within [long / 1.5, long * 1.5], so the label can move at most one class
+    order = ("small", "medium", "large")
+    for i, lab in zip(src, labs["size"]):
+        assert abs(order.index(lab) - order.index(s.size[i])) <= 1

@@ -23,6 +23,7 @@ from semgraph.slam.scan_simulation import (
     beam_angles,
     occupancy_from_ros_image,
 )
+from tests.analytic_scans import rect_ranges
 
 F = {n: i for i, n in enumerate(FEATURE_NAMES)}
 RES = 0.02
@@ -36,12 +37,7 @@ def _box_grid(w_m: float, h_m: float, margin_px: int = 5) -> OccupancyImage:
     return OccupancyImage(occ, RES, (-margin_px * RES, -margin_px * RES))
 
 
-def _rect_ranges(w, h, px, py, angles):
-    c, s = np.cos(angles), np.sin(angles)
-    with np.errstate(divide="ignore"):
-        tx = np.where(c > 1e-12, (w - px) / c, np.where(c < -1e-12, -px / c, np.inf))
-        ty = np.where(s > 1e-12, (h - py) / s, np.where(s < -1e-12, -py / s, np.inf))
-    return np.minimum(tx, ty)
+_rect_ranges = rect_ranges
 
 
 # ---------------------------------------------------------------- scan simulation

@@ -61,6 +61,7 @@ from semgraph.properties.model_io import (
     write_model_file,
 )
 from semgraph.properties.room_geometry import RoomGeometryError
+from semgraph.properties.scan_stretch import ScanStretch, stretched_copies
 from semgraph.properties.shape_size import ShapeModel, SizeModel
 from semgraph.simulation.world_model import load_world_model
 
@@ -84,6 +85,7 @@ def train_protocol_models(
     room_extent: bool = True,
     room_extent_max_steps: int | None = None,
     detector_model: str = "learned",
+    laser_stretch: float = 1.0,
     workers: int = 2,
     progress: bool = False,
 ) -> ProtocolModels:
@@ -124,7 +126,12 @@ def train_protocol_models(
     (:func:`~semgraph.ontology.learning.learn_detectors`, the base ontology's CogX detector as the prior),
     so the conceptual map's detector model is the one of the robot's own detector and data association,
     learned on the training floors; ``"base"`` keeps the base ontology's.
+    ``laser_stretch``: 1 (default) trains shape / size on the real training scans; a factor > 1 adds three
+    copies of every labelled scan in the training map stretched along its room's axes by factors
+    log-uniform in ``[1 / laser_stretch, laser_stretch]`` (labels from the stretched outline,
+    :mod:`semgraph.properties.scan_stretch`), to show the models other room proportions and sizes.
     """
+    _laser_stretch(laser_stretch)  # a bad value fails before any training
     if detector_model not in ("learned", "base"):
         raise ProtocolError(f"detector_model must be 'learned' or 'base', got {detector_model!r}")
     if ontology_source not in ("learned", "office"):
@@ -206,13 +213,22 @@ def train_protocol_models(
                                          for f, r, lab in zip(samples.floor, samples.room, mask)])
         mask = mask & (labels["shape"] != "") & (labels["size"] != "")
     geometry_info = {p: {**c.to_dict(), "description": c.describe()} for p, c in classes.items()}
+    stretch = _laser_stretch(laser_stretch)
+    copies = _stretched_training_copies(samples, mask, building, classes, stretch, seed) if stretch.copies else None
+
     def fit_laser(rows: np.ndarray) -> tuple[dict[str, Any], Any]:
-        """Shape / size (and doorway) models on the training scans selected by the bool mask ``rows``."""
+        """Shape / size (and doorway) models on the training scans selected by the bool mask ``rows`` (plus
+        their stretched copies with ``laser_stretch``; the doorway model sees the real scans only)."""
         fitted: dict[str, Any] = {}
         for prop, cls in (("shape", ShapeModel), ("size", SizeModel)):
             m = mask & rows
-            fitted[prop] = cls(classifier=classifier, cv=3, random_state=seed).fit(X[m], labels[prop][m],
-                                                                                  groups=samples.room[m])
+            x, y, g = X[m], labels[prop][m], samples.room[m]
+            if copies is not None:
+                xc, yc, src = copies
+                keep = rows[src] & (yc[prop] != "")
+                x, y = np.vstack([x, xc[keep]]), np.concatenate([y, yc[prop][keep]])
+                g = np.concatenate([g, samples.room[src][keep]])
+            fitted[prop] = cls(classifier=classifier, cv=3, random_state=seed).fit(x, y, groups=g)
         d = (DoorwayModel(classifier=classifier, cv=3, random_state=seed).fit(X[rows], samples.doorway[rows],
                                                                               groups=samples.room[rows])
              if doorway_model else None)
@@ -238,6 +254,8 @@ def train_protocol_models(
         "world": world,
         "world_model": world_model if world == "independent" else None,
         "geometry_classes": geometry_info,
+        "laser_stretch": {"max_factor": stretch.max_factor, "copies": stretch.copies, "description": stretch.describe(),
+                          "train_copies": 0 if copies is None else int(len(copies[2]))},
     }
     out = ProtocolModels(onto, models, info, doorway_model=door, joint_connectivity=joint)
     if room_extent and ontology_source == "learned":
@@ -308,6 +326,43 @@ def _geometry_classes(building: str, floors: Sequence[str], maps, *, shape: str,
             sc = SizeClasses.learn(areas, source=f"natural breaks of the room areas of COLD {building} {', '.join(floors)}")
             out[prop] = GeometryClasses("size", "area", sc.thresholds, SIZE_NAMES, sc.source)
     return out
+
+
+def _laser_stretch(factor: float) -> ScanStretch:
+    """The training-time stretch of ``laser_stretch`` (1: none; > 1: three copies per scan, factors in
+    ``[1 / factor, factor]`` per room axis; see :mod:`semgraph.properties.scan_stretch`)."""
+    try:
+        f = float(factor)
+    except (TypeError, ValueError):
+        raise ProtocolError(f"laser_stretch must be a number >= 1 (1: off), got {factor!r}") from None
+    if not (np.isfinite(f) and f >= 1.0):
+        raise ProtocolError(f"laser_stretch must be a number >= 1 (1: off), got {factor!r}")
+    return ScanStretch(max_factor=f, copies=0 if f == 1.0 else 3)
+
+
+def _stretched_training_copies(samples, mask: np.ndarray, building: str, classes: Mapping[str, GeometryClasses],
+                               stretch: ScanStretch, seed: int):
+    """``(features, {prop: labels}, source rows)`` of stretched copies of the labelled training scans (rows of
+    ``mask``), labelled by ``classes`` on their room's stretched outline."""
+    polygons: dict[tuple[str, str], np.ndarray] = {}
+    for key in sorted(set(samples.floor[mask])):
+        for r in cold.load_groundtruth(building, key, load_image=False).rooms.values():
+            polygons[(key, r.id)] = r.polygon
+    idx = np.flatnonzero(mask & np.array([(f, r) in polygons for f, r in zip(samples.floor, samples.room)], bool))
+
+    def label(poly) -> dict[str, str]:
+        out = {}
+        for prop, c in classes.items():
+            try:
+                out[prop] = c.label(poly)
+            except (RoomGeometryError, ValueError):
+                out[prop] = ""
+        return out
+
+    ranges, labs, src = stretched_copies(samples.ranges[idx], samples.angles, samples.heading[idx],
+                                         [polygons[(samples.floor[i], samples.room[i])] for i in idx], label,
+                                         stretch, samples.max_range, rng=seed + 7)
+    return scan_features(ranges, samples.angles, samples.max_range), labs, idx[src]
 
 
 def _room_labels(building: str, floors: Sequence[str], classes: Mapping[str, GeometryClasses]) -> dict[str, dict]:

@@ -95,6 +95,7 @@ def run_evaluation(
     size_classes: str = "selected",
     shape_classes: str = "selected",
     count_model: str = "selected",
+    laser_stretch: float = 1.0,
     history_note: str | None = None,
 ) -> tuple[dict, dict[str, Path | None]]:
     """The whole protocol: models, batch of test sequences (:func:`semgraph.evaluation.run_batch`),
@@ -109,7 +110,8 @@ def run_evaluation(
     floors for Stockholm and all maps elsewhere; test sequences are every sequence of a test building
     not on a training map, at most ``per_map`` per map); the files are then ``eval_<train>_to_<test>.*``.
     The headline figures of the results file this run replaces are kept in its ``history`` with
-    ``history_note`` (why they changed).
+    ``history_note`` (why they changed).  ``laser_stretch``: see
+    :func:`~semgraph.evaluation.protocol.models.train_protocol_models` (1: off, the default).
     Returns ``(report, {"json": .., "md": .., "summary_png": .., ...})``."""
 
 
@@ -132,6 +134,7 @@ def run_evaluation(
     models = load_or_train_models(building=train_b, floors=tuple(floors), ontology_source=ontology_source,
                                   max_places_per_sequence=train_places, world="independent", world_model=world_model,
                                   size_classes=size_classes, shape_classes=shape_classes, count_model=count_model,
+                                  **({"laser_stretch": float(laser_stretch)} if laser_stretch != 1.0 else {}),
                                   room_extent_max_steps=150 if quick else None, workers=max(1, int(workers or 1)),
                                   progress=progress)
     t_models = time.perf_counter() - t0
@@ -189,6 +192,7 @@ def run_evaluation(
     cmd += (f" --size-classes {size_classes}" if size_classes != "selected" else "") + \
         (f" --shape-classes {shape_classes}" if shape_classes != "selected" else "") + \
         (f" --count-model {count_model}" if count_model != "selected" else "") + \
+        (f" --laser-stretch {laser_stretch:g}" if laser_stretch != 1.0 else "") + \
         (f" --seed {seed}" if seed else "") + (f" --max-steps {max_steps}" if max_steps and not quick else "")
     if custom:
         cmd += f" --train {train_b}" + (f" --train-floors {' '.join(train_floors)}" if train_floors else "") + \

@@ -274,6 +274,29 @@ def _rate(model, X, y) -> float:
     return class_averaged_rate_from_confusion(confusion_matrix(y, pred, list(model.classes_)))
 
 
+#: diagnostic only: rooms whose outline fills less of its minimum-area rectangle (an L- or U-shaped corridor)
+#: get a shape label from a rectangle that is mostly not the room; rates without them are shown beside
+FILL_MIN = 0.6
+
+
+def _outline_fill(s, polygons: dict) -> np.ndarray:
+    """``(n,)`` area of each scan's room outline over the area of its minimum-area rectangle (1 for no outline)."""
+    from semgraph.properties.room_geometry import fit_room_rectangle
+
+    cache: dict = {}
+    out = np.ones(len(s.floor))
+    for i, key in enumerate(zip(s.floor, s.room)):
+        if key in polygons:
+            if key not in cache:
+                try:
+                    g = fit_room_rectangle(polygons[key])
+                    cache[key] = g.area / (g.long * g.short)
+                except ValueError:  # degenerate outline: no label either
+                    cache[key] = 1.0
+            out[i] = cache[key]
+    return out
+
+
 #: training-time stretch of the ``*_stretched`` variants (fixed before their first run, not tuned)
 STRETCH = ScanStretch(max_factor=1.5, copies=3)
 
@@ -353,6 +376,12 @@ def cross_building(seed: int = 0, cap: int | None = CROSS_CAP) -> dict:
         m = ya != ""
         return xa[m], ya[m], ga[m]
 
+    fill = {b: _outline_fill(samples[b], polygons[b]) for b in bld}
+    convex: dict[str, dict[str, float]] = {}
+    out["convex_only"] = {"fill_min": FILL_MIN, "rates": convex,
+                          "excluded_rooms": {b: sorted({f"{f} {r} ({v:.2f})" for f, r, v in
+                                                        zip(samples[b].floor, samples[b].room, fill[b]) if v < FILL_MIN})
+                                             for b in bld}}
     with threadpool_limits(1):
         for prop in ("shape", "size", "size_learned", "shape_selected", "size_selected", "shape_stretched",
                      "size_stretched"):
@@ -367,6 +396,9 @@ def cross_building(seed: int = 0, cap: int | None = CROSS_CAP) -> dict:
                     mte = yte != ""
                     m = cls(classifier=clf, cv=CALIBRATION_FOLDS).fit(xtr, ytr, groups=gtr)
                     r[f"{tr}->{te}"] = _rate(m, X[te][mte], yte[mte])
+                    if prop != test_prop or prop.endswith("_selected"):  # diagnostic: rooms whose rule applies
+                        keep = mte & (fill[te] >= FILL_MIN)
+                        convex.setdefault(prop, {})[f"{tr}->{te}"] = _rate(m, X[te][keep], yte[keep])
                 s = samples["Stockholm"]
                 y = labels(test_prop, "Stockholm", "Stockholm")
                 lofo = []
@@ -414,6 +446,14 @@ def _cross_markdown(c: dict, same: dict | None) -> list[str]:
                          f"{_fmt(v['lofo_stockholm'])} | {sb} | {paper} |")
     lines += ["", ("Paper figures are the paper's (real scans, one building), not measured here. The issue-10 target "
                    "is >= 80 % class-averaged for shape and size trained on Stockholm and tested on Saarbrücken."), ""]
+    cv = c.get("convex_only")
+    if cv and cv.get("rates"):
+        ex = "; ".join(f"{b}: {', '.join(v) or 'none'}" for b, v in cv["excluded_rooms"].items())
+        lines += [(f"Diagnostic, not a result: the same models scored only on rooms whose outline fills at least "
+                   f"{100 * cv['fill_min']:.0f} % of its minimum-area rectangle (excluded: {ex}; an L- or U-shaped room "
+                   "gets its shape label from a rectangle that is mostly not the room): "
+                   + "; ".join(f"{p} " + ", ".join(f"{d} {_fmt(v)}" for d, v in r.items()) for p, r in cv["rates"].items())
+                   + "."), ""]
     return lines
 
 

@@ -256,7 +256,7 @@ def _selected_labels(buildings) -> tuple[dict, dict]:
     room's polygon ``{(map key, room id): (N, 2) outline}``."""
     from semgraph.datasets.cold import list_groundtruth, load_groundtruth
     from semgraph.ontology import load_ontology
-    from semgraph.ontology.geometry_classes import select_geometry_classes
+    from semgraph.ontology.geometry_classes import candidate_classes, select_geometry_classes
     from semgraph.ontology.learning import COLD_TO_OFFICE, annotated_maps_from_cold
 
     cats = load_ontology("office").category_names
@@ -265,6 +265,8 @@ def _selected_labels(buildings) -> tuple[dict, dict]:
         keys = list_groundtruth(b)
         maps = annotated_maps_from_cold(b, floors=keys)
         chosen[b] = {p: select_geometry_classes(maps, p, COLD_TO_OFFICE, cats)[0] for p in ("shape", "size")}
+        both = candidate_classes("shape", shape_features=("ratio", "equivalent_ratio"))
+        chosen[b]["shape_equivalent"] = select_geometry_classes(maps, "shape", COLD_TO_OFFICE, cats, candidates=both)[0]
         polygons[b] = {(k, r.id): r.polygon for k in keys for r in load_groundtruth(b, k, load_image=False).rooms.values()}
     return chosen, polygons
 
@@ -351,8 +353,8 @@ def cross_building(seed: int = 0, cap: int | None = CROSS_CAP) -> dict:
         if prop == "size_learned":
             sc = classes[train_b]
             return np.array([sc.label(areas[b][(f, r)]) if lab else "" for f, r, lab in zip(s.floor, s.room, s.size)])
-        if prop.endswith("_selected"):  # the classes chosen on the TRAINING building's maps
-            c = chosen[train_b][prop.split("_")[0]]
+        if prop.endswith(("_selected", "_equivalent")):  # the classes chosen on the TRAINING building's maps
+            c = chosen[train_b][prop if prop.endswith("_equivalent") else prop.split("_")[0]]
             return np.array([_label_or_blank(c, polygons[b][(f, r)]) if lab and (f, r) in polygons[b] else ""
                              for f, r, lab in zip(s.floor, s.room, s.size)])
         return getattr(s, prop)
@@ -384,7 +386,7 @@ def cross_building(seed: int = 0, cap: int | None = CROSS_CAP) -> dict:
                                              for b in bld}}
     with threadpool_limits(1):
         for prop in ("shape", "size", "size_learned", "shape_selected", "size_selected", "shape_stretched",
-                     "size_stretched"):
+                     "size_stretched", "shape_equivalent"):
             cls = ShapeModel if prop.startswith("shape") else SizeModel
             test_prop = prop.replace("_stretched", "_selected")
             res = {}
@@ -396,7 +398,7 @@ def cross_building(seed: int = 0, cap: int | None = CROSS_CAP) -> dict:
                     mte = yte != ""
                     m = cls(classifier=clf, cv=CALIBRATION_FOLDS).fit(xtr, ytr, groups=gtr)
                     r[f"{tr}->{te}"] = _rate(m, X[te][mte], yte[mte])
-                    if prop != test_prop or prop.endswith("_selected"):  # diagnostic: rooms whose rule applies
+                    if prop != test_prop or prop.endswith(("_selected", "_equivalent")):  # diagnostic (see FILL_MIN)
                         keep = mte & (fill[te] >= FILL_MIN)
                         convex.setdefault(prop, {})[f"{tr}->{te}"] = _rate(m, X[te][keep], yte[keep])
                 s = samples["Stockholm"]
@@ -427,10 +429,13 @@ def _cross_markdown(c: dict, same: dict | None) -> list[str]:
               "buildings' labels; `shape_selected` / `size_selected` use the classes the evaluation protocol chooses "
               "on the *training* building's annotated maps (leave one map out; {}); `shape_stretched` / `size_stretched` "
               "are trained on the same labels plus " + c.get("stretch", "stretched copies") + " and tested on the real "
-              "scans. Selection of the classifier: "
+              "scans; `shape_equivalent` uses the shape classes chosen the same way among boundaries on the side "
+              "ratio *and* on the equivalent rectangle's ratio (the rectangle with the outline's area and perimeter; "
+              + "; ".join(f"{b}: {d.get('shape_equivalent', '?')}" for b, d in c.get("selected_classes", {}).items())
+              + "). Selection of the classifier: "
               "mean of both cross-building rates and Stockholm leave-one-floor-out (LOFO), so the cross-building "
               "rates took part in the choice.").format(*c["size_classes_m2"]["Stockholm"],
-                                                       "; ".join(f"{b}: {', '.join(d.values())}"
+                                                       "; ".join(f"{b}: {', '.join(v for k, v in d.items() if k in ('shape', 'size'))}"
                                                                  for b, d in c.get("selected_classes", {}).items())),
              "", "| property | classifier | Stockholm -> Saarbrücken | Saarbrücken -> Stockholm | LOFO Stockholm | "
              "same building (floor 6, above) | paper (Table II, same building) |", "|---|---|---|---|---|---|---|"]

@@ -57,9 +57,11 @@ def register(subparsers) -> None:
                    "chosen by leave-one-floor-out on the training floors (default), the same among three-class "
                    "candidates only (selected-3), the paper's 3 m / 5 m rule, or natural breaks of the training "
                    "rooms' areas")
-    p.add_argument("--shape-classes", choices=("selected", "paper"), default="selected",
+    p.add_argument("--shape-classes", choices=("selected", "selected-equivalent", "paper"), default="selected",
                    help="shape classes: side-ratio boundaries chosen by leave-one-floor-out on the training floors "
-                   "(default) or the paper's 0.4 / 0.8 rule")
+                   "(default), the same choice also among boundaries on the equivalent rectangle's ratio (the "
+                   "rectangle with the outline's area and perimeter: L- / U-shaped corridors stay elongated), or "
+                   "the paper's 0.4 / 0.8 rule")
     p.add_argument("--count-model", choices=("selected", "poisson", "histogram"), default="selected",
                    help="object-count model of the learned ontology: Poisson rates or per-category count "
                    "histograms, chosen with its prior weight by leave-one-floor-out on the training rooms "

@@ -48,8 +48,8 @@ SHAPE_NAMES = ("elongated", "rectangular", "square")
 SIZE_NAMES = ("small", "medium", "large")
 #: Size names of a four-class discretisation (one more class than the paper's).
 SIZE_NAMES_4 = ("small", "medium", "large", "very_large")
-FEATURES = ("ratio", "long_edge", "area")
-_UNITS = {"ratio": "", "long_edge": " m", "area": " m²"}
+FEATURES = ("ratio", "equivalent_ratio", "long_edge", "area")
+_UNITS = {"ratio": "", "equivalent_ratio": "", "long_edge": " m", "area": " m²"}
 
 
 @dataclass(frozen=True)
@@ -60,6 +60,9 @@ class GeometryClasses:
     ``ratio <= 0.4``).  Three classes (two thresholds) as in the paper, or four for size
     (:data:`SIZE_NAMES_4`); ``names`` defaults to the property's names for that count.
     ``feature``: ``"ratio"`` (short / long side of the minimum-area rectangle, in (0, 1]),
+    ``"equivalent_ratio"`` (short / long side of the rectangle with the outline's area and perimeter:
+    the same for a rectangle, the width over the length for an L- or U-shaped corridor whose
+    minimum-area rectangle is mostly empty; :attr:`RoomGeometry.equivalent_ratio`),
     ``"long_edge"`` (m) or ``"area"`` (polygon area, m²).
 
     >>> GeometryClasses("size", "area", (9.0, 16.0, 24.0)).label_value(18.0)
@@ -144,20 +147,29 @@ PAPER_CLASSES: dict[str, GeometryClasses] = {
 }
 
 
-def candidate_classes(prop: str) -> list[GeometryClasses]:
-    """The paper's rule first, then a grid of boundaries: shape on the side ratio (three classes;
-    t1 in 0.3 .. 0.5, t2 in 0.55 .. 0.9), size on the floor area (three classes: t1 in 4 .. 12 m²,
+#: shape features :func:`candidate_classes` offers by default (``"equivalent_ratio"`` on request)
+SHAPE_CANDIDATE_FEATURES = ("ratio",)
+
+
+def candidate_classes(prop: str, *, shape_features: Sequence[str] = SHAPE_CANDIDATE_FEATURES) -> list[GeometryClasses]:
+    """The paper's rule first, then a grid of boundaries: shape on each of ``shape_features`` in turn
+    (default the rectangle's side ratio; ``("ratio", "equivalent_ratio")`` adds the same grid on the
+    equivalent rectangle's ratio after it; three classes, t1 in 0.3 .. 0.5, t2 in 0.55 .. 0.9), size on the floor area (three classes: t1 in 4 .. 12 m²,
     t2 in 12 .. 30 m²; then four classes: t1 in 4 .. 12, t2 in 12 .. 20, t3 in 20 .. 40 m²).  Three-class
     candidates come before four-class ones, so that a tie keeps the smaller number of classes."""
     if prop not in PAPER_CLASSES:
         raise ValueError(f"geometry classes exist for 'shape' and 'size', not {prop!r}")
     out = [PAPER_CLASSES[prop]]
     if prop == "shape":
-        grid = itertools.product((0.3, 0.35, 0.4, 0.45, 0.5), np.round(np.arange(0.55, 0.91, 0.05), 2))
-        feature = "ratio"
-    else:
-        grid = itertools.product((4.0, 6.0, 8.0, 10.0, 12.0), (12.0, 14.0, 16.0, 18.0, 20.0, 24.0, 30.0))
-        feature = "area"
+        pairs = list(itertools.product((0.3, 0.35, 0.4, 0.45, 0.5), np.round(np.arange(0.55, 0.91, 0.05), 2)))
+        bad = [f for f in shape_features if f not in ("ratio", "equivalent_ratio")]
+        if bad or not shape_features:
+            raise ValueError(f"shape_features must be a non-empty subset of ('ratio', 'equivalent_ratio'), got {shape_features!r}")
+        for feature in shape_features:  # in the order given: the first wins ties
+            out += [GeometryClasses(prop, feature, (float(a), float(b))) for a, b in pairs if a < b]
+        return out
+    grid = itertools.product((4.0, 6.0, 8.0, 10.0, 12.0), (12.0, 14.0, 16.0, 18.0, 20.0, 24.0, 30.0))
+    feature = "area"
     out += [GeometryClasses(prop, feature, (float(a), float(b))) for a, b in grid if a < b]
     if prop == "size":
         grid4 = itertools.product((4.0, 6.0, 8.0, 10.0, 12.0), (12.0, 14.0, 16.0, 18.0, 20.0), (20.0, 24.0, 30.0, 40.0))
@@ -184,6 +196,8 @@ def _room_rows(maps, category_map: Mapping[str, str | None] | None, categories: 
 
 
 def _feature(g: RoomGeometry, feature: str) -> float:
+    if feature == "equivalent_ratio":
+        return min(1.0, g.equivalent_ratio)
     return {"ratio": min(1.0, g.short / g.long), "long_edge": g.long, "area": g.area}[feature]
 
 

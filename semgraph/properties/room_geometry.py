@@ -106,17 +106,37 @@ def soft_size_likelihood(long_edge: float, width: float = 0.5) -> np.ndarray:
 @dataclass(frozen=True)
 class RoomGeometry:
     """Fitted rectangle of a room: ``center`` (x, y) m, ``long`` / ``short`` side lengths m,
-    ``angle`` radians of the long side from +x, ``area`` of the polygon m², and the labels."""
+    ``angle`` radians of the long side from +x, ``area`` of the polygon m², ``perimeter`` of the
+    polygon m (None when not known), and the labels."""
 
     center: tuple[float, float]
     long: float
     short: float
     angle: float
     area: float
+    perimeter: float | None = None
 
     @property
     def ratio(self) -> float:
         return self.short / self.long
+
+    @property
+    def equivalent_ratio(self) -> float:
+        """Side ratio (short / long, in (0, 1]) of the rectangle with the polygon's area and perimeter.
+
+        Equal to :attr:`ratio` for a rectangular outline; for an L- or U-shaped corridor, whose
+        minimum-area rectangle is mostly not the room, it stays the corridor's width over its length.
+        Sides ``a, b`` solve ``a + b = P / 2``, ``a b = A`` (real for every plane figure, since
+        ``P^2 >= 4 pi A > 16 A``).
+
+        >>> RoomGeometry((0, 0), 4.0, 2.0, 0.0, 8.0, 12.0).equivalent_ratio
+        0.5
+        """
+        if self.perimeter is None or not self.perimeter > 0 or not self.area > 0:
+            raise RoomGeometryError("equivalent_ratio needs the outline's area and perimeter (fit_room_rectangle)")
+        half = self.perimeter / 4.0
+        d = float(np.sqrt(max(half * half - self.area, 0.0)))
+        return float((half - d) / (half + d))
 
     @property
     def shape(self) -> str:
@@ -143,7 +163,8 @@ def fit_room_rectangle(polygon, *, where: str = "polygon") -> RoomGeometry:
     angle = np.deg2rad(deg if w >= h else deg + 90.0)
     x, y = p[:, 0], p[:, 1]
     area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
-    return RoomGeometry((float(cx), float(cy)), float(long), float(short), float(angle), area)
+    perimeter = float(np.sum(np.hypot(np.roll(x, -1) - x, np.roll(y, -1) - y)))
+    return RoomGeometry((float(cx), float(cy)), float(long), float(short), float(angle), area, perimeter)
 
 
 def room_geometry(rooms) -> dict[str, RoomGeometry]:

@@ -481,3 +481,22 @@ def test_stretched_training_copies_are_labelled_from_their_stretched_rooms(share
     order = ("small", "medium", "large")
     for i, lab in zip(src, labs["size"]):
         assert abs(order.index(lab) - order.index(s.size[i])) <= 1
+
+
+@pytest.mark.realdata
+def test_shape_classes_selected_equivalent_offers_the_equivalent_ratio(shared_data):
+    from semgraph.evaluation.protocol import models as pm
+    from semgraph.ontology import load_ontology
+    from semgraph.ontology.learning import COLD_TO_OFFICE, annotated_maps_from_cold
+
+    floors = ("floor4", "floor5", "floor7")
+    maps = annotated_maps_from_cold("Stockholm", floors=list(floors))
+    cats = load_ontology("office").category_names
+    default = pm._geometry_classes("Stockholm", floors, maps, shape="selected", size="selected", categories=cats)
+    both = pm._geometry_classes("Stockholm", floors, maps, shape="selected-equivalent", size="selected", categories=cats)
+    assert default["shape"].feature == "ratio"
+    # on these floors the equivalent rectangle predicts the category better (measured 2026-12-25)
+    assert both["shape"].feature == "equivalent_ratio" and both["size"] == default["size"]
+    assert COLD_TO_OFFICE  # the category map the choice used
+    with pytest.raises(ep.ProtocolError, match="shape_classes"):
+        pm._geometry_classes("Stockholm", floors, maps, shape="equivalent", size="selected", categories=cats)

@@ -123,3 +123,53 @@ def test_a_fourth_size_class_is_chosen_only_when_it_predicts_the_category_better
     three = {"bath": [4.0, 5.0, 6.0], "single": [11.0, 12.0, 13.0], "hall": [40.0, 60.0]}
     best3, _ = select_geometry_classes(_area_maps(three), "size", None, list(three))
     assert len(best3.thresholds) == 2
+
+
+# ------------------------------------------------------------------ equivalent-rectangle ratio
+def _u_corridor(length: float = 10.0, depth: float = 8.0, width: float = 2.0) -> np.ndarray:
+    """A U-shaped corridor ``width`` m wide: a ``length`` m base and two ``depth`` m arms."""
+    return np.array([[0, 0], [length, 0], [length, depth], [length - width, depth], [length - width, width],
+                     [width, width], [width, depth], [0, depth]], dtype=float)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0.5, 12.0), st.floats(0.5, 12.0), st.floats(0.0, 3.1))
+def test_equivalent_ratio_is_the_rectangle_ratio_on_rectangles(w, h, angle):
+    poly = _rect(w, h, angle)
+    eq = GeometryClasses("shape", "equivalent_ratio", (0.4, 0.8))
+    assert eq.value(poly) == pytest.approx(min(w, h) / max(w, h), rel=1e-6, abs=1e-9)
+    assert eq.label(poly) == GeometryClasses("shape", "ratio", (0.4, 0.8)).label(poly)
+
+
+def test_equivalent_ratio_calls_a_u_shaped_corridor_elongated():
+    poly = _u_corridor()  # 44 m² of corridor in a 10 x 8 m box
+    assert PAPER_CLASSES["shape"].label(poly) == "square"  # the minimum-area rectangle: 0.8
+    eq = GeometryClasses("shape", "equivalent_ratio", (0.4, 0.8))
+    # area 44, perimeter 48: sides 22 and 2 -- the corridor's width over its length
+    assert eq.value(poly) == pytest.approx(2.0 / 22.0)
+    assert eq.label(poly) == "elongated"
+    assert "equivalent ratio" in eq.describe() and eq.name.startswith("equivalent_ratio ")
+
+
+def test_candidates_hold_the_ratio_families_asked_for_in_order():
+    assert {c.feature for c in candidate_classes("shape")[1:]} == {"ratio"}  # the default
+    feats = [c.feature for c in candidate_classes("shape", shape_features=("ratio", "equivalent_ratio"))[1:]]
+    assert set(feats) == {"ratio", "equivalent_ratio"}
+    assert feats.index("equivalent_ratio") > max(i for i, f in enumerate(feats) if f == "ratio")
+    with pytest.raises(ValueError, match="shape_features"):
+        candidate_classes("shape", shape_features=("area",))
+
+
+def test_selection_takes_the_equivalent_ratio_when_it_predicts_the_category_better():
+    # hallways are U-shaped with the same minimum-area rectangles (ratios 0.8-0.9) as the rooms
+    maps = []
+    for k in range(3):
+        rooms = {f"h{i}": AnnotatedRoom(f"h{i}", "h", _u_corridor(10.0, 8.0 + 0.5 * i)) for i in range(3)}
+        rooms.update({f"r{i}": AnnotatedRoom(f"r{i}", "r", _rect(10.0, 8.0 + 0.5 * i)) for i in range(3)})
+        maps.append(AnnotatedMap(f"m{k}", rooms))
+    both = candidate_classes("shape", shape_features=("ratio", "equivalent_ratio"))
+    best, scores = select_geometry_classes(maps, "shape", None, ["h", "r"], candidates=both)
+    assert best.feature == "equivalent_ratio"
+    assert select_geometry_classes(maps, "shape", None, ["h", "r"])[0].feature == "ratio"  # not offered by default
+    assert max(v for n, v in scores.items() if n.startswith("equivalent_ratio")) > max(
+        v for n, v in scores.items() if not n.startswith("equivalent_ratio"))

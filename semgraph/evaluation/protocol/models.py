@@ -30,6 +30,7 @@ from semgraph.evaluation.protocol.worlds import _train_sequences, training_world
 from semgraph.ontology import load_ontology, ontology_from_dict, ontology_to_dict, validate_ontology
 from semgraph.ontology.geometry_classes import (
     PAPER_CLASSES,
+    SHAPE_CANDIDATE_FEATURES,
     SIZE_NAMES,
     GeometryClasses,
     candidate_classes,
@@ -106,7 +107,9 @@ def train_protocol_models(
     rectangle rules), ``"selected"`` (default: boundaries chosen by leave-one-floor-out on the training
     floors among the paper's rule and a grid, :func:`~semgraph.ontology.geometry_classes.select_geometry_classes`;
     for size, three or four classes) or, for size, ``"selected-3"`` (the same among three-class candidates)
-    and ``"learned"`` (natural breaks of the training room areas).  Needs ``ontology_source="learned"``
+    and ``"learned"`` (natural breaks of the training room areas), for shape ``"selected-equivalent"`` (the
+    same choice also among boundaries on the equivalent rectangle's ratio,
+    :attr:`~semgraph.properties.room_geometry.RoomGeometry.equivalent_ratio`).  Needs ``ontology_source="learned"``
     (otherwise the paper's rules).
     ``count_model``: the learned ontology's object-count model in the independent world -- ``"selected"``
     (Poisson rates or per-category count histograms, and the prior weight in rooms, by leave-one-floor-out
@@ -308,7 +311,7 @@ _MODELS_VERSION = 11  # 11: mean-pooled readings; 10: per-category-scatter room 
 def _geometry_classes(building: str, floors: Sequence[str], maps, *, shape: str, size: str,
                       categories: Sequence[str]) -> dict[str, GeometryClasses]:
     """The shape and size discretisations of the run (see :func:`train_protocol_models`)."""
-    for prop, how, allowed in (("shape", shape, ("paper", "selected")),
+    for prop, how, allowed in (("shape", shape, ("paper", "selected", "selected-equivalent")),
                                ("size", size, ("paper", "selected", "selected-3", "learned"))):
         if how not in allowed:
             raise ProtocolError(f"{prop}_classes must be one of {allowed}, got {how!r}")
@@ -316,8 +319,9 @@ def _geometry_classes(building: str, floors: Sequence[str], maps, *, shape: str,
     if maps is None:
         return out
     for prop, how in (("shape", shape), ("size", size)):
-        if how in ("selected", "selected-3"):  # selected-3: among three-class candidates only
-            cands = [c for c in candidate_classes(prop) if how == "selected" or len(c.names) == 3]
+        if how in ("selected", "selected-3", "selected-equivalent"):  # selected-3: three-class candidates only
+            feats = ("ratio", "equivalent_ratio") if how == "selected-equivalent" else SHAPE_CANDIDATE_FEATURES
+            cands = [c for c in candidate_classes(prop, shape_features=feats) if how != "selected-3" or len(c.names) == 3]
             out[prop], _scores = select_geometry_classes(maps, prop, COLD_TO_OFFICE, categories, candidates=cands)
         elif how == "learned":
             areas = [r.area for f in floors

@@ -52,14 +52,15 @@ VARIANTS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "jo
             "base_detector", "geometry_floor_0.1", "geometry_floor_0.25")
 
 
-def run_fold(held: str, sequences: list[str], size_classes: str, out: Path, workers: int) -> Path:
-    """One fold through the protocol (:func:`semgraph.evaluation.protocol.run_evaluation`); returns its JSON."""
+def run_fold(held: str, sequences: list[str], size_classes: str, out: Path, workers: int, **training) -> Path:
+    """One fold through the protocol (:func:`semgraph.evaluation.protocol.run_evaluation`; ``training``: further
+    options of it, e.g. ``laser_stretch``); returns its JSON."""
     from semgraph.evaluation.protocol import run_evaluation
 
     train = [f for f in FLOORS if f != held]
     _report, paths = run_evaluation(out, workers=workers, train_floors=train, test_buildings=["Stockholm"],
                                     per_map=None, sequences=sequences, size_classes=size_classes, figures=False,
-                                    progress=False)
+                                    progress=False, **training)
     return Path(paths["json"])
 
 

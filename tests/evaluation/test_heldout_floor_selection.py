@@ -110,3 +110,31 @@ def test_nested_selection_pools_the_other_sets_and_pairs_against_the_default():
         "sequence": "seq1_cloudy1", "rooms": [{"true_room": "1-CR-1", "p_true": {"full": 0.9}}, {"true_room": "1-BA-1"}]}}}
     clusters, p = mod.test_scores(report, "Saarbr")
     assert clusters.tolist() == ["seq1/1-CR-1"] and p["full"].tolist() == [0.9]
+
+
+def _rooms_file(path: Path, floor: str, rows: list[tuple[str, dict]]) -> Path:
+    data = {"sequences": {f"Stockholm / {floor}_a": {"sequence": f"{floor}_a",
+                                                     "rooms": [{"true_room": t, "p_true": p} for t, p in rows]}}}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data))
+    return path
+
+
+def test_training_option_is_compared_room_by_room_and_adopted_only_beyond_2_se(tmp_path):
+    import math
+
+    mod = load_benchmark("heldout_training_option")
+    base = [_rooms_file(tmp_path / f"b{i}.json", f, [("r1", {"full": 0.5}), ("r2", {"full": 0.5}), ("r3", {"full": 0.25})])
+            for i, f in enumerate(("floor4", "floor5"))]
+    opt = [_rooms_file(tmp_path / f"o{i}.json", f, [("r1", {"full": 0.5}), ("r2", {"full": 1.0}), ("r3", {"full": 0.5})])
+           for i, f in enumerate(("floor4", "floor5"))]
+    rep = mod.compare(opt, base, variants=("full",))
+    full = rep["full"]
+    assert full["n"] == 6 and full["clusters"] == 6  # floor/room clusters
+    assert full["difference"] == pytest.approx(-(math.log(2) + math.log(2)) / 3)
+    assert full["log_loss_default"] == pytest.approx((2 * math.log(2) + math.log(4)) / 3)
+    md = mod.to_markdown({"command": "c", "option": "laser_stretch=1.5", "baseline_files": ["b"], "variants": rep})
+    assert "| full | 6 |" in md and "Outcome: **adopt**" in md  # every true room better: SE well below the gain
+    other = [_rooms_file(tmp_path / "x.json", "floor4", [("r1", {"full": 0.5})])]
+    with pytest.raises(SystemExit, match="same mapped rooms"):
+        mod.compare(other, base[:1], variants=("full",))

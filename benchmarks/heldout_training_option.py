@@ -94,8 +94,10 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("-o", "--out", default=str(RESULTS))
     a = p.parse_args(argv)
-    training = ({"laser_stretch": a.laser_stretch} if a.laser_stretch is not None else {"shape_classes": a.shape_classes})
-    name = "laser_stretch" if a.laser_stretch is not None else "shape_equivalent"
+    if a.laser_stretch is not None:
+        training, name, flag = {"laser_stretch": a.laser_stretch}, "laser_stretch", f"--laser-stretch {a.laser_stretch:g}"
+    else:
+        training, name, flag = {"shape_classes": a.shape_classes}, "shape_equivalent", f"--shape-classes {a.shape_classes}"
     option_files, baseline_files = [], []
     for held in FLOORS:
         seqs = [f"{held}_{s}" for s in a.sequences]
@@ -104,8 +106,7 @@ def main(argv=None) -> int:
         baseline_files.append(_fold_file(base) if base else run_fold(held, seqs, "selected", Path(a.work) / f"{held}_default",
                                                                      a.workers))
     option = " ".join(f"{k}={v}" for k, v in training.items())
-    command = (f"python benchmarks/heldout_training_option.py --{name.replace('_', '-') if a.laser_stretch is not None else 'shape-classes'} "
-               f"{a.laser_stretch if a.laser_stretch is not None else a.shape_classes} --sequences {' '.join(a.sequences)}"
+    command = (f"python benchmarks/heldout_training_option.py {flag} --sequences {' '.join(a.sequences)}"
                + (" --baseline FOLDS" if a.baseline else ""))
     rep = {"command": command, "option": option, "baseline_files": [str(f) for f in baseline_files],
            "option_files": [str(f) for f in option_files], "variants": compare(option_files, baseline_files)}

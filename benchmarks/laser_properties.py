@@ -42,6 +42,7 @@ import numpy as np
 
 from semgraph.datasets.cold import list_sequences
 from semgraph.datasets.cold_laser import cold_laser_samples
+from semgraph.ontology.geometry_classes import outline_labels
 from semgraph.properties.base import (
     ViewpointAccumulator,
     class_averaged_rate_from_confusion,
@@ -309,17 +310,10 @@ def _stretched_rows(s, polygons: dict, chosen: dict, seed: int):
     has = np.array([bool(lab) and (f, r) in polygons for f, r, lab in zip(s.floor, s.room, s.size)])
     idx = np.flatnonzero(has)
 
-    def label(poly):
-        out = {}
-        for prop in ("shape", "size"):
-            try:
-                out[prop] = chosen[prop].label(poly)
-            except ValueError:
-                out[prop] = ""
-        return out
-
     polys = [polygons[(s.floor[i], s.room[i])] for i in idx]
-    ranges, labs, src = stretched_copies(s.ranges[idx], s.angles, s.heading[idx], polys, label, STRETCH,
+    classes = {p: chosen[p] for p in ("shape", "size")}
+    ranges, labs, src = stretched_copies(s.ranges[idx], s.angles, s.heading[idx], polys,
+                                         lambda poly: outline_labels(classes, poly), STRETCH,
                                          s.max_range, rng=seed + 20)
     return scan_features(ranges, s.angles, s.max_range), labs, idx[src]
 
@@ -342,12 +336,6 @@ def cross_building(seed: int = 0, cap: int | None = CROSS_CAP) -> dict:
                                     source=f"natural breaks of the {b} room areas") for b in bld}
     chosen, polygons = _selected_labels(bld)
 
-    def _label_or_blank(c, poly) -> str:
-        try:
-            return c.label(poly)
-        except ValueError:  # degenerate outline (RoomGeometryError is a ValueError)
-            return ""
-
     def labels(prop, b, train_b):
         s = samples[b]
         if prop == "size_learned":
@@ -355,7 +343,7 @@ def cross_building(seed: int = 0, cap: int | None = CROSS_CAP) -> dict:
             return np.array([sc.label(areas[b][(f, r)]) if lab else "" for f, r, lab in zip(s.floor, s.room, s.size)])
         if prop.endswith(("_selected", "_equivalent")):  # the classes chosen on the TRAINING building's maps
             c = chosen[train_b][prop if prop.endswith("_equivalent") else prop.split("_")[0]]
-            return np.array([_label_or_blank(c, polygons[b][(f, r)]) if lab and (f, r) in polygons[b] else ""
+            return np.array([outline_labels({"p": c}, polygons[b][(f, r)])["p"] if lab and (f, r) in polygons[b] else ""
                              for f, r, lab in zip(s.floor, s.room, s.size)])
         return getattr(s, prop)
 

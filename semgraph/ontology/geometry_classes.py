@@ -132,6 +132,24 @@ class GeometryClasses:
                    str(d.get("source", "")), bool(d.get("closed_low", False)))
 
 
+def outline_labels(classes: Mapping[str, GeometryClasses], polygon) -> dict[str, str]:
+    """``{prop: state}`` of an ``(N, 2)`` outline under each of ``classes``; ``""`` where the outline is
+    degenerate (no fitted rectangle), so callers can drop those rows.
+
+    >>> outline_labels(PAPER_CLASSES, [[0, 0], [6, 0], [6, 1], [0, 1]])
+    {'shape': 'elongated', 'size': 'large'}
+    >>> outline_labels(PAPER_CLASSES, [[0, 0], [1, 0], [2, 0]])
+    {'shape': '', 'size': ''}
+    """
+    out = {}
+    for prop, c in classes.items():
+        try:
+            out[prop] = c.label(polygon)
+        except ValueError:  # RoomGeometryError is a ValueError
+            out[prop] = ""
+    return out
+
+
 def _default_names(prop: str, k: int) -> tuple[str, ...]:
     named = {("shape", 3): SHAPE_NAMES, ("size", 3): SIZE_NAMES, ("size", 4): SIZE_NAMES_4}
     if (prop, k) in named:

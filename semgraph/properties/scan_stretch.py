@@ -123,16 +123,16 @@ def stretch_polygon(polygon, transform) -> np.ndarray:
 
 
 def room_axis_angles(polygons) -> np.ndarray:
-    """``(n,)`` angle (radians, map frame) of the long side of each outline's minimum-area rectangle."""
-    import cv2
+    """``(n,)`` angle (radians, map frame) of the long side of each outline's minimum-area rectangle
+    (:func:`~semgraph.properties.room_geometry.fit_room_rectangle`)."""
+    from semgraph.properties.room_geometry import RoomGeometryError, fit_room_rectangle
 
     out = []
     for i, poly in enumerate(polygons):
-        p = np.asarray(poly, dtype=np.float32)
-        if p.ndim != 2 or p.shape[0] < 3 or p.shape[1] != 2:
-            raise ScanStretchError(f"polygon {i} must be (k >= 3, 2), got shape {p.shape}")
-        (_, _), (w, hgt), deg = cv2.minAreaRect(p)
-        out.append(np.radians(deg) + (0.0 if w >= hgt else np.pi / 2))
+        try:
+            out.append(fit_room_rectangle(poly, where=f"polygon {i}").angle)
+        except RoomGeometryError as exc:
+            raise ScanStretchError(str(exc)) from None
     return np.asarray(out, dtype=float)
 
 

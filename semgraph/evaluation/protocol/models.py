@@ -35,6 +35,7 @@ from semgraph.ontology.geometry_classes import (
     GeometryClasses,
     candidate_classes,
     geometry_table,
+    outline_labels,
     select_geometry_classes,
 )
 from semgraph.ontology.learning import (
@@ -61,7 +62,6 @@ from semgraph.properties.model_io import (
     read_model_file,
     write_model_file,
 )
-from semgraph.properties.room_geometry import RoomGeometryError
 from semgraph.properties.scan_stretch import ScanStretch, stretched_copies
 from semgraph.properties.shape_size import ShapeModel, SizeModel
 from semgraph.simulation.world_model import load_world_model
@@ -134,7 +134,7 @@ def train_protocol_models(
     log-uniform in ``[1 / laser_stretch, laser_stretch]`` (labels from the stretched outline,
     :mod:`semgraph.properties.scan_stretch`), to show the models other room proportions and sizes.
     """
-    _laser_stretch(laser_stretch)  # a bad value fails before any training
+    stretch = _laser_stretch(laser_stretch)  # a bad value fails before any training
     if detector_model not in ("learned", "base"):
         raise ProtocolError(f"detector_model must be 'learned' or 'base', got {detector_model!r}")
     if ontology_source not in ("learned", "office"):
@@ -216,7 +216,6 @@ def train_protocol_models(
                                          for f, r, lab in zip(samples.floor, samples.room, mask)])
         mask = mask & (labels["shape"] != "") & (labels["size"] != "")
     geometry_info = {p: {**c.to_dict(), "description": c.describe()} for p, c in classes.items()}
-    stretch = _laser_stretch(laser_stretch)
     copies = _stretched_training_copies(samples, mask, building, classes, stretch, seed) if stretch.copies else None
 
     def fit_laser(rows: np.ndarray) -> tuple[dict[str, Any], Any]:
@@ -354,17 +353,9 @@ def _stretched_training_copies(samples, mask: np.ndarray, building: str, classes
             polygons[(key, r.id)] = r.polygon
     idx = np.flatnonzero(mask & np.array([(f, r) in polygons for f, r in zip(samples.floor, samples.room)], bool))
 
-    def label(poly) -> dict[str, str]:
-        out = {}
-        for prop, c in classes.items():
-            try:
-                out[prop] = c.label(poly)
-            except (RoomGeometryError, ValueError):
-                out[prop] = ""
-        return out
-
     ranges, labs, src = stretched_copies(samples.ranges[idx], samples.angles, samples.heading[idx],
-                                         [polygons[(samples.floor[i], samples.room[i])] for i in idx], label,
+                                         [polygons[(samples.floor[i], samples.room[i])] for i in idx],
+                                         lambda poly: outline_labels(classes, poly),
                                          stretch, samples.max_range, rng=seed + 7)
     return scan_features(ranges, samples.angles, samples.max_range), labs, idx[src]
 
@@ -375,11 +366,9 @@ def _room_labels(building: str, floors: Sequence[str], classes: Mapping[str, Geo
     for f in floors:
         key = cold.groundtruth_key(building, f)
         for r in cold.load_groundtruth(building, key, load_image=False).rooms.values():
-            for prop, c in classes.items():
-                try:
-                    out[prop][(key, r.id)] = c.label(r.polygon)
-                except (RoomGeometryError, ValueError):
-                    continue
+            for prop, state in outline_labels(classes, r.polygon).items():
+                if state:  # a degenerate outline has no label
+                    out[prop][(key, r.id)] = state
     return out
 
 

@@ -70,6 +70,10 @@ def register(subparsers) -> None:
                    help="train the shape / size models also on copies of the training scans in the map stretched "
                    "along each room's axes by factors in [1/FACTOR, FACTOR] (labels from the stretched outline); "
                    "1 (default): real scans only")
+    p.add_argument("--unscored-rooms", choices=("pass-through", "drop"), default="pass-through",
+                   help="how the connectivity learned on the training maps counts rooms without a category "
+                   "(printer areas, elevators): passed through, so the rooms around one are adjacent (default), "
+                   "or their edges dropped (the rule before 2026-12-25)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--history-note", default=None, metavar="TEXT",
                    help="why the figures of the results file being replaced changed (kept in its history section)")
@@ -107,7 +111,7 @@ def run(args) -> int:
                                        train_floors=args.train_floors, test_buildings=args.test,
                                        per_map=args.per_map or None, size_classes=args.size_classes, shape_classes=args.shape_classes,
                                        count_model=args.count_model, laser_stretch=args.laser_stretch,
-                                       history_note=args.history_note)
+                                       unscored_rooms=args.unscored_rooms, history_note=args.history_note)
     except ProtocolError as exc:
         raise CLIError(str(exc)) from None
     print(paths["md"].read_text())

@@ -12,7 +12,9 @@ place counts, plus the room adjacency -- built from the shared data by :func:`an
 What is learned (``alpha`` = Laplace pseudo-count, default 1):
 
 * **connectivity** -- ``N[a, b]`` = number of adjacent room pairs with categories ``a, b``, counted in both
-  orientations (so a same-category pair adds 2 to ``N[a, a]``); ``phi_rc`` is the exponentiated PMI
+  orientations (so a same-category pair adds 2 to ``N[a, a]``); a room without a category (a printer
+  area, an elevator) is passed through: the rooms around it count as adjacent (:func:`category_edges`);
+  ``phi_rc`` is the exponentiated PMI
   ``J[a, b] / (m[a] m[b])`` of the smoothed joint ``J = (N + alpha_c) / sum(N + alpha_c)`` (``alpha_c``
   = ``connectivity_alpha``, default 0.1, choose it with :func:`select_connectivity_alpha` by
   leave-one-floor-out): a normalised association that does not re-apply the category prior, with
@@ -64,6 +66,8 @@ __all__ = [
     "connectivity_heldout_loglik",
     "connectivity_table",
     "count_cooccurrences",
+    "category_edges",
+    "UNSCORED_ROOMS",
     "learn_appearance_objects",
     "DetectionRecord",
     "detector_log_likelihood",
@@ -329,18 +333,74 @@ def _map_category(label: str, category_map: Mapping[str, str | None] | None) -> 
     return category_map.get(label)
 
 
+#: how :func:`count_cooccurrences` treats the edges of rooms without a category (a printer area, an
+#: elevator): ``"pass-through"`` -- the area is passed through, so the categorised rooms around it (around
+#: a connected group of such areas) are adjacent to each other; ``"drop"`` -- its edges are dropped (the
+#: rule before 2026-12-25, under which COLD Stockholm's anterooms, reached from the corridor through the
+#: printer area, looked as if they only ever touched bathrooms)
+UNSCORED_ROOMS = ("pass-through", "drop")
+
+
+def category_edges(m: AnnotatedMap, categories: Mapping[str, str | None], *, unscored: str = "pass-through"
+                   ) -> set[frozenset]:
+    """Adjacent pairs of *categorised* rooms of map ``m`` (``categories``: room id -> category or None).
+
+    With ``unscored="pass-through"`` (:data:`UNSCORED_ROOMS`), every connected group of uncategorised
+    rooms joins the categorised rooms around it pairwise (each pair once per map, also when they are
+    adjacent directly as well); with ``"drop"`` the edges of uncategorised rooms are left out.
+
+    >>> rooms = {k: AnnotatedRoom(k, k.upper()) for k in ("at", "pt", "cr", "ba")}
+    >>> m = AnnotatedMap("m", rooms, {frozenset(e) for e in [("ba", "at"), ("at", "pt"), ("pt", "cr")]})
+    >>> cats = {"at": "anteroom", "pt": None, "cr": "hallway", "ba": "bathroom"}
+    >>> sorted(sorted(e) for e in category_edges(m, cats))
+    [['at', 'ba'], ['at', 'cr']]
+    >>> sorted(sorted(e) for e in category_edges(m, cats, unscored="drop"))
+    [['at', 'ba']]
+    """
+    if unscored not in UNSCORED_ROOMS:
+        raise ValueError(f"unscored rooms must be one of {UNSCORED_ROOMS}, got {unscored!r}")
+    scored = {r for r, c in categories.items() if c is not None}
+    out = {frozenset(e) for e in m.edges if set(e) <= scored}
+    if unscored == "drop":
+        return out
+    neighbours: dict[str, set[str]] = {}
+    for e in m.edges:
+        a, b = tuple(e)
+        neighbours.setdefault(a, set()).add(b)
+        neighbours.setdefault(b, set()).add(a)
+    seen: set[str] = set()
+    for start in sorted(r for r in neighbours if r not in scored):
+        if start in seen:
+            continue
+        group, stack, around = {start}, [start], set()
+        while stack:  # the connected group of uncategorised rooms around ``start``
+            for n in neighbours[stack.pop()]:
+                if n in scored:
+                    around.add(n)
+                elif n not in group:
+                    group.add(n)
+                    stack.append(n)
+        seen |= group
+        ordered = sorted(around)
+        out |= {frozenset((a, b)) for i, a in enumerate(ordered) for b in ordered[i + 1:]}
+    return out
+
+
 def count_cooccurrences(
     maps: Sequence[AnnotatedMap],
     category_map: Mapping[str, str | None] | None = None,
     categories: Sequence[str] | None = None,
     properties: Sequence[str] = ("shape", "size", "doorway"),
+    *,
+    unscored_rooms: str = "pass-through",
 ) -> CooccurrenceCounts:
     """Count category adjacency, category-property co-occurrences and rooms per category.
 
     ``category_map`` maps dataset labels to target categories (labels missing from it, or mapped to
-    ``None``, are dropped together with their edges); without it the labels are used as they are.
-    ``categories`` fixes the category list / order (labels outside it are dropped); by default it is the
-    sorted set of mapped labels seen.
+    ``None``, are not counted); without it the labels are used as they are.  ``categories`` fixes the
+    category list / order (labels outside it are not counted); by default it is the sorted set of mapped
+    labels seen.  Adjacency: :func:`category_edges` with ``unscored_rooms`` (the edges of rooms not
+    counted pass through them by default, :data:`UNSCORED_ROOMS`).
     """
     mapped = []
     for m in maps:
@@ -376,11 +436,10 @@ def count_cooccurrences(
             if "doorway" in props:
                 props["doorway"][i, 0] += room.n_doorway_places
                 props["doorway"][i, 1] += room.n_places
-        for e in m.edges:
+        known = {rid: (c if c in pos else None) for rid, c in mm.items()}
+        for e in category_edges(m, known, unscored=unscored_rooms):
             a, b = sorted(e)
             ca, cb = mm[a], mm[b]
-            if ca is None or cb is None or ca not in pos or cb not in pos:
-                continue
             conn[pos[ca], pos[cb]] += 1
             conn[pos[cb], pos[ca]] += 1
     return CooccurrenceCounts(cats, conn, props, rooms, {p: values[p] for p in properties}, len(maps), skipped)
@@ -499,18 +558,20 @@ def select_connectivity_alpha(
     model: str = "pmi",
     grid: Sequence[float] = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0),
     neutral_pairs: Sequence[tuple[str, str]] | str = SAME_CATEGORY,
+    unscored_rooms: str = "pass-through",
 ) -> tuple[float, dict[float, float]]:
     """Pseudo-count of the connectivity chosen by leave-one-map-out (e.g. leave-one-floor-out) held-out
     log-likelihood (:func:`connectivity_heldout_loglik`); returns ``(best alpha, {alpha: mean score})``.
-    Needs at least two maps."""
+    Needs at least two maps.  ``unscored_rooms``: see :func:`count_cooccurrences`."""
     if len(maps) < 2:
         raise ValueError("leave-one-map-out selection needs at least two annotated maps")
     if categories is None:
         categories = count_cooccurrences(maps, category_map, None, ()).categories
     scores: dict[float, list[float]] = {float(a): [] for a in grid}
     for k in range(len(maps)):
-        train = count_cooccurrences([m for i, m in enumerate(maps) if i != k], category_map, categories, ())
-        test = count_cooccurrences([maps[k]], category_map, categories, ())
+        train = count_cooccurrences([m for i, m in enumerate(maps) if i != k], category_map, categories, (),
+                                    unscored_rooms=unscored_rooms)
+        test = count_cooccurrences([maps[k]], category_map, categories, (), unscored_rooms=unscored_rooms)
         neutral = _neutral_indices(neutral_pairs, train.categories)
         prior = (train.rooms + 1.0) / (train.rooms + 1.0).sum()
         for a in scores:
@@ -535,6 +596,7 @@ def learn_ontology(
     connectivity_model: str = "pmi",
     connectivity_alpha: float = 0.1,
     neutral_pairs: Sequence[tuple[str, str]] | str = SAME_CATEGORY,
+    unscored_rooms: str = "pass-through",
 ) -> Ontology:
     """Learn an ontology from annotated maps (see the module docstring for the exact counting rules).
 
@@ -543,7 +605,8 @@ def learn_ontology(
     its own.  Without ``base`` the categories are the mapped labels (``normalize_name`` of them when no
     ``category_map`` is given) and the result has no objects.  ``alpha`` > 0 is the Laplace pseudo-count
     of the property tables and priors; the connectivity is :func:`learn_connectivity` with
-    ``connectivity_model``, ``connectivity_alpha`` and ``neutral_pairs``.
+    ``connectivity_model``, ``connectivity_alpha`` and ``neutral_pairs``, from the adjacencies of
+    :func:`count_cooccurrences` with ``unscored_rooms``.
     """
     if alpha <= 0:
         raise ValueError(f"alpha (Laplace pseudo-count) must be > 0, got {alpha}")
@@ -556,7 +619,7 @@ def learn_ontology(
         names = {lab: nm for m in maps for lab, nm in m.label_names.items()}
         labels = sorted({r.category for m in maps for r in m.rooms.values()})
         cmap = {lab: normalize_name(names.get(lab, lab)) for lab in labels}
-    counts = count_cooccurrences(maps, cmap, categories, properties)
+    counts = count_cooccurrences(maps, cmap, categories, properties, unscored_rooms=unscored_rooms)
     cats = counts.categories
     if not cats:
         raise ValueError("no room of the maps maps to a category")
@@ -605,7 +668,7 @@ def learn_ontology(
         "rooms_per_category": {c: int(k) for c, k in zip(cats, counts.rooms)},
         "adjacent_pairs": int(counts.connectivity.sum() // 2),
         "connectivity": {"model": connectivity_model, "alpha": connectivity_alpha,
-                         "neutral_pairs": _neutral_text(neutral_pairs)},
+                         "neutral_pairs": _neutral_text(neutral_pairs), "unscored_rooms": unscored_rooms},
         "outlines_skipped": counts.n_skipped_polygons,
     }
     if base is not None:

@@ -220,6 +220,42 @@ def test_annotated_map_from_floorplan():
     assert L.FLOORPLAN_TO_OFFICE["SHARED OFFICE"] == "double_office" and L.COLD_TO_OFFICE["PRO"] == "professors_office"
 
 
+def hub_map():
+    """An anteroom and a lab reached from the corridor through an uncategorised printer area (two
+    pieces: pt1 - pt2), as on COLD Stockholm; the bathroom is behind the anteroom."""
+    names = {"cr": "CORRIDOR", "at": "ANTEROOM", "ba": "BATH", "lab": "LAB", "pt1": "PRINTER", "pt2": "PRINTER",
+             "ev": "ELEVATOR"}
+    rooms = {k: L.AnnotatedRoom(k, v) for k, v in names.items()}
+    edges = [("cr", "pt1"), ("pt1", "pt2"), ("pt2", "at"), ("pt2", "lab"), ("at", "ba"), ("cr", "lab"), ("ev", "cr")]
+    return L.AnnotatedMap("hub", rooms, {frozenset(e) for e in edges})
+
+
+HUB_CMAP = {"CORRIDOR": "hallway", "ANTEROOM": "anteroom", "BATH": "bathroom", "LAB": "robot_lab",
+            "PRINTER": None, "ELEVATOR": None}
+
+
+def test_uncategorised_rooms_are_passed_through():
+    m = hub_map()
+    cats = {rid: HUB_CMAP[r.category] for rid, r in m.rooms.items()}
+    through = {tuple(sorted(e)) for e in L.category_edges(m, cats)}
+    # the group pt1-pt2 joins cr, at and lab pairwise; cr-lab (also direct) once; the elevator (one neighbour) adds nothing
+    assert through == {("at", "ba"), ("cr", "lab"), ("at", "cr"), ("at", "lab")}
+    assert {tuple(sorted(e)) for e in L.category_edges(m, cats, unscored="drop")} == {("at", "ba"), ("cr", "lab")}
+    c = L.count_cooccurrences([m], HUB_CMAP)
+    i = {k: c.categories.index(k) for k in c.categories}
+    assert c.connectivity[i["anteroom"], i["hallway"]] == 1 and c.connectivity[i["hallway"], i["robot_lab"]] == 1
+    old = L.count_cooccurrences([m], HUB_CMAP, unscored_rooms="drop")
+    assert old.connectivity[i["anteroom"], i["hallway"]] == 0 and old.connectivity.sum() == 4
+    assert c.connectivity.sum() == 8
+    # a room whose category is outside the requested list is passed through as well
+    sub = L.count_cooccurrences([m], HUB_CMAP, categories=["anteroom", "hallway", "robot_lab"])
+    assert sub.connectivity.sum() == 6          # at-cr, at-lab, cr-lab; the bathroom not counted
+    with pytest.raises(ValueError, match="unscored rooms must be one of"):
+        L.count_cooccurrences([m], HUB_CMAP, unscored_rooms="merge")
+    o = L.learn_ontology([m, m], HUB_CMAP, name="hub", unscored_rooms="drop")
+    assert o.provenance["connectivity"]["unscored_rooms"] == "drop"
+
+
 def test_pmi_connectivity_against_a_direct_computation():
     c = L.count_cooccurrences([tiny_map()], CMAP)
     N = c.connectivity  # [[2, 1, 2], [1, 0, 0], [2, 0, 2]]
@@ -249,7 +285,8 @@ def test_pmi_connectivity_against_a_direct_computation():
 def test_learned_pmi_written_with_provenance_and_alpha_selected_leave_one_out():
     o = L.learn_ontology([tiny_map()], CMAP, name="tiny", connectivity_alpha=0.3)
     prov = o.provenance["connectivity"]
-    assert prov == {"model": "pmi", "alpha": 0.3, "neutral_pairs": "every same-category pair"}
+    assert prov == {"model": "pmi", "alpha": 0.3, "neutral_pairs": "every same-category pair",
+                    "unscored_rooms": "pass-through"}
     c = L.count_cooccurrences([tiny_map()], CMAP)
     np.testing.assert_allclose(o.connectivity_matrix(),
                                L.connectivity_table(c.connectivity, alpha=0.3, neutral=[0]), rtol=1e-5)

@@ -41,6 +41,7 @@ from semgraph.ontology.geometry_classes import (
 from semgraph.ontology.learning import (
     COLD_TO_OFFICE,
     COUNT_MODELS,
+    UNSCORED_ROOMS,
     UnmappedCategoryError,
     annotated_maps_from_cold,
     cold_category,
@@ -87,6 +88,7 @@ def train_protocol_models(
     room_extent_max_steps: int | None = None,
     detector_model: str = "learned",
     laser_stretch: float = 1.0,
+    unscored_rooms: str = "pass-through",
     workers: int = 2,
     progress: bool = False,
 ) -> ProtocolModels:
@@ -133,8 +135,13 @@ def train_protocol_models(
     copies of every labelled scan in the training map stretched along its room's axes by factors
     log-uniform in ``[1 / laser_stretch, laser_stretch]`` (labels from the stretched outline,
     :mod:`semgraph.properties.scan_stretch`), to show the models other room proportions and sizes.
+    ``unscored_rooms``: how the connectivity counts the edges of training rooms without a category
+    (:data:`~semgraph.ontology.learning.UNSCORED_ROOMS`: passed through, the default, or dropped as before
+    2026-12-25).
     """
     stretch = _laser_stretch(laser_stretch)  # a bad value fails before any training
+    if unscored_rooms not in UNSCORED_ROOMS:
+        raise ProtocolError(f"unscored_rooms must be one of {UNSCORED_ROOMS}, got {unscored_rooms!r}")
     if detector_model not in ("learned", "base"):
         raise ProtocolError(f"detector_model must be 'learned' or 'base', got {detector_model!r}")
     if ontology_source not in ("learned", "office"):
@@ -157,20 +164,22 @@ def train_protocol_models(
         oname = "office_cold457" if (building, tuple(floors)) == (TRAIN_BUILDING, TRAIN_FLOORS) else \
             f"office_cold_{str(building).lower()}"
         if len(maps) >= 2:
-            alpha, scores = select_connectivity_alpha(maps, COLD_TO_OFFICE, office.category_names)
-            conn_info = {"model": "pmi", "alpha": alpha,
+            alpha, scores = select_connectivity_alpha(maps, COLD_TO_OFFICE, office.category_names,
+                                                      unscored_rooms=unscored_rooms)
+            conn_info = {"model": "pmi", "alpha": alpha, "unscored_rooms": unscored_rooms,
                          "selected_by": "leave-one-floor-out held-out log P(neighbour category)",
                          "heldout_loglik": {str(a): v for a, v in scores.items()}}
         else:
             alpha = 0.1
-            conn_info = {"model": "pmi", "alpha": alpha, "selected_by": "default (one training map: no held-out floor)"}
+            conn_info = {"model": "pmi", "alpha": alpha, "unscored_rooms": unscored_rooms,
+                         "selected_by": "default (one training map: no held-out floor)"}
         desc = (f"office ontology with connectivity, priors and shape/size/doorway tables learned on COLD "
                 f"{building} {', '.join(floors)}")
         onto = learn_ontology(maps, category_map=COLD_TO_OFFICE, base=office, name=oname,
-                              description=desc, connectivity_alpha=alpha)
+                              description=desc, connectivity_alpha=alpha, unscored_rooms=unscored_rooms)
         joint = learn_ontology(maps, category_map=COLD_TO_OFFICE, base=office, name=oname + "_joint",
                                description=desc + " (joint-distribution connectivity, alpha 1)",
-                               connectivity_model="joint", connectivity_alpha=1.0)
+                               connectivity_model="joint", connectivity_alpha=1.0, unscored_rooms=unscored_rooms)
         if world == "independent":
             # per floor (the draws are seeded per floor, so their union is the rooms of all floors)
             by_floor = {f: training_world_rooms(building, [f], world_model, seed=seed) for f in floors}
@@ -303,7 +312,7 @@ def train_protocol_models(
 
 
 #: bump when what :func:`train_protocol_models` produces changes (old cache entries are then not used)
-_MODELS_VERSION = 11  # 11: mean-pooled readings; 10: per-category-scatter room category models; 9: room category models; 5: the doorway model and the joint-connectivity ontology are saved too; 6: room-extent models;
+_MODELS_VERSION = 12  # 12: connectivity passes through uncategorised rooms; 11: mean-pooled readings; 10: per-category-scatter room category models; 9: room category models; 5: the doorway model and the joint-connectivity ontology are saved too; 6: room-extent models;
 # 7: extent training on cross-fitted runs, fused room-geometry models; 8: detector models learned from those runs
 
 

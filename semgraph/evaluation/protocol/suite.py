@@ -96,6 +96,7 @@ def run_evaluation(
     shape_classes: str = "selected",
     count_model: str = "selected",
     laser_stretch: float = 1.0,
+    unscored_rooms: str = "pass-through",
     history_note: str | None = None,
 ) -> tuple[dict, dict[str, Path | None]]:
     """The whole protocol: models, batch of test sequences (:func:`semgraph.evaluation.run_batch`),
@@ -111,7 +112,9 @@ def run_evaluation(
     not on a training map, at most ``per_map`` per map); the files are then ``eval_<train>_to_<test>.*``.
     The headline figures of the results file this run replaces are kept in its ``history`` with
     ``history_note`` (why they changed).  ``laser_stretch``: see
-    :func:`~semgraph.evaluation.protocol.models.train_protocol_models` (1: off, the default).
+    :func:`~semgraph.evaluation.protocol.models.train_protocol_models` (1: off, the default); so is
+    ``unscored_rooms`` (connectivity through rooms without a category: ``"pass-through"``, the default, or
+    ``"drop"``).
     Returns ``(report, {"json": .., "md": .., "summary_png": .., ...})``."""
 
 
@@ -135,6 +138,7 @@ def run_evaluation(
                                   max_places_per_sequence=train_places, world="independent", world_model=world_model,
                                   size_classes=size_classes, shape_classes=shape_classes, count_model=count_model,
                                   **({"laser_stretch": float(laser_stretch)} if laser_stretch != 1.0 else {}),
+                                  **({"unscored_rooms": unscored_rooms} if unscored_rooms != "pass-through" else {}),
                                   room_extent_max_steps=150 if quick else None, workers=max(1, int(workers or 1)),
                                   progress=progress)
     t_models = time.perf_counter() - t0
@@ -193,6 +197,7 @@ def run_evaluation(
         (f" --shape-classes {shape_classes}" if shape_classes != "selected" else "") + \
         (f" --count-model {count_model}" if count_model != "selected" else "") + \
         (f" --laser-stretch {laser_stretch:g}" if laser_stretch != 1.0 else "") + \
+        (f" --unscored-rooms {unscored_rooms}" if unscored_rooms != "pass-through" else "") + \
         (f" --seed {seed}" if seed else "") + (f" --max-steps {max_steps}" if max_steps and not quick else "")
     if custom:
         cmd += f" --train {train_b}" + (f" --train-floors {' '.join(train_floors)}" if train_floors else "") + \

@@ -44,7 +44,8 @@ import numpy as np
 
 RESULTS = Path(__file__).resolve().parent / "results"
 FLOORS = ("floor4", "floor5", "floor7")
-VARIANTS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "joint_connectivity", "evidence_per_place", "evidence_per_room",
+VARIANTS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "joint_connectivity",
+            "connectivity_former", "connectivity_alpha_floors", "connectivity_alpha_buildings", "evidence_per_place", "evidence_per_room",
             "evidence_per_room_no_connectivity", "no_room_extent", "room_extent_only", "room_extent_and_places",
             "fused_geometry", *(f"room_category{r}_k{k}{s}" for s in ("", "_s1")
                                  for r in ("", "_extent_and_places", "_extent_only") for k in (1, 4, 16)),

@@ -74,6 +74,10 @@ def register(subparsers) -> None:
                    help="how the connectivity learned on the training maps counts rooms without a category "
                    "(printer areas, elevators): passed through, so the rooms around one are adjacent (default), "
                    "or their edges dropped (the rule before 2026-12-25)")
+    p.add_argument("--connectivity-alpha", choices=("other-buildings", "training-floors"), default="other-buildings",
+                   help="how the connectivity pseudo-count is chosen: by the neighbours' categories in other "
+                   "buildings (the OFFICE floor plans of the data root; default) or by leave-one-floor-out on the "
+                   "training floors (the rule before 2026-12-25)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--history-note", default=None, metavar="TEXT",
                    help="why the figures of the results file being replaced changed (kept in its history section)")
@@ -111,7 +115,8 @@ def run(args) -> int:
                                        train_floors=args.train_floors, test_buildings=args.test,
                                        per_map=args.per_map or None, size_classes=args.size_classes, shape_classes=args.shape_classes,
                                        count_model=args.count_model, laser_stretch=args.laser_stretch,
-                                       unscored_rooms=args.unscored_rooms, history_note=args.history_note)
+                                       unscored_rooms=args.unscored_rooms,
+                                       connectivity_alpha_by=args.connectivity_alpha, history_note=args.history_note)
     except ProtocolError as exc:
         raise CLIError(str(exc)) from None
     print(paths["md"].read_text())

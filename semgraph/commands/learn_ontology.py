@@ -40,6 +40,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--alpha", type=float, default=1.0, help="Laplace pseudo-count (default 1)")
     p.add_argument("--properties", nargs="+", default=["shape", "size", "doorway"],
                    choices=["shape", "size", "doorway"], help="properties to learn (default: all three)")
+    p.add_argument("--unscored-rooms", choices=["pass-through", "drop"], default="pass-through",
+                   help="rooms whose label maps to no category (a printer area, an elevator): passed through, so "
+                   "the rooms around one count as adjacent (default), or their adjacencies dropped")
     p.add_argument("--name", default=None, help="name of the learned ontology (default: learned)")
     p.add_argument("-o", "--output", required=True, help="output YAML file")
     p.set_defaults(func=handler)
@@ -115,6 +118,7 @@ def handler(args) -> int:
         alpha=args.alpha,
         name=args.name or (f"{base.name}-learned" if base else "learned"),
         base=base,
+        unscored_rooms=args.unscored_rooms,
     )
     path = save_ontology(onto, args.output)
     n_rooms = sum(onto.provenance["rooms_per_category"].values())

@@ -84,6 +84,9 @@ __all__ = [
     "rectangle_dims",
     "shape_of",
     "select_connectivity_alpha",
+    "with_connectivity",
+    "select_connectivity_alpha_across_buildings",
+    "CROSS_BUILDING_ALPHA_GRID",
     "size_of",
 ]
 
@@ -583,6 +586,59 @@ def select_connectivity_alpha(
     return best, mean
 
 
+#: pseudo-counts :func:`select_connectivity_alpha_across_buildings` tries (wider than the floors' grid: a
+#: building unlike the training one needs a flatter table)
+CROSS_BUILDING_ALPHA_GRID = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0)
+
+
+def select_connectivity_alpha_across_buildings(
+    maps: Sequence[AnnotatedMap],
+    other_buildings: Sequence[AnnotatedMap],
+    category_map: Mapping[str, str | None] | None,
+    other_category_map: Mapping[str, str | None] | None,
+    categories: Sequence[str],
+    *,
+    model: str = "pmi",
+    grid: Sequence[float] = CROSS_BUILDING_ALPHA_GRID,
+    neutral_pairs: Sequence[tuple[str, str]] | str = SAME_CATEGORY,
+    unscored_rooms: str = "pass-through",
+) -> tuple[float, dict[float, float]]:
+    """Pseudo-count of the connectivity learned on ``maps`` (all of them: e.g. the training floors of one
+    building) chosen by how well it predicts the neighbours' categories in *other buildings*
+    (``other_buildings``: one annotated map per building, labels mapped by ``other_category_map``): the
+    mean over those buildings of :func:`connectivity_heldout_loglik` (buildings without an adjacent
+    categorised pair are skipped).  Leave-one-floor-out (:func:`select_connectivity_alpha`) rewards a
+    table as sharp as the training building's own habits -- its floors repeat one another -- while a
+    robot is deployed in a building it has not seen.  Returns ``(best alpha, {alpha: mean score})``; a
+    tie keeps the smaller alpha.
+
+    >>> rooms = {k: AnnotatedRoom(k, c) for k, c in [("c", "CR"), ("a", "OF"), ("b", "OF"), ("k", "KT")]}
+    >>> home = AnnotatedMap("home", rooms, {frozenset(e) for e in [("c", "a"), ("c", "b"), ("c", "k")]})
+    >>> away = AnnotatedMap("away", rooms, {frozenset(e) for e in [("c", "a"), ("a", "k"), ("b", "k")]})
+    >>> cmap = {"CR": "hallway", "OF": "office", "KT": "kitchen"}
+    >>> best, scores = select_connectivity_alpha_across_buildings([home], [away], cmap, cmap,
+    ...                                                           ["hallway", "kitchen", "office"])
+    >>> best > 0.01 and scores[best] > scores[0.01]     # office-kitchen was never seen at home
+    True
+    """
+    if not maps:
+        raise ValueError("no training maps to learn the connectivity from")
+    if not other_buildings:
+        raise ValueError("selection across buildings needs at least one map of another building")
+    cats = list(categories)
+    train = count_cooccurrences(maps, category_map, cats, (), unscored_rooms=unscored_rooms)
+    neutral = _neutral_indices(neutral_pairs, cats)
+    prior = (train.rooms + 1.0) / (train.rooms + 1.0).sum()
+    tests = [count_cooccurrences([m], other_category_map, cats, (), unscored_rooms=unscored_rooms) for m in other_buildings]
+    tests = [t for t in tests if t.connectivity.sum() > 0]
+    if not tests:
+        raise ValueError("no map of the other buildings has an adjacent pair of categorised rooms")
+    mean = {float(a): float(np.mean([connectivity_heldout_loglik(train, t, prior, model=model, alpha=a, neutral=neutral)
+                                     for t in tests])) for a in grid}
+    best = max(mean, key=lambda a: (mean[a], -a))
+    return best, mean
+
+
 def learn_ontology(
     maps: Sequence[AnnotatedMap],
     category_map: Mapping[str, str | None] | None = None,
@@ -895,6 +951,19 @@ def fit_detector(records: Iterable[DetectionRecord], prior: Detector, *, prior_w
     res = minimize(loss, p0, method="L-BFGS-B", bounds=[(lo, hi), (lo, hi)])
     tp, tn = (float(v) for v in np.clip(res.x, lo, hi))
     return Detector(_round(tp, 4), _round(tn, 4))
+
+
+def with_connectivity(onto: Ontology, connectivity: Connectivity, provenance: Mapping | None = None) -> Ontology:
+    """A copy of ``onto`` with another room connectivity (e.g. learned with another pseudo-count, for a
+    comparison); its provenance entry ``"connectivity"`` becomes ``provenance`` (None: unchanged)."""
+    import copy
+
+    out = copy.deepcopy(onto)
+    out.connectivity = connectivity
+    if provenance is not None:
+        out.provenance = {**(onto.provenance or {}), "connectivity": dict(provenance)}
+    out.clear_cache()
+    return validate_ontology(out)
 
 
 def with_detectors(onto: Ontology, detectors: Mapping[str, Detector], provenance: Mapping | None = None) -> Ontology:

@@ -175,6 +175,25 @@ def test_real_cli_cold_and_floorplans(data_path, tmp_path, capsys):
                  "-o", str(out3)]) == 0
     off = load_ontology(out3)
     assert off.category_names == load_ontology("office").category_names and "computer" in off.objects
+    assert off.provenance["connectivity"]["unscored_rooms"] == "pass-through"
+    out4 = tmp_path / "office-drop.yaml"
+    assert main(["learn-ontology", "--cold", "Stockholm", "--floors", "4", "5", "7", "--categories", "office",
+                 "--unscored-rooms", "drop", "-o", str(out4)]) == 0
+    assert load_ontology(out4).provenance["connectivity"]["unscored_rooms"] == "drop"
+
+
+@pytest.mark.realdata
+def test_real_stockholm_anterooms_reach_the_corridor_through_the_printer_area(data_path):
+    """COLD Stockholm: every anteroom is entered from the printer area (no category), which opens on the
+    corridor; passed through, the anteroom-corridor adjacency is counted on each floor."""
+    data_path("cold")
+    maps = L.annotated_maps_from_cold("Stockholm", floors=["floor4", "floor5", "floor7"])
+    cats = load_ontology("office").category_names
+    i, j = cats.index("anteroom"), cats.index("hallway")
+    through = L.count_cooccurrences(maps, L.COLD_TO_OFFICE, cats, ())
+    dropped = L.count_cooccurrences(maps, L.COLD_TO_OFFICE, cats, (), unscored_rooms="drop")
+    assert dropped.connectivity[i, j] == 0 and through.connectivity[i, j] == 3
+    assert np.all(through.connectivity >= dropped.connectivity)
 
 
 def test_cli_errors(tmp_path, capsys):

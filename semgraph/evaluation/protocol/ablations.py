@@ -146,7 +146,8 @@ def _room_measured(cmap) -> set[str]:
 def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None,
                            place_geometry: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None,
                            room_geometry: Mapping[str, Mapping[str, Mapping[str, Mapping[str, float]]]] | None = None,
-                           room_categories: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None
+                           room_categories: Mapping[str, Mapping[str, Mapping[str, float]]] | None = None,
+                           connectivity_ontologies: Mapping[str, object] | None = None,
                            ) -> dict[str, np.ndarray]:
     """Category posteriors of every :data:`ABLATIONS` variant for ``rooms`` (same column order).
     ``joint_ontology``: the ontology with the former joint-distribution phi_rc (default: the map's own).
@@ -161,7 +162,9 @@ def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None,
     {category: likelihood}}}`` (names of :func:`~semgraph.evaluation.protocol.settings.category_model_name`):
     the room category models' factors (:meth:`~semgraph.mapper.SemanticMapper.room_category_likelihoods`)
     for the ``room_category_k*`` / ``room_category_extent_and_places_k*`` / ``room_category_extent_only_k*``
-    variants (a missing model: no such variant).  The variants of other
+    variants (a missing model: no such variant).  ``connectivity_ontologies`` ``{name: ontology}``: the
+    map's ontology with other connectivity rules, each scored as ``connectivity_<name>`` with the links
+    on (None: no such variants).  The variants of other
     room-level laser sources leave the map's own category evidence out (each source alone)."""
     geo_models = room_geometry or {}
     cat_models = room_categories or {}
@@ -194,6 +197,8 @@ def ablation_probabilities(cmap, rooms: Sequence[str], joint_ontology=None,
            # the base ontology's (CogX) object-detector models instead of the ones learned on the training runs
            "base_detector": _category_matrix(rebuild_map(cmap, ontology=with_prior_detectors(cmap.ontology)), rooms),
            "objects_naive_bayes": naive_bayes_proba(cmap, rooms)}
+    for name, onto in (connectivity_ontologies or {}).items():
+        out[f"connectivity_{name}"] = _category_matrix(rebuild_map(cmap, ontology=onto, connectivity_factors=True), rooms)
     own = {r["id"]: r["geometry"] for r in cmap.to_dict(beliefs=False, history=False)["rooms"] if r.get("geometry")}
     for eps in GEOMETRY_FLOORS:
         out[f"geometry_floor_{eps:g}"] = _category_matrix(

@@ -41,16 +41,22 @@ from semgraph.ontology.geometry_classes import (
 from semgraph.ontology.learning import (
     COLD_TO_OFFICE,
     COUNT_MODELS,
+    FLOORPLAN_TO_OFFICE,
     UNSCORED_ROOMS,
     UnmappedCategoryError,
+    annotated_map_from_floorplan,
     annotated_maps_from_cold,
     cold_category,
+    count_cooccurrences,
     learn_appearance_objects,
+    learn_connectivity,
     learn_detectors,
     learn_ontology,
     learned_detectors,
     select_connectivity_alpha,
+    select_connectivity_alpha_across_buildings,
     select_count_model,
+    with_connectivity,
     with_detectors,
 )
 from semgraph.ontology.schema import PropertySpec
@@ -89,6 +95,7 @@ def train_protocol_models(
     detector_model: str = "learned",
     laser_stretch: float = 1.0,
     unscored_rooms: str = "pass-through",
+    connectivity_alpha_by: str = "other-buildings",
     workers: int = 2,
     progress: bool = False,
 ) -> ProtocolModels:
@@ -119,8 +126,14 @@ def train_protocol_models(
     or ``"poisson"`` / ``"histogram"`` forced (prior weight still chosen).
     ``doorway_model``: also fit the learned doorway classifier (:class:`~semgraph.properties.DoorwayModel`,
     on all places with the COLD ``DW`` label) that the mapper then uses as its door detector.  The
-    connectivity pseudo-count is chosen by leave-one-floor-out over the training floors
-    (:func:`~semgraph.ontology.learning.select_connectivity_alpha`).
+    connectivity pseudo-count is chosen with ``connectivity_alpha_by`` (:data:`CONNECTIVITY_ALPHA_BY`):
+    ``"other-buildings"`` (default) by how well the table learned on all training floors predicts the
+    neighbours' categories in other buildings -- the annotated OFFICE floor plans of the data root, none of
+    them a COLD building (:func:`~semgraph.ontology.learning.select_connectivity_alpha_across_buildings`;
+    without them, leave-one-floor-out) -- or ``"training-floors"`` by leave-one-floor-out over the training
+    floors (:func:`~semgraph.ontology.learning.select_connectivity_alpha`, the rule before 2026-12-25).
+    ``connectivity_variants`` of the result: the same ontology with the other connectivity rules, for the
+    ``connectivity_*`` ablations.
     ``room_extent``: also learn the room-extent shape / size models from the mapper's own final maps of
     the training sequences (:mod:`~semgraph.evaluation.protocol.extent_training`; needs
     ``ontology_source="learned"``; ``workers`` processes run those sequences; ``room_extent_max_steps``:
@@ -142,6 +155,9 @@ def train_protocol_models(
     stretch = _laser_stretch(laser_stretch)  # a bad value fails before any training
     if unscored_rooms not in UNSCORED_ROOMS:
         raise ProtocolError(f"unscored_rooms must be one of {UNSCORED_ROOMS}, got {unscored_rooms!r}")
+    if connectivity_alpha_by not in CONNECTIVITY_ALPHA_BY:
+        raise ProtocolError(f"connectivity_alpha_by must be one of {CONNECTIVITY_ALPHA_BY}, got {connectivity_alpha_by!r}")
+    conn_variants: dict[str, tuple[Any, dict]] = {}
     if detector_model not in ("learned", "base"):
         raise ProtocolError(f"detector_model must be 'learned' or 'base', got {detector_model!r}")
     if ontology_source not in ("learned", "office"):
@@ -163,16 +179,8 @@ def train_protocol_models(
             raise ProtocolError(str(exc)) from None
         oname = "office_cold457" if (building, tuple(floors)) == (TRAIN_BUILDING, TRAIN_FLOORS) else \
             f"office_cold_{str(building).lower()}"
-        if len(maps) >= 2:
-            alpha, scores = select_connectivity_alpha(maps, COLD_TO_OFFICE, office.category_names,
-                                                      unscored_rooms=unscored_rooms)
-            conn_info = {"model": "pmi", "alpha": alpha, "unscored_rooms": unscored_rooms,
-                         "selected_by": "leave-one-floor-out held-out log P(neighbour category)",
-                         "heldout_loglik": {str(a): v for a, v in scores.items()}}
-        else:
-            alpha = 0.1
-            conn_info = {"model": "pmi", "alpha": alpha, "unscored_rooms": unscored_rooms,
-                         "selected_by": "default (one training map: no held-out floor)"}
+        alpha, conn_info, conn_variants = _learned_connectivity(maps, office.category_names, unscored_rooms,
+                                                                connectivity_alpha_by)
         desc = (f"office ontology with connectivity, priors and shape/size/doorway tables learned on COLD "
                 f"{building} {', '.join(floors)}")
         onto = learn_ontology(maps, category_map=COLD_TO_OFFICE, base=office, name=oname,
@@ -307,12 +315,68 @@ def train_protocol_models(
         info["detectors"] = {"model": "base", "reason": (
             "detector_model='base'" if detector_model == "base" else
             "learned only in the independent world with room-extent training runs")}
+    out.connectivity_variants = {name: with_connectivity(out.ontology, conn, prov)
+                                 for name, (conn, prov) in conn_variants.items()}
     info["seconds"] = {"ontology": t_onto, "total": time.perf_counter() - t0}
     return out
 
 
+#: how :func:`train_protocol_models` chooses the connectivity pseudo-count (see there)
+CONNECTIVITY_ALPHA_BY = ("other-buildings", "training-floors")
+#: the connectivity rules scored as ablations ``connectivity_<name>``: (uncategorised rooms, alpha chosen by)
+CONNECTIVITY_VARIANTS = {"former": ("drop", "training-floors"), "alpha_floors": ("pass-through", "training-floors"),
+                         "alpha_buildings": ("pass-through", "other-buildings")}
+
+
+def _other_building_maps() -> list:
+    """Annotated maps of the OFFICE floor plans of the data root (buildings other than COLD's; [] without them)."""
+    from semgraph.config import DataNotFoundError
+    from semgraph.datasets.floorplans import list_floorplans, load_floorplan
+
+    try:
+        return [annotated_map_from_floorplan(load_floorplan(p)) for p in list_floorplans("OFFICE")]
+    except DataNotFoundError:
+        return []
+
+
+def _learned_connectivity(maps, categories, unscored_rooms: str, alpha_by: str) -> tuple[float, dict, dict]:
+    """``(alpha, info, variants)``: the connectivity pseudo-count of :func:`train_protocol_models`, its info
+    entry, and ``{name: (Connectivity, provenance)}`` of :data:`CONNECTIVITY_VARIANTS`."""
+    others = _other_building_maps()
+    memo: dict[tuple[str, str], tuple[float, dict, str]] = {}
+
+    def choose(unscored: str, by: str) -> tuple[float, dict, str]:
+        if (unscored, by) not in memo:
+            if by == "other-buildings" and others:
+                a, sc = select_connectivity_alpha_across_buildings(maps, others, COLD_TO_OFFICE, FLOORPLAN_TO_OFFICE,
+                                                                   categories, unscored_rooms=unscored)
+                how = (f"held-out log P(neighbour category) in {len(others)} other buildings (OFFICE floor plans), "
+                       "table learned on all training floors")
+            elif len(maps) >= 2:
+                a, sc = select_connectivity_alpha(maps, COLD_TO_OFFICE, categories, unscored_rooms=unscored)
+                how = "leave-one-floor-out held-out log P(neighbour category)" + (
+                    " (no floor plans of other buildings under the data root)" if by == "other-buildings" else "")
+            else:
+                a, sc, how = 0.1, {}, "default (one training map, no other building: nothing held out)"
+            memo[(unscored, by)] = (a, sc, how)
+        return memo[(unscored, by)]
+
+    alpha, scores, how = choose(unscored_rooms, alpha_by)
+    info = {"model": "pmi", "alpha": alpha, "unscored_rooms": unscored_rooms, "alpha_by": alpha_by, "selected_by": how,
+            "heldout_loglik": {str(a): v for a, v in scores.items()}}
+    variants = {}
+    for name, (unscored, by) in CONNECTIVITY_VARIANTS.items():
+        a, sc, h = choose(unscored, by)
+        conn = learn_connectivity(count_cooccurrences(maps, COLD_TO_OFFICE, categories, (), unscored_rooms=unscored),
+                                  alpha=a)
+        variants[name] = (conn, {"model": "pmi", "alpha": a, "unscored_rooms": unscored, "alpha_by": by,
+                                 "selected_by": h, "neutral_pairs": "every same-category pair"})
+        info.setdefault("variants", {})[name] = {"alpha": a, "unscored_rooms": unscored, "alpha_by": by}
+    return alpha, info, variants
+
+
 #: bump when what :func:`train_protocol_models` produces changes (old cache entries are then not used)
-_MODELS_VERSION = 12  # 12: connectivity passes through uncategorised rooms; 11: mean-pooled readings; 10: per-category-scatter room category models; 9: room category models; 5: the doorway model and the joint-connectivity ontology are saved too; 6: room-extent models;
+_MODELS_VERSION = 13  # 13: connectivity alpha chosen on other buildings, connectivity variants; 12: connectivity passes through uncategorised rooms; 11: mean-pooled readings; 10: per-category-scatter room category models; 9: room category models; 5: the doorway model and the joint-connectivity ontology are saved too; 6: room-extent models;
 # 7: extent training on cross-fitted runs, fused room-geometry models; 8: detector models learned from those runs
 
 
@@ -463,7 +527,9 @@ def save_protocol_models(models: ProtocolModels, path: str | Path) -> Path:
                "joint_ontology_json": "" if joint is None else json.dumps(ontology_to_dict(joint)),
                "room_extent_models": dict(models.room_extent_models),
                "fused_geometry_models": dict(models.fused_geometry_models),
-               "room_category_models": dict(models.room_category_models)}
+               "room_category_models": dict(models.room_category_models),
+               "connectivity_variants_json": json.dumps({k: ontology_to_dict(o)
+                                                         for k, o in models.connectivity_variants.items()})}
     return write_model_file(payload, path)
 
 
@@ -483,7 +549,9 @@ def load_protocol_models(path: str | Path, *, trusted: Sequence[str] = (), allow
                           joint_connectivity=ontology_from_dict(json.loads(joint)) if joint else None,
                           room_extent_models=dict(obj.get("room_extent_models") or {}),
                           fused_geometry_models=dict(obj.get("fused_geometry_models") or {}),
-                          room_category_models=dict(obj.get("room_category_models") or {}))
+                          room_category_models=dict(obj.get("room_category_models") or {}),
+                          connectivity_variants={k: ontology_from_dict(d) for k, d in
+                                                 json.loads(obj.get("connectivity_variants_json") or "{}").items()})
 
 
 def load_or_train_models(cache: str | Path | None = None, **kwargs) -> ProtocolModels:

@@ -71,6 +71,13 @@ def report_markdown(report: Mapping[str, Any]) -> str:
                   "(`MapperConfig.room_connectivity_factors`, chosen on held-out training floors); the ablations "
                   "`with_connectivity` / `no_connectivity` re-infer the same maps with phi_rc on every connection / "
                   "without the connections.", ""]
+    conn = m.get("connectivity") or {}
+    if conn.get("variants"):
+        parts = [f"`connectivity_{k}` (rooms without a category {v['unscored_rooms']}, alpha {v['alpha']:g} chosen on "
+                 f"{v['alpha_by'].replace('-', ' ')})" for k, v in conn["variants"].items()]
+        lines += [f"Connectivity of the map: phi_rc learned with alpha {conn.get('alpha', '?'):g} ({conn.get('selected_by', '?')}), "
+                  f"rooms without a category {conn.get('unscored_rooms', 'drop')}; the ablations " + ", ".join(parts)
+                  + " re-infer the same maps with the links on.", ""]
     if mapper.get("room_extent"):
         ext = m.get("room_extent") or {}
         lines += [f"Room extent: {' / '.join(mapper['room_extent'])} of each mapped room from its free space on the laser map, one "

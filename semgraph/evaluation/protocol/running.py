@@ -38,6 +38,8 @@ class SequenceRun:
     seconds: dict[str, float] = field(default_factory=dict)
     #: the ontology with the former joint phi_rc, for the ``joint_connectivity`` ablation (None: the map's)
     joint_ontology: Any = None
+    #: ``{name: ontology}`` with the other connectivity rules, for the ``connectivity_<name>`` ablations
+    connectivity_ontologies: dict = field(default_factory=dict)
     #: how the world's rooms got their appearance ("typical" / "sampled"), for the Bayes ceiling
     world_appearance: str = "typical"
     #: the shape / size classes of the models (prop -> GeometryClasses), for the Bayes ceiling (None: the paper's)
@@ -150,6 +152,7 @@ def run_robot(robot, models: ProtocolModels, *, probe_placeholders: bool = True,
                        else room_models["fused" if room_geometry == "fused" else "extent"],
                        room_category_model=source_category_model(models, room_geometry))
     out = SequenceRun(None, building, sequence, joint_ontology=getattr(models, "joint_connectivity", None),
+                      connectivity_ontologies=dict(getattr(models, "connectivity_variants", None) or {}),
                       geometry_classes={p: GeometryClasses.from_dict(d)
                                         for p, d in models.info.get("geometry_classes", {}).items()},
                       room_models=room_models, category_models=category_models, room_geometry=room_geometry)

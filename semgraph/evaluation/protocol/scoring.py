@@ -153,6 +153,7 @@ def score_sequence(srun: SequenceRun, *, object_holdout: bool = True) -> dict:
         *room_models.values(), *(m.properties for m in category_models.values()))))
     geo, cats = _room_geometry(run.mapper, room_models, category_models)
     probs = ablation_probabilities(cmap, rooms, joint_ontology=getattr(srun, "joint_ontology", None),
+                                   connectivity_ontologies=getattr(srun, "connectivity_ontologies", None),
                                    place_geometry=run.mapper.place_readings(extent_props) if extent_props else None,
                                    room_geometry=geo, room_categories=cats)
     t_abl = time.perf_counter() - t0

@@ -80,7 +80,8 @@ def category_extent_only_ablation_name(shrinkage: float, scatter: float | None =
     return f"room_category_extent_only_k{shrinkage:g}{_suffix(scatter)}"
 
 
-ABLATIONS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "joint_connectivity", "no_appearance", "no_objects",
+ABLATIONS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "joint_connectivity",
+             "connectivity_former", "connectivity_alpha_floors", "connectivity_alpha_buildings", "no_appearance", "no_objects",
              "evidence_per_place", "evidence_per_room", "evidence_per_room_no_connectivity",
              "no_room_extent", "room_extent_only", "room_extent_and_places", "fused_geometry",
              *(category_ablation_name(k, readings=True, scatter=sc, pooling=pool) for k, sc, pool in CATEGORY_MODEL_VARIANTS),
@@ -190,6 +191,9 @@ class ProtocolModels:
     doorway_model: Any = None
     #: the same ontology with the former joint-distribution connectivity (for the comparison ablation)
     joint_connectivity: Any = None
+    #: ``{name: ontology}``: the same ontology with the other connectivity rules of
+    #: :data:`~semgraph.evaluation.protocol.models.CONNECTIVITY_VARIANTS` (for the ``connectivity_<name>`` ablations)
+    connectivity_variants: dict[str, Any] = field(default_factory=dict)
     #: ``{"shape": model, "size": model}`` of :class:`~semgraph.properties.room_extent.RoomExtentModel`
     #: (learned on the training floors' mapped rooms): one room-level shape / size factor per room
     room_extent_models: dict[str, Any] = field(default_factory=dict)

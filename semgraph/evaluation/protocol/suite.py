@@ -97,6 +97,7 @@ def run_evaluation(
     count_model: str = "selected",
     laser_stretch: float = 1.0,
     unscored_rooms: str = "pass-through",
+    connectivity_alpha_by: str = "other-buildings",
     history_note: str | None = None,
 ) -> tuple[dict, dict[str, Path | None]]:
     """The whole protocol: models, batch of test sequences (:func:`semgraph.evaluation.run_batch`),
@@ -114,7 +115,7 @@ def run_evaluation(
     ``history_note`` (why they changed).  ``laser_stretch``: see
     :func:`~semgraph.evaluation.protocol.models.train_protocol_models` (1: off, the default); so is
     ``unscored_rooms`` (connectivity through rooms without a category: ``"pass-through"``, the default, or
-    ``"drop"``).
+    ``"drop"``) and ``connectivity_alpha_by`` (``"other-buildings"``, the default, or ``"training-floors"``).
     Returns ``(report, {"json": .., "md": .., "summary_png": .., ...})``."""
 
 
@@ -139,6 +140,8 @@ def run_evaluation(
                                   size_classes=size_classes, shape_classes=shape_classes, count_model=count_model,
                                   **({"laser_stretch": float(laser_stretch)} if laser_stretch != 1.0 else {}),
                                   **({"unscored_rooms": unscored_rooms} if unscored_rooms != "pass-through" else {}),
+                                  **({"connectivity_alpha_by": connectivity_alpha_by}
+                                     if connectivity_alpha_by != "other-buildings" else {}),
                                   room_extent_max_steps=150 if quick else None, workers=max(1, int(workers or 1)),
                                   progress=progress)
     t_models = time.perf_counter() - t0
@@ -198,6 +201,7 @@ def run_evaluation(
         (f" --count-model {count_model}" if count_model != "selected" else "") + \
         (f" --laser-stretch {laser_stretch:g}" if laser_stretch != 1.0 else "") + \
         (f" --unscored-rooms {unscored_rooms}" if unscored_rooms != "pass-through" else "") + \
+        (f" --connectivity-alpha {connectivity_alpha_by}" if connectivity_alpha_by != "other-buildings" else "") + \
         (f" --seed {seed}" if seed else "") + (f" --max-steps {max_steps}" if max_steps and not quick else "")
     if custom:
         cmd += f" --train {train_b}" + (f" --train-floors {' '.join(train_floors)}" if train_floors else "") + \

@@ -13,8 +13,8 @@ from semgraph.evaluation import protocol as ep
 
 
 # ------------------------------------------------------------------------------------------ synthetic maps
-def _toy_map() -> ConceptualMap:
-    cmap = ConceptualMap("office")
+def _toy_map(ontology="office", **settings) -> ConceptualMap:
+    cmap = ConceptualMap(ontology, **settings)
     cmap.add_room("room1", places=["p1", "p2"])
     cmap.add_room("room2", places=["p3"])
     cmap.add_room("room3", places=["p4"])
@@ -78,14 +78,17 @@ def test_ablation_probabilities_cover_every_variant_with_distributions():
     cat_variants = {v for v in ep.ABLATIONS if v.startswith("room_category")}
     n_product = sum(pool == "product" for _, _, pool in ep.CATEGORY_MODEL_VARIANTS)
     assert len(cat_variants) == len(ep.CATEGORY_MODEL_VARIANTS) + 2 * n_product
-    assert set(probs) == set(ep.ABLATIONS) - {"fused_geometry"} - cat_variants
+    conn_variants = {f"connectivity_{k}" for k in ep.CONNECTIVITY_VARIANTS}
+    assert conn_variants <= set(ep.ABLATIONS)
+    assert set(probs) == set(ep.ABLATIONS) - {"fused_geometry"} - cat_variants - conn_variants
     size = {"small": 0.1, "medium": 0.1, "large": 0.8}
     kitchen = {c: 5.0 if c == "kitchen" else 1.0 for c in cmap.categories}
     cat_models = {ep.category_model_name(k, readings=r, scatter=sc, pooling=pool): {"room1": kitchen}
                   for k, sc, pool in ep.CATEGORY_MODEL_VARIANTS for r in (True, False)}
     with_fused = ep.ablation_probabilities(cmap, ["room1", "room3"], room_geometry={"fused": {"room1": {"size": size}}},
                                            place_geometry={"p2": {"shape": {"rectangular": 0.7, "square": 0.3}}},
-                                           room_categories=cat_models)
+                                           room_categories=cat_models,
+                                           connectivity_ontologies={k: cmap.ontology for k in ep.CONNECTIVITY_VARIANTS})
     assert set(with_fused) == set(ep.ABLATIONS)
     # the room category variant: the category factor instead of every shape / size reading and room factor
     no_geo = ep.rebuild_map(cmap, place_properties=["appearance"], room_geometry=False)
@@ -110,6 +113,24 @@ def test_ablation_probabilities_cover_every_variant_with_distributions():
         np.testing.assert_allclose(P.sum(axis=1), 1.0, atol=1e-9)
     np.testing.assert_allclose(probs["prior"][0], probs["prior"][1])
     np.testing.assert_allclose(probs["full"], _cat(cmap, ["room1", "room3"]), atol=1e-9)
+
+
+def test_connectivity_variant_ablation_is_the_map_under_that_connectivity():
+    from semgraph.ontology.learning import CooccurrenceCounts, learn_connectivity, with_connectivity
+
+    cmap = _toy_map()
+    cats = cmap.categories
+    N = np.zeros((len(cats), len(cats)))
+    h, k = cats.index("hallway"), cats.index("kitchen")
+    N[h, k] = N[k, h] = 20.0                      # kitchens open on corridors, nothing else was seen
+    counts = CooccurrenceCounts(list(cats), N, {}, np.ones(len(cats)), {}, 1, 0)
+    onto = with_connectivity(cmap.ontology, learn_connectivity(counts, alpha=0.1), {"model": "pmi", "alpha": 0.1})
+    assert onto.provenance["connectivity"]["alpha"] == 0.1 and cmap.ontology.connectivity != onto.connectivity
+    probs = ep.ablation_probabilities(cmap, ["room3"], connectivity_ontologies={"kitchens": onto})
+    # built independently: the same rooms and evidence on that ontology, links on
+    ref = _toy_map(onto, connectivity_factors=True)
+    np.testing.assert_allclose(probs["connectivity_kitchens"], _cat(ref, ["room3"]), atol=1e-6)
+    assert probs["connectivity_kitchens"][0][k] > probs["full"][0][k]   # next to the asserted hallway
 
 
 def test_base_detector_ablation_is_the_map_under_the_base_ontologys_detectors():

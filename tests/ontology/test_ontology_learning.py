@@ -182,6 +182,48 @@ def test_real_cli_cold_and_floorplans(data_path, tmp_path, capsys):
     assert load_ontology(out4).provenance["connectivity"]["unscored_rooms"] == "drop"
 
 
+def test_alpha_across_buildings_flattens_a_table_the_other_buildings_contradict():
+    home = tiny_map()
+    rooms = dict(home.rooms)
+    # elsewhere offices open on kitchens, which the home building never shows
+    away = L.AnnotatedMap("away", rooms, {frozenset(e) for e in [("c1", "o1"), ("o1", "k"), ("o2", "k"), ("c1", "c2")]})
+    cats = ["hallway", "kitchen", "office"]
+    best, scores = L.select_connectivity_alpha_across_buildings([home], [away], CMAP, CMAP, cats)
+    assert set(scores) == set(L.CROSS_BUILDING_ALPHA_GRID) and all(np.isfinite(list(scores.values())))
+    assert best > 0.01 and scores[best] == max(scores.values())
+    # the same building held out: the sharpest table wins, as leave-one-floor-out would say
+    same, _ = L.select_connectivity_alpha_across_buildings([home], [tiny_map()], CMAP, CMAP, cats)
+    assert same == 0.01
+    # a direct computation of one score: mean over buildings of the held-out log-likelihood
+    train = L.count_cooccurrences([home], CMAP, cats, ())
+    prior = (train.rooms + 1) / (train.rooms + 1).sum()
+    test = L.count_cooccurrences([away], CMAP, cats, ())
+    assert scores[1.0] == pytest.approx(L.connectivity_heldout_loglik(train, test, prior, alpha=1.0, neutral=[0, 1, 2]))
+    with pytest.raises(ValueError, match="at least one map of another building"):
+        L.select_connectivity_alpha_across_buildings([home], [], CMAP, CMAP, cats)
+    lonely = L.AnnotatedMap("lonely", {"o1": rooms["o1"]}, set())
+    with pytest.raises(ValueError, match="no map of the other buildings has an adjacent pair"):
+        L.select_connectivity_alpha_across_buildings([home], [lonely], CMAP, CMAP, cats)
+
+
+@pytest.mark.realdata
+def test_real_connectivity_alpha_on_other_buildings_is_flatter_than_leave_one_floor_out(data_path):
+    """Stockholm 4/5/7 -> the OFFICE floor plans (15 buildings, none of them COLD): leave-one-floor-out
+    picks the sharpest table (the floors repeat one another); the other buildings want a flat one, and with
+    it the links predict their neighbours better than the category prior alone does."""
+    data_path("cold")
+    data_path("floorplans", "OFFICE")
+    from semgraph.datasets.floorplans import list_floorplans, load_floorplan
+
+    maps = L.annotated_maps_from_cold("Stockholm", floors=["floor4", "floor5", "floor7"])
+    others = [L.annotated_map_from_floorplan(load_floorplan(p)) for p in list_floorplans("OFFICE")]
+    cats = load_ontology("office").category_names
+    floors_alpha, _ = L.select_connectivity_alpha(maps, L.COLD_TO_OFFICE, cats)
+    alpha, scores = L.select_connectivity_alpha_across_buildings(maps, others, L.COLD_TO_OFFICE, L.FLOORPLAN_TO_OFFICE, cats)
+    assert floors_alpha <= 0.03 and alpha >= 1.0
+    assert scores[alpha] > scores[floors_alpha] + 0.05
+
+
 @pytest.mark.realdata
 def test_real_stockholm_anterooms_reach_the_corridor_through_the_printer_area(data_path):
     """COLD Stockholm: every anteroom is entered from the printer area (no category), which opens on the

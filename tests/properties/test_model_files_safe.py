@@ -138,7 +138,7 @@ def test_protocol_models_round_trip_and_cache_key(tmp_path, monkeypatch):
     joint = load_ontology("office")
     models = ep.ProtocolModels(load_ontology("office"), {"shape": shape, "size": size}, {"n_beams": 180},
                                doorway_model=door, joint_connectivity=joint, room_extent_models={"size": extent},
-                               fused_geometry_models={"size": fused})
+                               fused_geometry_models={"size": fused}, connectivity_variants={"former": joint})
     path = ep.save_protocol_models(models, tmp_path / "m.skops")
     back = ep.load_protocol_models(path)
     assert back.ontology == models.ontology and back.info == {"n_beams": 180}
@@ -147,6 +147,7 @@ def test_protocol_models_round_trip_and_cache_key(tmp_path, monkeypatch):
     # regression: a cached copy used to lose the doorway model (the mapper then fell back to its rule-based
     # door detector) and the joint-connectivity ontology, so a cache hit ran a different pipeline
     assert back.doorway_model is not None and back.joint_connectivity == joint
+    assert back.connectivity_variants == {"former": joint}     # the connectivity ablations' ontologies too
     assert np.allclose(back.doorway_model.predict_proba(X), door.predict_proba(X))
     # the room-extent models too (read as a trusted semgraph type, never unpickled)
     assert np.allclose(back.room_extent_models["size"].predict_likelihood(Xe), extent.predict_likelihood(Xe))
@@ -156,7 +157,7 @@ def test_protocol_models_round_trip_and_cache_key(tmp_path, monkeypatch):
     assert np.allclose(back_fused.predict_likelihood(Xf), fused.predict_likelihood(Xf))
     bare = ep.load_protocol_models(ep.save_protocol_models(ep.ProtocolModels(joint, {}, {}), tmp_path / "b.skops"))
     assert bare.doorway_model is None and bare.joint_connectivity is None and bare.room_extent_models == {}
-    assert bare.fused_geometry_models == {}
+    assert bare.fused_geometry_models == {} and bare.connectivity_variants == {}
     # the cache key changes with the arguments and with the training data
     p1 = ep.protocol_models_cache_path(tmp_path, ontology_source="office")
     assert p1 != ep.protocol_models_cache_path(tmp_path, ontology_source="learned")

@@ -19,6 +19,8 @@ from semgraph.config import PACKAGE_DIR, data_root
 from semgraph.datasets import cold
 from semgraph.datasets.cold_laser import cold_laser_samples
 from semgraph.evaluation.protocol.settings import (
+    CONNECTIVITY_ALPHA_BY,
+    CONNECTIVITY_VARIANTS,
     DEFAULT_WORLD_MODEL,
     TRAIN_BUILDING,
     TRAIN_FLOORS,
@@ -319,13 +321,6 @@ def train_protocol_models(
                                  for name, (conn, prov) in conn_variants.items()}
     info["seconds"] = {"ontology": t_onto, "total": time.perf_counter() - t0}
     return out
-
-
-#: how :func:`train_protocol_models` chooses the connectivity pseudo-count (see there)
-CONNECTIVITY_ALPHA_BY = ("other-buildings", "training-floors")
-#: the connectivity rules scored as ablations ``connectivity_<name>``: (uncategorised rooms, alpha chosen by)
-CONNECTIVITY_VARIANTS = {"former": ("drop", "training-floors"), "alpha_floors": ("pass-through", "training-floors"),
-                         "alpha_buildings": ("pass-through", "other-buildings")}
 
 
 def _other_building_maps() -> list:

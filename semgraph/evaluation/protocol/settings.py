@@ -80,8 +80,17 @@ def category_extent_only_ablation_name(shrinkage: float, scatter: float | None =
     return f"room_category_extent_only_k{shrinkage:g}{_suffix(scatter)}"
 
 
+#: how :func:`~semgraph.evaluation.protocol.models.train_protocol_models` chooses the connectivity
+#: pseudo-count: on other buildings (the OFFICE floor plans; the default since 2026-12-25) or by
+#: leave-one-floor-out on the training floors
+CONNECTIVITY_ALPHA_BY = ("other-buildings", "training-floors")
+#: the connectivity rules scored as ablations ``connectivity_<name>``: (rooms without a category, alpha
+#: chosen by); ``former`` is the rule before 2026-12-25
+CONNECTIVITY_VARIANTS = {"former": ("drop", "training-floors"), "alpha_floors": ("pass-through", "training-floors"),
+                         "alpha_buildings": ("pass-through", "other-buildings")}
+
 ABLATIONS = ("full", "no_connectivity", "with_connectivity", "uniform_prior", "joint_connectivity",
-             "connectivity_former", "connectivity_alpha_floors", "connectivity_alpha_buildings", "no_appearance", "no_objects",
+             *(f"connectivity_{k}" for k in CONNECTIVITY_VARIANTS), "no_appearance", "no_objects",
              "evidence_per_place", "evidence_per_room", "evidence_per_room_no_connectivity",
              "no_room_extent", "room_extent_only", "room_extent_and_places", "fused_geometry",
              *(category_ablation_name(k, readings=True, scatter=sc, pooling=pool) for k, sc, pool in CATEGORY_MODEL_VARIANTS),

@@ -366,26 +366,14 @@ def category_edges(m: AnnotatedMap, categories: Mapping[str, str | None], *, uns
     out = {frozenset(e) for e in m.edges if set(e) <= scored}
     if unscored == "drop":
         return out
-    neighbours: dict[str, set[str]] = {}
-    for e in m.edges:
-        a, b = tuple(e)
-        neighbours.setdefault(a, set()).add(b)
-        neighbours.setdefault(b, set()).add(a)
-    seen: set[str] = set()
-    for start in sorted(r for r in neighbours if r not in scored):
-        if start in seen:
-            continue
-        group, stack, around = {start}, [start], set()
-        while stack:  # the connected group of uncategorised rooms around ``start``
-            for n in neighbours[stack.pop()]:
-                if n in scored:
-                    around.add(n)
-                elif n not in group:
-                    group.add(n)
-                    stack.append(n)
-        seen |= group
-        ordered = sorted(around)
-        out |= {frozenset((a, b)) for i, a in enumerate(ordered) for b in ordered[i + 1:]}
+    import itertools
+
+    import networkx as nx
+
+    g = nx.Graph(tuple(e) for e in m.edges)
+    for group in nx.connected_components(g.subgraph(r for r in g if r not in scored)):
+        around = sorted({n for r in group for n in g[r] if n in scored})
+        out |= {frozenset(pair) for pair in itertools.combinations(around, 2)}
     return out
 
 

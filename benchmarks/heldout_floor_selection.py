@@ -27,9 +27,19 @@ resolved: each variant's log loss minus the lowest's on the same rooms comes wit
 from a bootstrap over true rooms (the runs of one room are not independent), and the current default
 (``full``: the map as the mapper builds it) stays unless the lowest is below it by more than 2 SE.
 
+Building fold (``--building-fold``, 2026-12-25): leave-one-*building*-out in the direction that does not
+touch the test sets -- the models and ontology are learned on every Saarbrücken map and the pipeline runs
+on the same Stockholm floor 4/5/7 sequences (``semgraph eval --train Saarbrucken --test Stockholm``).
+Floor 6 is not used; Saarbrücken's *labels* enter as training data of this fold only, its test runs
+(Stockholm -> Saarbrücken) are not looked at.  The floor folds share a building with their training
+data, which is what the test buildings do not; the building fold is reported alone and pooled with the
+floor folds (``floors+building``), and the same 2-SE rule is applied to that pool.
+
 Run::
 
     nice python benchmarks/heldout_floor_selection.py              # runs the folds, writes results/heldout_floor_selection.*
+    nice python benchmarks/heldout_floor_selection.py --building-fold   # + the Saarbrücken -> Stockholm fold
+    python benchmarks/heldout_floor_selection.py --from DIR1 DIR2 ...    # summarise (a building fold's file is found by its models)
     python benchmarks/heldout_floor_selection.py --from DIR ...    # only summarise existing fold folders
 """
 
@@ -65,6 +75,31 @@ def run_fold(held: str, sequences: list[str], size_classes: str, out: Path, work
     return Path(paths["json"])
 
 
+#: the building whose every map trains the building fold, and the test building it runs on (floors 4/5/7)
+BUILDING_FOLD = ("Saarbrucken", "Stockholm")
+
+
+def run_building_fold(sequences: list[str], size_classes: str, out: Path, workers: int, **training) -> Path:
+    """The leave-one-building-out fold: models and ontology from every map of ``BUILDING_FOLD[0]``, the
+    pipeline on ``sequences`` (floors 4/5/7 of Stockholm; ``training``: further options of the protocol);
+    returns its JSON."""
+    from semgraph.evaluation.protocol import run_evaluation
+
+    train, test = BUILDING_FOLD
+    _report, paths = run_evaluation(out, workers=workers, train_building=train, test_buildings=[test], per_map=None,
+                                    sequences=sequences, size_classes=size_classes, figures=False, progress=False,
+                                    **training)
+    return Path(paths["json"])
+
+
+def fold_group(fold: dict) -> str:
+    """``"selected"`` / ``"selected-3"`` for a floor fold (by its size classes), ``"building"`` for a fold
+    trained in another building than the one it runs on."""
+    if fold["trained_building"] != fold["test_building"]:
+        return "building"
+    return "selected-3" if "selected-3" in fold["file"] else "selected"
+
+
 def _fold_rows(path: Path) -> dict:
     d = json.loads(Path(path).read_text())
     (name, test), = d["tests"].items()
@@ -72,7 +107,9 @@ def _fold_rows(path: Path) -> dict:
     held = sorted({s.split("_")[0] for s in seqs})
     rows = {v: {k: test["variants"][v][k] for k in ("accuracy", "log_loss", "ece", "n")}
             for v in VARIANTS if v in test["variants"]}
+    trained_b = d["models"].get("building", "Stockholm")
     return {"file": str(path), "held_out": held, "trained_on": d["models"]["floors"], "sequences": seqs,
+            "trained_building": trained_b, "test_building": name.split(" (")[0],
             "size_classes": "{} {}".format(d["models"]["geometry_classes"]["size"]["feature"],
                                            "/".join(f"{t:g}" for t in d["models"]["geometry_classes"]["size"]["thresholds"])),
             "size_thresholds": d["models"]["geometry_classes"]["size"]["thresholds"],
@@ -131,8 +168,9 @@ def summarise(paths: list[Path]) -> dict:
     folds = [_fold_rows(p) for p in paths]
     groups: dict[str, list[dict]] = {}
     for f in folds:
-        key = "selected-3" if "selected-3" in f["file"] else "selected"
-        groups.setdefault(key, []).append(f)
+        groups.setdefault(fold_group(f), []).append(f)
+    if "building" in groups and "selected" in groups:
+        groups["floors+building"] = groups["selected"] + groups["building"]
     pooled = {}
     for key, fs in groups.items():
         out = {}
@@ -160,11 +198,14 @@ def to_markdown(rep: dict, command: str) -> str:
     lines = ["# Pipeline choices on held-out training floors (SIMULATION)", "",
              f"Command: `{command}`. Real COLD maps, outlines and routes; simulated sensors, looks and objects "
              "(independent world). Each fold learns models and ontology on two of Stockholm floors 4/5/7 and runs the "
-             "pipeline on sequences of the third; floor 6 (the test floor) is not used. Variants re-infer the same "
+             "pipeline on sequences of the third; floor 6 (the test floor) is not used. A building fold (if any) learns "
+             "them on every Saarbrücken map and runs on the same Stockholm floor 4/5/7 sequences. Variants re-infer the same "
              "final maps. Log loss in nats (lower is better).", ""]
     for key, pooled in rep["pooled"].items():
         paired = (rep.get("paired_vs_lowest") or {}).get(key) or {}
-        lines += [f"## Size classes `{key}` (pooled over folds)", "",
+        title = {"building": "Building fold: trained on Saarbrücken, run on Stockholm floors 4/5/7",
+                 "floors+building": "Floor folds and the building fold pooled"}.get(key, f"Size classes `{key}` (pooled over folds)")
+        lines += [f"## {title}", "",
                   "| variant | rooms | mapped-room accuracy | log loss | vs lowest (± SE) | ECE |", "|---|---|---|---|---|---|"]
         for v, s in pooled.items():
             mark = " (lowest log loss)" if rep["lowest_log_loss"].get(key) == v else ""
@@ -175,8 +216,9 @@ def to_markdown(rep: dict, command: str) -> str:
     lines += ["## Per fold", "", "| held out | trained on | size classes | variant | rooms | accuracy | log loss | ECE |",
               "|---|---|---|---|---|---|---|---|"]
     for f in rep["folds"]:
+        where = "" if f.get("trained_building", "Stockholm") == "Stockholm" else f"{f['trained_building']} "
         for v, s in f["variants"].items():
-            lines.append(f"| {', '.join(f['held_out'])} | {', '.join(f['trained_on'])} | {f['size_classes']} | {v} | "
+            lines.append(f"| {', '.join(f['held_out'])} | {where}{', '.join(f['trained_on'])} | {f['size_classes']} | {v} | "
                          f"{s['n']} | {100 * s['accuracy']:.1f} % | {s['log_loss']:.3f} | {s['ece']:.3f} |")
     lines += ["", rep["note"] + ".", ""]
     if rep.get("paired_vs_lowest"):
@@ -192,6 +234,9 @@ def main(argv=None) -> int:
     p.add_argument("--work", default="heldout-floor-folds", help="folder for the fold runs")
     p.add_argument("--sequences", nargs="+", default=["cloudy_a1", "night_b"], help="sequence suffixes per held-out floor")
     p.add_argument("--compare-size", action="store_true", help="also run each fold with --size-classes selected-3")
+    p.add_argument("--building-fold", action="store_true",
+                   help="also run the leave-one-building-out fold (trained on Saarbrücken, run on the same Stockholm "
+                        "floor 4/5/7 sequences)")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("-o", "--out", default=str(RESULTS))
     a = p.parse_args(argv)
@@ -208,6 +253,10 @@ def main(argv=None) -> int:
                 paths.append(run_fold(held, seqs, sc, Path(a.work) / f"{held}_{sc}", a.workers))
         command = ("python benchmarks/heldout_floor_selection.py --sequences " + " ".join(a.sequences)
                    + (" --compare-size" if a.compare_size else ""))
+    if a.building_fold and not a.from_:
+        seqs = [f"{held}_{s}" for held in FLOORS for s in a.sequences]
+        paths.append(run_building_fold(seqs, "selected", Path(a.work) / "building_saarbrucken", a.workers))
+        command += " --building-fold"
     rep = summarise(paths)
     rep["command"] = command
     out = Path(a.out)

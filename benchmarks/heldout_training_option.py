@@ -8,6 +8,11 @@ run here.  Both runs map the same rooms (the option changes only the laser shape
 shape classes, not the doorway model that segments the rooms), so each variant's log loss is compared
 room by room: the option's minus the default's, with a standard error from a bootstrap over true rooms.
 
+With ``--building-fold`` the leave-one-building-out fold of :mod:`heldout_floor_selection` (trained on
+Saarbrücken, run on the same Stockholm floor 4/5/7 sequences) is run with the option too, its default's
+file from ``--baseline-building``; the difference is then reported for the floor folds, the building fold
+and both pooled, and the rule below is applied to the pool.
+
 Decision rule, fixed before the first run (2026-12-25): the option becomes the default only if the
 ``full`` map's pooled log loss is below the default's by more than 2 SE.  With ``--correction`` (the option
 corrects how the training data are read, and the baseline folds ran the former rule), it is adopted unless
@@ -29,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from heldout_floor_selection import FLOORS, report_room_scores, run_fold  # noqa: E402
+from heldout_floor_selection import FLOORS, report_room_scores, run_building_fold, run_fold  # noqa: E402
 from results_io import write_results  # noqa: E402
 
 from semgraph.evaluation.metrics import paired_log_loss_difference  # noqa: E402
@@ -84,6 +89,14 @@ def to_markdown(rep: dict) -> str:
     for v, r in rep["variants"].items():
         lines.append(f"| {v} | {r['n']} | {r['log_loss_default']:.3f} | {r['log_loss_option']:.3f} | "
                      f"{r['difference']:+.3f} ± {r['se']:.3f} ({r['clusters']} true rooms) |")
+    for title, key in (("Floor folds only", "floor_folds"), ("Building fold only (trained on Saarbrücken, run on "
+                                                             "Stockholm floors 4/5/7)", "building_fold")):
+        if rep.get(key):
+            lines += ["", f"{title}:", "", "| variant | rooms | log loss, default | log loss, option | difference (± SE) |",
+                      "|---|---|---|---|---|"]
+            for v, r in rep[key].items():
+                lines.append(f"| {v} | {r['n']} | {r['log_loss_default']:.3f} | {r['log_loss_option']:.3f} | "
+                             f"{r['difference']:+.3f} ± {r['se']:.3f} ({r['clusters']} true rooms) |")
     if correction:
         lines += ["", "Rule (fixed before the run): the option corrects how the training data are read, and the "
                   "baseline folds ran the former rule; it is adopted unless `full` is higher by more than 2 SE. "
@@ -99,12 +112,18 @@ def main(argv=None) -> int:
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--laser-stretch", type=float, help="the option: train shape / size also on stretched copies")
     g.add_argument("--shape-classes", choices=("selected-equivalent",), help="the option: shape classes")
+    g.add_argument("--laser-floorplans", choices=("OFFICE", "SCHOOL"),
+                   help="the option: train shape / size also on scans in maps drawn from the floor plans of this type")
     g.add_argument("--unscored-rooms", choices=("pass-through", "drop"),
                    help="the option: connectivity through training rooms without a category")
     p.add_argument("--correction", action="store_true",
                    help="the option corrects how the training data are read (the baseline folds ran the former "
                    "rule): it is adopted unless full is HIGHER by more than 2 SE")
     p.add_argument("--baseline", default=None, help="folder of the default's fold runs (heldout_floor_selection.py --work)")
+    p.add_argument("--building-fold", action="store_true",
+                   help="also the leave-one-building-out fold (trained on Saarbrücken, run on Stockholm 4/5/7)")
+    p.add_argument("--baseline-building", default=None,
+                   help="folder of the default's building-fold run (heldout_floor_selection.py --building-fold)")
     p.add_argument("--work", default="heldout-option-folds", help="folder for the option's fold runs")
     p.add_argument("--sequences", nargs="+", default=["cloudy_a1", "night_b"], help="sequence suffixes per held-out floor")
     p.add_argument("--workers", type=int, default=2)
@@ -115,6 +134,9 @@ def main(argv=None) -> int:
     elif a.unscored_rooms is not None:
         training, name, flag = ({"unscored_rooms": a.unscored_rooms}, f"unscored_{a.unscored_rooms.replace('-', '_')}",
                                 f"--unscored-rooms {a.unscored_rooms}")
+    elif a.laser_floorplans is not None:
+        training, name, flag = ({"laser_floorplans": a.laser_floorplans}, f"laser_floorplans_{a.laser_floorplans.lower()}",
+                                f"--laser-floorplans {a.laser_floorplans}")
     else:
         training, name, flag = {"shape_classes": a.shape_classes}, "shape_equivalent", f"--shape-classes {a.shape_classes}"
     option_files, baseline_files = [], []
@@ -124,12 +146,23 @@ def main(argv=None) -> int:
         base = Path(a.baseline) / f"{held}_selected" if a.baseline else None
         baseline_files.append(_fold_file(base) if base else run_fold(held, seqs, "selected", Path(a.work) / f"{held}_default",
                                                                      a.workers))
+    floor_cmp = compare(option_files, baseline_files)
+    building_cmp = None
+    if a.building_fold:
+        seqs = [f"{held}_{s}" for held in FLOORS for s in a.sequences]
+        option_files.append(run_building_fold(seqs, "selected", Path(a.work) / f"building_{name}", a.workers, **training))
+        baseline_files.append(_fold_file(Path(a.baseline_building)) if a.baseline_building else
+                              run_building_fold(seqs, "selected", Path(a.work) / "building_default", a.workers))
+        building_cmp = compare(option_files[-1:], baseline_files[-1:])
     option = " ".join(f"{k}={v}" for k, v in training.items())
     command = (f"python benchmarks/heldout_training_option.py {flag} --sequences {' '.join(a.sequences)}"
-               + (" --baseline FOLDS" if a.baseline else "") + (" --correction" if a.correction else ""))
+               + (" --baseline FOLDS" if a.baseline else "") + (" --correction" if a.correction else "")
+               + (" --building-fold" + (" --baseline-building DIR" if a.baseline_building else "") if a.building_fold else ""))
     rep = {"command": command, "option": option, "correction": bool(a.correction),
            "baseline_files": [str(f) for f in baseline_files],
            "option_files": [str(f) for f in option_files], "variants": compare(option_files, baseline_files)}
+    if building_cmp is not None:
+        rep["floor_folds"], rep["building_fold"] = floor_cmp, building_cmp
     md = to_markdown(rep)
     write_results(Path(a.out), f"heldout_{name}", rep, md)
     print(md)

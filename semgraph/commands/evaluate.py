@@ -70,6 +70,10 @@ def register(subparsers) -> None:
                    help="train the shape / size models also on copies of the training scans in the map stretched "
                    "along each room's axes by factors in [1/FACTOR, FACTOR] (labels from the stretched outline); "
                    "1 (default): real scans only")
+    p.add_argument("--laser-floorplans", choices=("OFFICE", "SCHOOL"), default=None, metavar="TYPE",
+                   help="train the shape / size models also on scans ray-cast in maps drawn from every floor plan of "
+                   "this type (OFFICE or SCHOOL) under the data root: other buildings than the training one "
+                   "(default: COLD scans only)")
     p.add_argument("--unscored-rooms", choices=("pass-through", "drop"), default="pass-through",
                    help="how the connectivity learned on the training maps counts rooms without a category "
                    "(printer areas, elevators): passed through, so the rooms around one are adjacent (default), "
@@ -115,6 +119,7 @@ def run(args) -> int:
                                        train_floors=args.train_floors, test_buildings=args.test,
                                        per_map=args.per_map or None, size_classes=args.size_classes, shape_classes=args.shape_classes,
                                        count_model=args.count_model, laser_stretch=args.laser_stretch,
+                                       laser_floorplans=args.laser_floorplans,
                                        unscored_rooms=args.unscored_rooms,
                                        connectivity_alpha_by=args.connectivity_alpha, history_note=args.history_note)
     except ProtocolError as exc:

@@ -138,3 +138,23 @@ def test_training_option_is_compared_room_by_room_and_adopted_only_beyond_2_se(t
     other = [_rooms_file(tmp_path / "x.json", "floor4", [("r1", {"full": 0.5})])]
     with pytest.raises(SystemExit, match="same mapped rooms"):
         mod.compare(other, base[:1], variants=("full",))
+
+
+def test_a_fold_trained_in_another_building_is_its_own_group_and_pooled_with_the_floor_folds(tmp_path):
+    """The building fold (trained on Saarbrücken, run on Stockholm) is not mixed into the floor folds' pool:
+    it is reported alone and in a ``floors+building`` pool that weighs its rooms like the floor folds'."""
+    mod = _module()
+    a = _fold(tmp_path / "floor4_selected", "floor4", 10, {"full": (0.5, 1.0, 0.3), "room_extent_only": (0.6, 0.9, 0.2)})
+    b = _fold(tmp_path / "building_saarbrucken", "floor4", 30, {"full": (0.4, 1.2, 0.3), "room_extent_only": (0.7, 0.6, 0.1)})
+    d = json.loads(b.read_text())
+    d["models"]["building"] = "Saarbrucken"
+    d["tests"] = {"Stockholm (trained on Saarbrucken seq1, seq2)": d["tests"]["Stockholm"]}
+    b.write_text(json.dumps(d))
+    rep = mod.summarise([a, b])
+    assert set(rep["pooled"]) == {"selected", "building", "floors+building"}
+    assert rep["pooled"]["selected"]["full"]["rooms"] == 10 and rep["pooled"]["building"]["full"]["rooms"] == 30
+    assert rep["pooled"]["floors+building"]["room_extent_only"]["log_loss"] == pytest.approx((10 * 0.9 + 30 * 0.6) / 40)
+    assert rep["lowest_log_loss"] == {"selected": "room_extent_only", "building": "room_extent_only",
+                                      "floors+building": "room_extent_only"}
+    md = mod.to_markdown(rep, "cmd")
+    assert "## Building fold: trained on Saarbrücken" in md and "| floor4 | Saarbrucken x, y |" in md

@@ -15,9 +15,10 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from semgraph.config import PACKAGE_DIR, data_root
+from semgraph.config import PACKAGE_DIR, DataNotFoundError, data_root
 from semgraph.datasets import cold
 from semgraph.datasets.cold_laser import cold_laser_samples
+from semgraph.datasets.floorplans import BUILDING_TYPES
 from semgraph.evaluation.protocol.settings import (
     CONNECTIVITY_ALPHA_BY,
     CONNECTIVITY_VARIANTS,
@@ -96,6 +97,7 @@ def train_protocol_models(
     room_extent_max_steps: int | None = None,
     detector_model: str = "learned",
     laser_stretch: float = 1.0,
+    laser_floorplans: str | None = None,
     unscored_rooms: str = "pass-through",
     connectivity_alpha_by: str = "other-buildings",
     workers: int = 2,
@@ -150,11 +152,18 @@ def train_protocol_models(
     copies of every labelled scan in the training map stretched along its room's axes by factors
     log-uniform in ``[1 / laser_stretch, laser_stretch]`` (labels from the stretched outline,
     :mod:`semgraph.properties.scan_stretch`), to show the models other room proportions and sizes.
+    ``laser_floorplans``: None (default) or a floor-plan building type (``"OFFICE"`` / ``"SCHOOL"``): shape /
+    size are trained also on scans ray-cast in maps drawn from every floor plan of that type under the data
+    root (:func:`~semgraph.datasets.floorplan_laser.floorplan_laser_samples`, :data:`FLOORPLAN_PLACES_PER_SPACE`
+    places per space, labelled with the training floors' selected classes): other buildings than the
+    training one, none of them a COLD building.  The doorway model sees the COLD scans only.
     ``unscored_rooms``: how the connectivity counts the edges of training rooms without a category
     (:data:`~semgraph.ontology.learning.UNSCORED_ROOMS`: passed through, the default, or dropped as before
     2026-12-25).
     """
     stretch = _laser_stretch(laser_stretch)  # a bad value fails before any training
+    if laser_floorplans is not None and str(laser_floorplans).upper() not in BUILDING_TYPES:
+        raise ProtocolError(f"laser_floorplans must be None or one of {BUILDING_TYPES}, got {laser_floorplans!r}")
     if unscored_rooms not in UNSCORED_ROOMS:
         raise ProtocolError(f"unscored_rooms must be one of {UNSCORED_ROOMS}, got {unscored_rooms!r}")
     if connectivity_alpha_by not in CONNECTIVITY_ALPHA_BY:
@@ -236,6 +245,8 @@ def train_protocol_models(
         mask = mask & (labels["shape"] != "") & (labels["size"] != "")
     geometry_info = {p: {**c.to_dict(), "description": c.describe()} for p, c in classes.items()}
     copies = _stretched_training_copies(samples, mask, building, classes, stretch, seed) if stretch.copies else None
+    plan_rows, plan_info = (_floorplan_training_rows(str(laser_floorplans).upper(), classes, n_beams, max_range, seed)
+                            if laser_floorplans is not None else (None, None))
 
     def fit_laser(rows: np.ndarray) -> tuple[dict[str, Any], Any]:
         """Shape / size (and doorway) models on the training scans selected by the bool mask ``rows`` (plus
@@ -249,6 +260,9 @@ def train_protocol_models(
                 keep = rows[src] & (yc[prop] != "")
                 x, y = np.vstack([x, xc[keep]]), np.concatenate([y, yc[prop][keep]])
                 g = np.concatenate([g, samples.room[src][keep]])
+            if plan_rows is not None:  # other buildings: in every fold (they are no training floor)
+                xp, yp, gp = plan_rows
+                x, y, g = np.vstack([x, xp]), np.concatenate([y, yp[prop]]), np.concatenate([g, gp])
             fitted[prop] = cls(classifier=classifier, cv=3, random_state=seed).fit(x, y, groups=g)
         d = (DoorwayModel(classifier=classifier, cv=3, random_state=seed).fit(X[rows], samples.doorway[rows],
                                                                               groups=samples.room[rows])
@@ -277,6 +291,7 @@ def train_protocol_models(
         "geometry_classes": geometry_info,
         "laser_stretch": {"max_factor": stretch.max_factor, "copies": stretch.copies, "description": stretch.describe(),
                           "train_copies": 0 if copies is None else int(len(copies[2]))},
+        "laser_floorplans": plan_info,
     }
     out = ProtocolModels(onto, models, info, doorway_model=door, joint_connectivity=joint)
     if room_extent and ontology_source == "learned":
@@ -411,6 +426,35 @@ def _laser_stretch(factor: float) -> ScanStretch:
     return ScanStretch(max_factor=f, copies=0 if f == 1.0 else 3)
 
 
+#: places per floor-plan space with ``laser_floorplans`` (fixed before the first pipeline run, 2026-12-25: 1232
+#: scans from the 15 OFFICE plans against the 875 of the protocol's training floors, so neither source dominates)
+FLOORPLAN_PLACES_PER_SPACE = 2
+
+
+def _floorplan_training_rows(building_type: str, classes: Mapping[str, GeometryClasses], n_beams: int,
+                             max_range: float, seed: int):
+    """``((features, {prop: labels}, room groups), info)`` of scans ray-cast in maps drawn from every floor plan
+    of ``building_type`` (:mod:`semgraph.datasets.floorplan_laser`), labelled by ``classes``."""
+    from semgraph.datasets.floorplan_laser import floorplan_laser_samples
+    from semgraph.datasets.floorplans import load_floorplans
+
+    try:
+        plans = load_floorplans(building_type)
+    except DataNotFoundError as exc:
+        raise ProtocolError(f"laser_floorplans={building_type!r}: {exc}") from None
+    if not plans:
+        raise ProtocolError(f"laser_floorplans={building_type!r}: no floor plan of that type under the data root")
+    s = floorplan_laser_samples(plans, {p: classes[p] for p in ("shape", "size")}, n_beams=n_beams,
+                                max_range=max_range, places_per_space=FLOORPLAN_PLACES_PER_SPACE, rng=seed + 31)
+    x = scan_features(s.ranges, s.angles, s.max_range)
+    info = {"building_type": building_type, "plans": len(plans), "scans": len(s),
+            "places_per_space": FLOORPLAN_PLACES_PER_SPACE,
+            "description": (f"shape / size also trained on {len(s)} scans ray-cast in maps drawn from the "
+                            f"{len(plans)} {building_type} floor plans (walls on the outlines, doors at the portals; "
+                            "no furniture), labelled with the training floors' classes")}
+    return (x, {"shape": s.shape, "size": s.size}, s.room), info
+
+
 def _stretched_training_copies(samples, mask: np.ndarray, building: str, classes: Mapping[str, GeometryClasses],
                                stretch: ScanStretch, seed: int):
     """``(features, {prop: labels}, source rows)`` of stretched copies of the labelled training scans (rows of
@@ -507,6 +551,8 @@ def protocol_models_cache_path(cache: str | Path | None = None, **kwargs) -> Pat
         "args": sorted(keyed.items()),
         "code": _tree_digest(PACKAGE_DIR, ("*.py", "*.yaml")),
         "data": _tree_digest(root / "cold", ("*",)) if root is not None else None,
+        **({"floorplans": _tree_digest(root / "floorplans", ("*",)) if root is not None else None}
+           if keyed.get("laser_floorplans") else {}),
     }, default=str).encode()).hexdigest()[:16]
     folder = Path(cache) if cache is not None else _cache_dir()
     return folder / f"protocol_models_{key}.skops"

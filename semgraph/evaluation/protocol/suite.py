@@ -96,6 +96,7 @@ def run_evaluation(
     shape_classes: str = "selected",
     count_model: str = "selected",
     laser_stretch: float = 1.0,
+    laser_floorplans: str | None = None,
     unscored_rooms: str = "pass-through",
     connectivity_alpha_by: str = "other-buildings",
     history_note: str | None = None,
@@ -112,7 +113,8 @@ def run_evaluation(
     floors for Stockholm and all maps elsewhere; test sequences are every sequence of a test building
     not on a training map, at most ``per_map`` per map); the files are then ``eval_<train>_to_<test>.*``.
     The headline figures of the results file this run replaces are kept in its ``history`` with
-    ``history_note`` (why they changed).  ``laser_stretch``: see
+    ``history_note`` (why they changed).  ``laser_stretch`` and ``laser_floorplans`` (shape / size also
+    trained on scans in maps drawn from the floor plans of that type): see
     :func:`~semgraph.evaluation.protocol.models.train_protocol_models` (1: off, the default); so is
     ``unscored_rooms`` (connectivity through rooms without a category: ``"pass-through"``, the default, or
     ``"drop"``) and ``connectivity_alpha_by`` (``"other-buildings"``, the default, or ``"training-floors"``).
@@ -139,6 +141,7 @@ def run_evaluation(
                                   max_places_per_sequence=train_places, world="independent", world_model=world_model,
                                   size_classes=size_classes, shape_classes=shape_classes, count_model=count_model,
                                   **({"laser_stretch": float(laser_stretch)} if laser_stretch != 1.0 else {}),
+                                  **({"laser_floorplans": str(laser_floorplans).upper()} if laser_floorplans else {}),
                                   **({"unscored_rooms": unscored_rooms} if unscored_rooms != "pass-through" else {}),
                                   **({"connectivity_alpha_by": connectivity_alpha_by}
                                      if connectivity_alpha_by != "other-buildings" else {}),
@@ -200,6 +203,7 @@ def run_evaluation(
         (f" --shape-classes {shape_classes}" if shape_classes != "selected" else "") + \
         (f" --count-model {count_model}" if count_model != "selected" else "") + \
         (f" --laser-stretch {laser_stretch:g}" if laser_stretch != 1.0 else "") + \
+        (f" --laser-floorplans {str(laser_floorplans).upper()}" if laser_floorplans else "") + \
         (f" --unscored-rooms {unscored_rooms}" if unscored_rooms != "pass-through" else "") + \
         (f" --connectivity-alpha {connectivity_alpha_by}" if connectivity_alpha_by != "other-buildings" else "") + \
         (f" --seed {seed}" if seed else "") + (f" --max-steps {max_steps}" if max_steps and not quick else "")

@@ -318,6 +318,31 @@ def _stretched_rows(s, polygons: dict, chosen: dict, seed: int):
     return scan_features(ranges, s.angles, s.max_range), labs, idx[src]
 
 
+#: places per floor-plan space of the ``*_floorplans`` variants (the protocol's value)
+FLOORPLAN_PLACES = 2
+
+
+def _floorplan_rows(chosen: dict, seed: int) -> dict | None:
+    """Per training building ``b``: features, ``{prop: labels}`` under ``b``'s selected classes, room groups and
+    the number of plans of scans ray-cast in maps drawn from the OFFICE floor plans of the data root
+    (:func:`semgraph.datasets.floorplan_laser.floorplan_laser_samples`; other buildings, none of them a COLD
+    one); None when the data root has no floor plans."""
+    from semgraph.config import DataNotFoundError
+    from semgraph.datasets.floorplan_laser import floorplan_laser_samples
+    from semgraph.datasets.floorplans import load_floorplans
+
+    try:
+        plans = load_floorplans("OFFICE")
+    except DataNotFoundError:
+        return None
+    out = {}
+    for b, c in chosen.items():
+        s = floorplan_laser_samples(plans, {p: c[p] for p in ("shape", "size")}, places_per_space=FLOORPLAN_PLACES,
+                                    rng=seed + 30, **SIM)
+        out[b] = (scan_features(s.ranges, s.angles, s.max_range), {"shape": s.shape, "size": s.size}, s.room, len(plans))
+    return out
+
+
 def cross_building(seed: int = 0, cap: int | None = CROSS_CAP) -> dict:
     """Leave-one-building-out (Stockholm <-> Saarbrücken) class-averaged rates of shape and size, plus
     leave-one-floor-out on Stockholm; see the module docstring."""
@@ -352,12 +377,18 @@ def cross_building(seed: int = 0, cap: int | None = CROSS_CAP) -> dict:
            "selected_classes": {b: {p: c.describe() for p, c in chosen[b].items()} for b in bld}, "properties": {},
            "stretch": STRETCH.describe()}
     stretched = {b: _stretched_rows(samples[b], polygons[b], chosen[b], seed) for b in bld}
+    plans = _floorplan_rows(chosen, seed)
+    if plans:
+        out["floorplans"] = {b: {"scans": len(plans[b][2]), "plans": plans[b][3]} for b in bld}
 
     def training_rows(prop, b, rows):
         """Features, labels and room groups of building ``b``'s scans selected by ``rows`` (bool), plus their
         stretched copies for the ``*_stretched`` variants."""
-        y = labels(prop.replace("_stretched", "_selected"), b, b)
+        y = labels(prop.replace("_stretched", "_selected").replace("_floorplans", "_selected"), b, b)
         xs, ys, gs = [X[b][rows]], [y[rows]], [samples[b].room[rows]]
+        if prop.endswith("_floorplans"):  # other buildings' rows, labelled with b's classes, in every fold
+            xp, yp, gp, _n = plans[b]
+            xs.append(xp), ys.append(yp[prop.split("_")[0]]), gs.append(gp)
         if prop.endswith("_stretched"):
             xc, yc, src = stretched[b]
             keep = rows[src]
@@ -374,9 +405,9 @@ def cross_building(seed: int = 0, cap: int | None = CROSS_CAP) -> dict:
                                              for b in bld}}
     with threadpool_limits(1):
         for prop in ("shape", "size", "size_learned", "shape_selected", "size_selected", "shape_stretched",
-                     "size_stretched", "shape_equivalent"):
+                     "size_stretched", "shape_equivalent", *(("shape_floorplans", "size_floorplans") if plans else ())):
             cls = ShapeModel if prop.startswith("shape") else SizeModel
-            test_prop = prop.replace("_stretched", "_selected")
+            test_prop = prop.replace("_stretched", "_selected").replace("_floorplans", "_selected")
             res = {}
             for clf in CROSS_CLASSIFIERS:
                 r = {}
@@ -420,7 +451,12 @@ def _cross_markdown(c: dict, same: dict | None) -> list[str]:
               "scans; `shape_equivalent` uses the shape classes chosen the same way among boundaries on the side "
               "ratio *and* on the equivalent rectangle's ratio (the rectangle with the outline's area and perimeter; "
               + "; ".join(f"{b}: {d.get('shape_equivalent', '?')}" for b, d in c.get("selected_classes", {}).items())
-              + "). Selection of the classifier: "
+              + ")" + ("; `shape_floorplans` / `size_floorplans` are trained on the same labels plus " + ", ".join(
+                  f"{v['scans']} scans ({b}'s classes)" for b, v in c["floorplans"].items())
+                  + f" ray-cast in maps drawn from the {next(iter(c['floorplans'].values()))['plans']} OFFICE floor plans "
+                  "of the data root (other buildings, none of them a COLD one; walls on the outlines, doors at the "
+                  f"portals, no furniture; {FLOORPLAN_PLACES} places per space)" if c.get("floorplans") else "")
+              + ". Selection of the classifier: "
               "mean of both cross-building rates and Stockholm leave-one-floor-out (LOFO), so the cross-building "
               "rates took part in the choice.").format(*c["size_classes_m2"]["Stockholm"],
                                                        "; ".join(f"{b}: {', '.join(v for k, v in d.items() if k in ('shape', 'size'))}"
@@ -453,16 +489,22 @@ def _cross_markdown(c: dict, same: dict | None) -> list[str]:
 def _seeds_markdown(runs: dict) -> list[str]:
     """The stretched-copies variants against the same labels without them, over several seeds (places,
     headings, noise and stretch factors drawn anew per seed)."""
-    pairs = (("shape_selected", "shape_stretched"), ("size_selected", "size_stretched"))
+    pairs = tuple((a, b) for a, b in (("shape_selected", "shape_stretched"), ("size_selected", "size_stretched"),
+                                       ("shape_selected", "shape_floorplans"), ("size_selected", "size_floorplans"))
+                  if all(b in r["properties"] for r in runs.values()))
     cols = ("Stockholm->Saarbrucken", "Saarbrucken->Stockholm", "lofo_stockholm")
-    lines = ["### Stretched training copies over seeds", "",
+    lines = ["### Stretched training copies and floor-plan scans over seeds", "",
              f"Same section re-run with seeds {', '.join(sorted(runs))} (`--extra-seeds`); svm; class-averaged rates. "
              "`score` is the selection score above (mean of the three); `score w/o test` leaves out the "
              "Stockholm -> Saarbrücken direction, the one the issue's target is measured on.", "",
              "| variant | seed | Stockholm -> Saarbrücken | Saarbrücken -> Stockholm | LOFO Stockholm | score | score w/o test |",
              "|---|---|---|---|---|---|---|"]
+    shown = set()
     for pair in pairs:
         for prop in pair:
+            if prop in shown:
+                continue
+            shown.add(prop)
             vals = []
             for seed in sorted(runs, key=int):
                 v = runs[seed]["properties"][prop]["classifiers"]["svm"]
@@ -477,8 +519,8 @@ def _seeds_markdown(runs: dict) -> list[str]:
     for prop in (q for pair in pairs for q in pair):
         rows = [[runs[sd]["properties"][prop]["classifiers"]["svm"][c] for c in cols] for sd in runs]
         means[prop] = np.mean(rows, axis=0)
-    lines += ["", "Stretched minus unstretched, mean over the seeds (percentage points): " + "; ".join(
-        f"{b.split('_')[0]}: Stockholm -> Saarbrücken {100 * (means[b][0] - means[a][0]):+.1f}, "
+    lines += ["", "Variant minus the same labels without it, mean over the seeds (percentage points): " + "; ".join(
+        f"{b}: Stockholm -> Saarbrücken {100 * (means[b][0] - means[a][0]):+.1f}, "
         f"Saarbrücken -> Stockholm {100 * (means[b][1] - means[a][1]):+.1f}, LOFO {100 * (means[b][2] - means[a][2]):+.1f}, "
         f"score w/o test {100 * (np.mean(means[b][1:]) - np.mean(means[a][1:])):+.1f}" for a, b in pairs) + "."]
     return lines + [""]

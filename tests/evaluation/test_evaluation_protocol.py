@@ -485,6 +485,34 @@ def test_laser_stretch_must_be_at_least_one(capsys, tmp_path):
     assert "--laser-stretch" in capsys.readouterr().err
 
 
+def test_laser_floorplans_names_a_floor_plan_type(capsys, tmp_path):
+    with pytest.raises(ep.ProtocolError, match="laser_floorplans must be None or one of"):
+        ep.train_protocol_models(laser_floorplans="HOSPITAL")
+    with pytest.raises(SystemExit) as exc:             # refused by the parser, before any training
+        main(["eval", "--laser-floorplans", "HOSPITAL", "-o", str(tmp_path)])
+    assert exc.value.code == 2
+    assert "--laser-floorplans: invalid choice: 'HOSPITAL'" in capsys.readouterr().err
+
+
+@pytest.mark.realdata
+def test_floorplan_training_rows_follow_the_selected_classes(data_path):
+    """The floor-plan rows of the protocol's laser training carry the training floors' (selected) classes, one
+    room group per space, and the info names what they are."""
+    from semgraph.datasets.floorplans import load_floorplans
+    from semgraph.evaluation.protocol.models import PAPER_CLASSES, _floorplan_training_rows
+    from semgraph.ontology.geometry_classes import outline_labels
+
+    data_path("floorplans", "OFFICE")
+    classes = {"shape": PAPER_CLASSES["shape"], "size": PAPER_CLASSES["size"]}
+    (x, labels, groups), info = _floorplan_training_rows("OFFICE", classes, 180, 10.0, seed=0)
+    assert x.shape[0] == len(labels["shape"]) == len(groups) == info["scans"] and info["plans"] == 15
+    plans = {p.id: p for p in load_floorplans("OFFICE")}
+    for g, shp, siz in list(zip(groups, labels["shape"], labels["size"]))[::97]:
+        pid, sid = g.split("/")
+        assert outline_labels(classes, plans[pid].spaces[sid].polygon) == {"shape": shp, "size": siz}
+    assert "no furniture" in info["description"]
+
+
 @pytest.mark.realdata
 def test_stretched_training_copies_are_labelled_from_their_stretched_rooms(shared_data):
     from semgraph.datasets.cold_laser import cold_laser_samples

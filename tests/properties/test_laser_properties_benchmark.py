@@ -26,4 +26,18 @@ def test_seeds_table_reports_means_and_differences():
 
     md = "\n".join(lp._seeds_markdown({"0": run(0.5, 0.6), "1": run(0.7, 0.6)}))
     assert "| **size_stretched** | mean | 60.0 % |" in md
-    assert "size: Stockholm -> Saarbrücken +0.0" in md and "score w/o test +0.0" in md
+    assert "size_stretched: Stockholm -> Saarbrücken +0.0" in md and "score w/o test +0.0" in md
+    assert "floorplans" not in md                       # runs without floor-plan variants: no such rows
+
+
+def test_seeds_table_shows_the_floor_plan_variants_against_the_same_labels():
+    def run(a):
+        v = {"Stockholm->Saarbrucken": 0.5, "Saarbrucken->Stockholm": 0.5, "lofo_stockholm": 0.9}
+        w = {**v, "Stockholm->Saarbrucken": a, "lofo_stockholm": 0.8}
+        props = ("shape_selected", "shape_stretched", "size_selected", "size_stretched", "shape_floorplans", "size_floorplans")
+        return {"properties": {p: {"classifiers": {"svm": v if p.endswith("_selected") else w}} for p in props}}
+
+    md = "\n".join(lp._seeds_markdown({"0": run(0.6), "1": run(0.7)}))
+    assert md.count("| **shape_selected** | mean |") == 1       # the shared baseline row once
+    assert "| **shape_floorplans** | mean | 65.0 % | 50.0 % | 80.0 % |" in md
+    assert "shape_floorplans: Stockholm -> Saarbrücken +15.0, Saarbrücken -> Stockholm +0.0, LOFO -10.0" in md

@@ -121,15 +121,18 @@ def report_room_scores(report: dict, prefix: str = "", variants=VARIANTS) -> tup
     """Per mapped room of a results file's sequences (keys starting with ``prefix``): its cluster (map /
     true room, the map being the sequence name's prefix: the rows of one true room in several runs are
     not independent) and each variant's probability of the true category (only ``variants``; None: all
-    that every room has); rooms without per-variant scores (files written before ``p_true`` was stored)
-    are skipped."""
+    that every room has), from ``log_p_true`` where the file has it (``p_true`` is rounded to 5 decimals
+    there, so a probability below 5e-6 reads as 0); rooms without per-variant scores (files written before
+    ``p_true`` was stored) are skipped."""
     clusters, p_true = [], {}
     for key, val in report.get("sequences", {}).items():
         if not key.startswith(prefix):
             continue
         floor = val["sequence"].split("_")[0]
         for row in val.get("rooms", []):
-            pt = row.get("p_true") or {}
+            # log_p_true (files since 2026-12-25): p_true itself is rounded to 5 decimals in the file
+            lp = row.get("log_p_true") or {}
+            pt = {v: float(np.exp(x)) for v, x in lp.items()} if lp else (row.get("p_true") or {})
             if not pt:
                 continue
             clusters.append(f"{floor}/{row['true_room']}")
@@ -201,6 +204,8 @@ def to_markdown(rep: dict, command: str) -> str:
              "pipeline on sequences of the third; floor 6 (the test floor) is not used. A building fold (if any) learns "
              "them on every Saarbrücken map and runs on the same Stockholm floor 4/5/7 sequences. Variants re-infer the same "
              "final maps. Log loss in nats (lower is better).", ""]
+    if rep.get("note_folds"):
+        lines += [f"Fold folders: {rep['note_folds']}", ""]
     for key, pooled in rep["pooled"].items():
         paired = (rep.get("paired_vs_lowest") or {}).get(key) or {}
         title = {"building": "Building fold: trained on Saarbrücken, run on Stockholm floors 4/5/7",
@@ -238,6 +243,7 @@ def main(argv=None) -> int:
                    help="also run the leave-one-building-out fold (trained on Saarbrücken, run on the same Stockholm "
                         "floor 4/5/7 sequences)")
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--note", default=None, help="with --from: how the fold folders were made (printed under the command)")
     p.add_argument("-o", "--out", default=str(RESULTS))
     a = p.parse_args(argv)
     paths: list[Path] = []
@@ -259,6 +265,8 @@ def main(argv=None) -> int:
         command += " --building-fold"
     rep = summarise(paths)
     rep["command"] = command
+    if a.note:
+        rep["note_folds"] = a.note
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "heldout_floor_selection.json", json.dumps(rep, indent=1))

@@ -158,3 +158,26 @@ def test_a_fold_trained_in_another_building_is_its_own_group_and_pooled_with_the
                                       "floors+building": "room_extent_only"}
     md = mod.to_markdown(rep, "cmd")
     assert "## Building fold: trained on Saarbrücken" in md and "| floor4 | Saarbrucken x, y |" in md
+
+
+def test_tiny_probabilities_survive_the_results_files_rounding():
+    """The results file rounds every float to 5 decimals; a true category given 3e-7 must still be read back as
+    3e-7 (15.0 nats), not as 0 (34.5 nats under the 1e-15 floor) -- the paired comparisons between files
+    depend on it."""
+    import numpy as np
+
+    from semgraph.evaluation.protocol.report import _compact, _round_floats
+
+    mod = _module()
+    result = {"classes": ["kitchen", "hallway"], "sequence": "floor4_a", "rooms": [
+        {"room": "r1", "true_room": "4-CR-1", "true_category": "hallway",
+         "proba": {"full": [1 - 3e-7, 3e-7], "prior": [0.6, 0.4]}}]}
+    stored = _round_floats({"sequences": {"s / floor4_a": _compact(result)}})
+    row = stored["sequences"]["s / floor4_a"]["rooms"][0]
+    assert row["p_true"]["full"] == 0.0                         # what the rounding does to the plain value
+    clusters, p = mod.report_room_scores(stored, variants=None)
+    assert clusters.tolist() == ["floor4/4-CR-1"]
+    np.testing.assert_allclose(p["full"], [3e-7], rtol=1e-4)
+    np.testing.assert_allclose(p["prior"], [0.4], rtol=1e-4)
+    old = {"sequences": {"s / floor4_a": {**_compact(result), "rooms": [{k: v for k, v in row.items() if k != "log_p_true"}]}}}
+    assert mod.report_room_scores(old, variants=None)[1]["full"].tolist() == [0.0]     # older files: p_true as stored

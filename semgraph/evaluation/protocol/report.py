@@ -256,8 +256,11 @@ def _round_floats(obj, digits: int = 5):
 
 def _compact(result: dict) -> dict:
     """A per-sequence result for the JSON file: full-map probabilities (4 decimals) and each variant's
-    probability of the true category (``p_true``, 4 significant digits: per-room scores for paired
-    comparisons), no presence pairs."""
+    probability of the true category (``p_true``) and its natural log (``log_p_true``, floored at ln 1e-300):
+    the per-room scores of paired comparisons between files.  The file's floats are rounded to 5 decimals
+    (:func:`_round_floats`), which turns a ``p_true`` below 5e-6 into 0 (a 34.5-nat loss under the metrics'
+    1e-15 floor); readers of the scores take ``log_p_true``, which keeps them to 5 decimals in nats.
+    No presence pairs."""
     out = {k: v for k, v in result.items() if k not in ("rooms", "object_presence")}
     classes = list(result.get("classes") or [])
 
@@ -267,9 +270,16 @@ def _compact(result: dict) -> dict:
         i = classes.index(row["true_category"])
         return {v: float(f"{float(p[i]):.4g}") for v, p in row["proba"].items()}
 
+    def log_p_true(row) -> dict:
+        if row.get("true_category") not in classes:
+            return {}
+        i = classes.index(row["true_category"])
+        return {v: float(np.log(max(float(p[i]) / max(float(np.sum(p)), 1e-300), 1e-300)))
+                for v, p in row["proba"].items()}
+
     out["rooms"] = [{**{k: v for k, v in row.items() if k != "proba"},
                      "proba_full": [round(float(x), 4) for x in row["proba"]["full"]],
-                     "p_true": p_true(row)} for row in result["rooms"]]
+                     "p_true": p_true(row), "log_p_true": log_p_true(row)} for row in result["rooms"]]
     out["object_presence_pairs"] = len(result.get("object_presence", []))
     if "figures" in out:  # file names only: the folder moves with the results
         out["figures"] = [Path(f).name for f in out["figures"]]

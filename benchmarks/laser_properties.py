@@ -325,11 +325,11 @@ FLOORPLAN_PLACES = 2
 def _floorplan_rows(chosen: dict, seed: int) -> dict | None:
     """Per training building ``b``: features, ``{prop: labels}`` under ``b``'s selected classes, room groups and
     the number of plans of scans ray-cast in maps drawn from the OFFICE floor plans of the data root
-    (:func:`semgraph.datasets.floorplan_laser.floorplan_laser_samples`; other buildings, none of them a COLD
+    (:func:`semgraph.simulation.floorplan_laser.floorplan_laser_samples`; other buildings, none of them a COLD
     one); None when the data root has no floor plans."""
     from semgraph.config import DataNotFoundError
-    from semgraph.datasets.floorplan_laser import floorplan_laser_samples
     from semgraph.datasets.floorplans import load_floorplans
+    from semgraph.simulation.floorplan_laser import floorplan_laser_samples
 
     try:
         plans = load_floorplans("OFFICE")

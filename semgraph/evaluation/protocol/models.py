@@ -154,7 +154,7 @@ def train_protocol_models(
     :mod:`semgraph.properties.scan_stretch`), to show the models other room proportions and sizes.
     ``laser_floorplans``: None (default) or a floor-plan building type (``"OFFICE"`` / ``"SCHOOL"``): shape /
     size are trained also on scans ray-cast in maps drawn from every floor plan of that type under the data
-    root (:func:`~semgraph.datasets.floorplan_laser.floorplan_laser_samples`, :data:`FLOORPLAN_PLACES_PER_SPACE`
+    root (:func:`~semgraph.simulation.floorplan_laser.floorplan_laser_samples`, :data:`FLOORPLAN_PLACES_PER_SPACE`
     places per space, labelled with the training floors' selected classes): other buildings than the
     training one, none of them a COLD building.  The doorway model sees the COLD scans only.
     ``unscored_rooms``: how the connectivity counts the edges of training rooms without a category
@@ -434,9 +434,9 @@ FLOORPLAN_PLACES_PER_SPACE = 2
 def _floorplan_training_rows(building_type: str, classes: Mapping[str, GeometryClasses], n_beams: int,
                              max_range: float, seed: int):
     """``((features, {prop: labels}, room groups), info)`` of scans ray-cast in maps drawn from every floor plan
-    of ``building_type`` (:mod:`semgraph.datasets.floorplan_laser`), labelled by ``classes``."""
-    from semgraph.datasets.floorplan_laser import floorplan_laser_samples
+    of ``building_type`` (:mod:`semgraph.simulation.floorplan_laser`), labelled by ``classes``."""
     from semgraph.datasets.floorplans import load_floorplans
+    from semgraph.simulation.floorplan_laser import floorplan_laser_samples
 
     try:
         plans = load_floorplans(building_type)

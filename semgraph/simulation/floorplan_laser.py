@@ -2,13 +2,13 @@
 shape / size models than COLD's two.
 
 SIMULATION: the floor plans' room outlines and doors are real (generativeCMLgraphs annotations, see
-:mod:`semgraph.datasets.floorplans`); the occupancy map is *drawn* from them (walls on every outline edge,
-a door opening at every portal) and the scans are ray-cast in it with the same simulator and noise as
-:func:`semgraph.datasets.cold_laser.cold_laser_samples`.  The drawn maps have no furniture: they add
-buildings, room proportions and scales that COLD lacks, not clutter.
+:mod:`semgraph.datasets.floorplans`); the occupancy map is *drawn* from them by the simulator's
+rasteriser (:func:`semgraph.simulation.rasterize.rasterize_floorplan`: walls between spaces, doors at the
+portals, open boundaries between corridors) and the scans are ray-cast in it with the same simulator and
+noise as :func:`semgraph.datasets.cold_laser.cold_laser_samples`.  The drawn maps have no furniture: they
+add buildings, room proportions and scales that COLD lacks, not clutter.
 
-Frame: the floor plan's metres (x right, y down as in the source image) are used as world coordinates
-as they are; geometry (distances, ratios, areas) does not depend on the flip.
+Frame: the rasteriser's map frame (the plan's metres with y flipped); ``xy`` of the samples are in it.
 
 Labels: each scan gets the shape / size class of its space's outline under the ``classes`` given (the
 classes selected on the training building's maps), so the floor-plan rows train the same targets as the
@@ -16,18 +16,15 @@ COLD rows; spaces whose outline is degenerate are skipped.
 
 >>> import numpy as np
 >>> from semgraph.datasets.floorplans import FloorPlan, Portal, Space
+>>> from semgraph.ontology.geometry_classes import PAPER_CLASSES
 >>> sq = lambda x0, y0, w, h: np.array([[x0, y0], [x0 + w, y0], [x0 + w, y0 + h], [x0, y0 + h]], float)
 >>> room = Space("1", "R", "OFFICE", np.array([2.0, 2.0]), sq(0, 0, 4, 4), (0, 0, 4, 4))
->>> hall = Space("2", "C", "CORRIDOR", np.array([6.0, 2.0]), sq(4, 0, 4, 8), (4, 0, 8, 8))
+>>> hall = Space("2", "C", "CORRIDOR", np.array([6.0, 4.0]), sq(4, 0, 4, 8), (4, 0, 8, 8))
 >>> plan = FloorPlan(None, "demo", "demo", "OFFICE", 0.05, {"1": room, "2": hall},
 ...                  [Portal("1", "2", np.array([[4.0, 2.0], [4.0, 2.0]]))])
->>> grid = floorplan_occupancy(plan)
->>> bool(grid.occupied[tuple(np.round(grid.world_to_pixel(np.array([2.0, 2.0]))[::-1]).astype(int))])
-False
->>> bool(grid.occupied[tuple(np.round(grid.world_to_pixel(np.array([4.0, 3.5]))[::-1]).astype(int))])  # wall
-True
->>> bool(grid.occupied[tuple(np.round(grid.world_to_pixel(np.array([4.0, 2.0]))[::-1]).astype(int))])  # door
-False
+>>> s = floorplan_laser_samples([plan], PAPER_CLASSES, places_per_space=2, rng=0)
+>>> sorted({(str(r), str(a), str(b)) for r, a, b in zip(s.room, s.shape, s.size)})
+[('demo/1', 'square', 'medium'), ('demo/2', 'rectangular', 'large')]
 """
 
 from __future__ import annotations
@@ -39,9 +36,11 @@ import numpy as np
 from semgraph.datasets import DatasetFormatError
 from semgraph.datasets.cold_laser import LaserPlaceSamples
 from semgraph.datasets.floorplans import FloorPlan
-from semgraph.slam.scan_simulation import OccupancyImage, ScanSimulator, beam_angles
+from semgraph.simulation.rasterize import FloorplanRaster, rasterize_floorplan
+from semgraph.simulation.world import SimulationError
+from semgraph.slam.scan_simulation import ScanSimulator, beam_angles
 
-__all__ = ["FLOORPLAN_SCAN_DEFAULTS", "floorplan_laser_samples", "floorplan_occupancy", "floorplan_place_positions"]
+__all__ = ["FLOORPLAN_SCAN_DEFAULTS", "MIN_RETURN_FRACTION", "floorplan_laser_samples", "floorplan_place_positions"]
 
 #: drawing and sampling defaults (metres): cell size, wall thickness, door opening, place spacing, the
 #: clearance of a place from the nearest wall, and the most places kept per space
@@ -53,70 +52,31 @@ FLOORPLAN_SCAN_DEFAULTS = {"resolution": 0.05, "wall_thickness": 0.1, "door_widt
 MIN_RETURN_FRACTION = 0.1
 
 
-def _pixels(grid: OccupancyImage, xy: np.ndarray) -> np.ndarray:
-    return np.round(grid.world_to_pixel(np.asarray(xy, float))).astype(np.int32)
-
-
-def floorplan_occupancy(plan: FloorPlan, *, resolution: float = 0.05, wall_thickness: float = 0.1,
-                        door_width: float = 0.9, margin: float = 1.0) -> OccupancyImage:
-    """The occupancy map drawn from a floor plan: free inside every (non-degenerate) space outline, a wall of
-    ``wall_thickness`` metres on every outline edge, a door opening of ``door_width`` metres (a disc) at
-    every portal with a known position, occupied outside the building.  Raises
-    :class:`~semgraph.datasets.DatasetFormatError` when the plan has no usable space."""
-    import cv2
-
-    spaces = [s for s in plan.spaces.values() if not s.degenerate]
-    if not spaces:
-        raise DatasetFormatError("floor plan has no space with a usable outline", plan.path)
-    pts = np.vstack([s.polygon for s in spaces])
-    lo, hi = pts.min(axis=0) - margin, pts.max(axis=0) + margin
-    w, h = (int(np.ceil(v)) for v in (hi - lo) / resolution)
-    grid = OccupancyImage(np.ones((h, w), bool), resolution, (float(lo[0]), float(lo[1])))
-    free = np.zeros((h, w), np.uint8)
-    for s in spaces:
-        cv2.fillPoly(free, [_pixels(grid, s.polygon)], 1)
-    walls = np.zeros((h, w), np.uint8)
-    thick = max(1, int(round(wall_thickness / resolution)))
-    for s in spaces:
-        cv2.polylines(walls, [_pixels(grid, s.polygon)], True, 1, thickness=thick)
-    free[walls > 0] = 0
-    radius = max(1, int(round(0.5 * door_width / resolution)))
-    for p in plan.portals:
-        if p.segment is None:
-            continue
-        c = _pixels(grid, np.mean(p.segment, axis=0))
-        door = np.zeros((h, w), np.uint8)
-        cv2.circle(door, (int(c[0]), int(c[1])), radius, 1, thickness=-1)
-        free[(door > 0) & (walls > 0)] = 1
-    return OccupancyImage(free == 0, resolution, grid.origin)
-
-
-def floorplan_place_positions(plan: FloorPlan, grid: OccupancyImage, *, spacing: float = 1.0,
-                              wall_clearance: float = 0.4, places_per_space: int | None = 4,
-                              rng: np.random.Generator | int | None = 0) -> list[tuple[str, np.ndarray]]:
-    """Place positions per space: ``[(space id, (k, 2) metres), ...]`` -- the points of a ``spacing`` lattice
-    (random offset) inside the space's outline that are at least ``wall_clearance`` metres from every
-    obstacle of ``grid``, at most ``places_per_space`` of them (chosen at random; None or 0 keeps all).  Spaces
-    with no such point (closets, degenerate outlines) are left out."""
+def floorplan_place_positions(raster: FloorplanRaster, *, spacing: float = 1.0, wall_clearance: float = 0.4,
+                              places_per_space: int | None = 4, rng: np.random.Generator | int | None = 0
+                              ) -> list[tuple[str, np.ndarray]]:
+    """Place positions per space of a rasterised plan: ``[(space id, (k, 2) map-frame metres), ...]`` -- the
+    points of a ``spacing`` lattice (random offset) inside the space's outline that are at least
+    ``wall_clearance`` metres from every obstacle of the raster's grid, at most ``places_per_space`` of them
+    (chosen at random; None or 0 keeps all).  Spaces with no such point (closets) are left out."""
     import cv2
 
     gen = np.random.default_rng(rng)
+    grid = raster.grid
     clear = cv2.distanceTransform((~grid.occupied).astype(np.uint8), cv2.DIST_L2, 5) * grid.resolution
     out = []
-    for s in plan.spaces.values():
-        if s.degenerate:
-            continue
-        x0, y0, x1, y1 = s.bbox
+    for sid, poly in raster.polygons.items():
+        x0, y0 = poly.min(axis=0)
+        x1, y1 = poly.max(axis=0)
         off = gen.uniform(0.0, spacing, 2)
         xs, ys = np.arange(x0 + off[0], x1, spacing), np.arange(y0 + off[1], y1, spacing)
         if not len(xs) or not len(ys):
             continue
         cand = np.array(np.meshgrid(xs, ys)).reshape(2, -1).T
-        path = _polygon_path(s.polygon)
-        cand = cand[path.contains_points(cand)]
+        cand = cand[_polygon_path(poly).contains_points(cand)]
         if not len(cand):
             continue
-        px = _pixels(grid, cand)
+        px = np.floor(grid.world_to_pixel(cand)).astype(int)
         inside = (px[:, 0] >= 0) & (px[:, 0] < grid.shape[1]) & (px[:, 1] >= 0) & (px[:, 1] < grid.shape[0])
         cand, px = cand[inside], px[inside]
         cand = cand[clear[px[:, 1], px[:, 0]] >= wall_clearance]
@@ -124,7 +84,7 @@ def floorplan_place_positions(plan: FloorPlan, grid: OccupancyImage, *, spacing:
             continue
         if places_per_space and len(cand) > places_per_space:
             cand = cand[np.sort(gen.choice(len(cand), size=int(places_per_space), replace=False))]
-        out.append((s.id, cand))
+        out.append((sid, cand))
     return out
 
 
@@ -152,7 +112,8 @@ def floorplan_laser_samples(
     rng: np.random.Generator | int | None = 0,
 ) -> LaserPlaceSamples:
     """Ray-cast 360 degree scans (random headings) at the place positions of every space of ``plans`` in the
-    maps drawn from them (:func:`floorplan_occupancy`, :func:`floorplan_place_positions`).
+    maps drawn from them (:func:`~semgraph.simulation.rasterize.rasterize_floorplan`,
+    :func:`floorplan_place_positions`).
 
     ``classes``: ``{"shape": GeometryClasses, "size": GeometryClasses}`` (labelled with
     :func:`semgraph.ontology.geometry_classes.outline_labels`) or a function ``polygon -> {"shape": ..,
@@ -169,9 +130,14 @@ def floorplan_laser_samples(
     cols: dict[str, list] = {k: [] for k in ("ranges", "xy", "heading", "shape", "size", "category", "room",
                                               "floor", "node")}
     for plan in plans:
-        grid = floorplan_occupancy(plan, resolution=resolution, wall_thickness=wall_thickness, door_width=door_width)
-        sim = ScanSimulator(grid, max_range=max_range, noise_std=noise_std, noise_prop=noise_prop, dropout=dropout)
-        for sid, xy in floorplan_place_positions(plan, grid, spacing=spacing, wall_clearance=wall_clearance,
+        try:
+            raster = rasterize_floorplan(plan, resolution=resolution, wall_thickness=wall_thickness,
+                                         door_width=door_width)
+        except SimulationError as exc:
+            raise DatasetFormatError(f"floor plan {plan.id}: {exc}", plan.path) from None
+        sim = ScanSimulator(raster.grid, max_range=max_range, noise_std=noise_std, noise_prop=noise_prop,
+                            dropout=dropout)
+        for sid, xy in floorplan_place_positions(raster, spacing=spacing, wall_clearance=wall_clearance,
                                                  places_per_space=places_per_space, rng=gen):
             space = plan.spaces[sid]
             lab = label(space.polygon)

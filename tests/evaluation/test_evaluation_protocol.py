@@ -494,6 +494,12 @@ def test_laser_floorplans_names_a_floor_plan_type(capsys, tmp_path):
     assert "--laser-floorplans: invalid choice: 'HOSPITAL'" in capsys.readouterr().err
 
 
+def test_run_and_eval_take_the_same_floor_plan_option():
+    for cmd in ("run", "eval"):
+        assert build_parser().parse_args([cmd, "--laser-floorplans", "OFFICE"]).laser_floorplans == "OFFICE"
+        assert build_parser().parse_args([cmd]).laser_floorplans is None
+
+
 @pytest.mark.realdata
 def test_floorplan_training_rows_follow_the_selected_classes(data_path):
     """The floor-plan rows of the protocol's laser training carry the training floors' (selected) classes, one

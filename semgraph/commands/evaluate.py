@@ -70,10 +70,10 @@ def register(subparsers) -> None:
                    help="train the shape / size models also on copies of the training scans in the map stretched "
                    "along each room's axes by factors in [1/FACTOR, FACTOR] (labels from the stretched outline); "
                    "1 (default): real scans only")
-    p.add_argument("--laser-floorplans", choices=("OFFICE", "SCHOOL"), default=None, metavar="TYPE",
+    p.add_argument("--laser-floorplans", choices=("auto", "OFFICE", "SCHOOL", "none"), default="auto", metavar="TYPE",
                    help="train the shape / size models also on scans ray-cast in maps drawn from every floor plan of "
-                   "this type (OFFICE or SCHOOL) under the data root: other buildings than the training one "
-                   "(default: COLD scans only)")
+                   "this type under the data root (other buildings than the training one): auto (default: OFFICE "
+                   "when the data root has them), OFFICE, SCHOOL, or none (COLD scans only, the rule before 2026-12-25)")
     p.add_argument("--unscored-rooms", choices=("pass-through", "drop"), default="pass-through",
                    help="how the connectivity learned on the training maps counts rooms without a category "
                    "(printer areas, elevators): passed through, so the rooms around one are adjacent (default), "

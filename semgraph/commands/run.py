@@ -55,9 +55,10 @@ def register(subparsers) -> None:
                    help="learned tables from COLD floors 4/5/7 on top of 'office', or 'office' as shipped")
     p.add_argument("--train-places", type=int, default=40,
                    help="training places per COLD sequence for the laser models (0: all; default: %(default)s)")
-    p.add_argument("--laser-floorplans", choices=("OFFICE", "SCHOOL"), default=None, metavar="TYPE",
-                   help="train the shape / size models also on scans in maps drawn from every floor plan of this type "
-                   "(OFFICE or SCHOOL) under the data root, as `semgraph eval --laser-floorplans` (default: COLD scans only)")
+    p.add_argument("--laser-floorplans", choices=("auto", "OFFICE", "SCHOOL", "none"), default="auto", metavar="TYPE",
+                   help="train the shape / size models also on scans ray-cast in maps drawn from every floor plan of "
+                   "this type under the data root (other buildings than the training one): auto (default: OFFICE "
+                   "when the data root has them), OFFICE, SCHOOL, or none (COLD scans only, the rule before 2026-12-25)")
     p.add_argument("--log", metavar="FILE",
                    help="REAL DATA instead of a simulation: a CARMEN log (.log/.clf[.gz]) or a ROS 1 / ROS 2 bag "
                    "(LaserScan + Odometry); the pipeline runs on its laser and odometry (see --scan-topic)")
@@ -155,7 +156,8 @@ def run(args) -> int:
         models = ep.load_or_train_models(building=train, floors=floors, ontology_source=args.ontology_source,
                                          max_places_per_sequence=args.train_places or None, world="independent",
                                          world_model=args.world_model, progress=not args.quiet,
-                                         **({"laser_floorplans": args.laser_floorplans} if args.laser_floorplans else {}))
+                                         **({"laser_floorplans": args.laser_floorplans}
+                                            if args.laser_floorplans != "auto" else {}))
         if args.world == "cold":
             srun = ep.run_sequence(args.building, args.sequence, models, seed=args.seed, max_steps=args.max_steps,
                                    assertion_probability=args.assertions, world_appearance=args.appearance,

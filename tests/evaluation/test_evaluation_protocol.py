@@ -486,7 +486,7 @@ def test_laser_stretch_must_be_at_least_one(capsys, tmp_path):
 
 
 def test_laser_floorplans_names_a_floor_plan_type(capsys, tmp_path):
-    with pytest.raises(ep.ProtocolError, match="laser_floorplans must be None or one of"):
+    with pytest.raises(ep.ProtocolError, match="laser_floorplans must be one of"):
         ep.train_protocol_models(laser_floorplans="HOSPITAL")
     with pytest.raises(SystemExit) as exc:             # refused by the parser, before any training
         main(["eval", "--laser-floorplans", "HOSPITAL", "-o", str(tmp_path)])
@@ -497,7 +497,27 @@ def test_laser_floorplans_names_a_floor_plan_type(capsys, tmp_path):
 def test_run_and_eval_take_the_same_floor_plan_option():
     for cmd in ("run", "eval"):
         assert build_parser().parse_args([cmd, "--laser-floorplans", "OFFICE"]).laser_floorplans == "OFFICE"
-        assert build_parser().parse_args([cmd]).laser_floorplans is None
+        assert build_parser().parse_args([cmd, "--laser-floorplans", "none"]).laser_floorplans == "none"
+        assert build_parser().parse_args([cmd]).laser_floorplans == "auto"
+
+
+def test_auto_floor_plans_fall_back_to_cold_scans_when_the_data_root_has_none(tmp_path, monkeypatch):
+    """The default trains on the OFFICE floor plans when the data root holds them; without them it says so in
+    the models' info instead of failing; "none" turns them off; an explicit type must exist."""
+    from semgraph.evaluation.protocol.models import _laser_floorplan_type
+
+    (tmp_path / "floorplans" / "OFFICE").mkdir(parents=True)
+    monkeypatch.setenv("SEMGRAPH_DATA", str(tmp_path))
+    kind, info = _laser_floorplan_type("auto")
+    assert kind is None and "no OFFICE floor plans under the data root" in info["skipped"]
+    (tmp_path / "floorplans" / "OFFICE" / "a.xml").write_text("<building/>")
+    assert _laser_floorplan_type("auto") == ("OFFICE", None)
+    assert _laser_floorplan_type("none") == (None, None) and _laser_floorplan_type(None) == (None, None)
+    assert _laser_floorplan_type("school") == ("SCHOOL", None)
+    assert ep.LASER_FLOORPLANS[0] == "auto"
+    with pytest.raises(ep.ProtocolError, match="laser_floorplans='SCHOOL': "):   # asked for, not there
+        from semgraph.evaluation.protocol.models import _floorplan_training_rows
+        _floorplan_training_rows("SCHOOL", {}, 180, 10.0, 0)
 
 
 @pytest.mark.realdata

@@ -96,6 +96,7 @@ from semgraph.evaluation.protocol.settings import (
     CONNECTIVITY_ALPHA_BY,
     CONNECTIVITY_VARIANTS,
     DEFAULT_WORLD_MODEL,
+    LASER_FLOORPLANS,
     MATCHED_TEST,
     PAPER_APPEARANCE_RATE,
     PAPER_FLOOR6,
@@ -119,7 +120,7 @@ from semgraph.evaluation.protocol.worlds import (
 )
 
 __all__ = [
-    "ABLATIONS", "CATEGORY_MODEL_VARIANTS", "CONNECTIVITY_ALPHA_BY", "CONNECTIVITY_VARIANTS", "CATEGORY_SHRINKAGES", "DEFAULT_WORLD_MODEL", "MATCHED_TEST", "PAPER_APPEARANCE_RATE", "PAPER_FLOOR6", "TRAIN_BUILDING",
+    "ABLATIONS", "CATEGORY_MODEL_VARIANTS", "CONNECTIVITY_ALPHA_BY", "CONNECTIVITY_VARIANTS", "LASER_FLOORPLANS", "CATEGORY_SHRINKAGES", "DEFAULT_WORLD_MODEL", "MATCHED_TEST", "PAPER_APPEARANCE_RATE", "PAPER_FLOOR6", "TRAIN_BUILDING",
     "TRAIN_FLOORS", "WORLDS", "WORLD_APPEARANCES", "ProtocolError", "ProtocolModels", "SequenceRun",
     "ablation_probabilities", "aggregate", "category_ablation_name", "category_extent_only_ablation_name", "category_model_name", "ceiling_posteriors", "default_train_floors", "evaluate_sequence",
     "input_provenance", "load_or_train_models", "load_protocol_models", "naive_bayes_proba",

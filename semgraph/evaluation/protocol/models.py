@@ -23,6 +23,7 @@ from semgraph.evaluation.protocol.settings import (
     CONNECTIVITY_ALPHA_BY,
     CONNECTIVITY_VARIANTS,
     DEFAULT_WORLD_MODEL,
+    LASER_FLOORPLANS,
     TRAIN_BUILDING,
     TRAIN_FLOORS,
     WORLDS,
@@ -97,7 +98,7 @@ def train_protocol_models(
     room_extent_max_steps: int | None = None,
     detector_model: str = "learned",
     laser_stretch: float = 1.0,
-    laser_floorplans: str | None = None,
+    laser_floorplans: str | None = "auto",
     unscored_rooms: str = "pass-through",
     connectivity_alpha_by: str = "other-buildings",
     workers: int = 2,
@@ -152,18 +153,19 @@ def train_protocol_models(
     copies of every labelled scan in the training map stretched along its room's axes by factors
     log-uniform in ``[1 / laser_stretch, laser_stretch]`` (labels from the stretched outline,
     :mod:`semgraph.properties.scan_stretch`), to show the models other room proportions and sizes.
-    ``laser_floorplans``: None (default) or a floor-plan building type (``"OFFICE"`` / ``"SCHOOL"``): shape /
-    size are trained also on scans ray-cast in maps drawn from every floor plan of that type under the data
-    root (:func:`~semgraph.simulation.floorplan_laser.floorplan_laser_samples`, :data:`FLOORPLAN_PLACES_PER_SPACE`
-    places per space, labelled with the training floors' selected classes): other buildings than the
-    training one, none of them a COLD building.  The doorway model sees the COLD scans only.
+    ``laser_floorplans`` (:data:`LASER_FLOORPLANS`): a floor-plan building type (``"OFFICE"`` / ``"SCHOOL"``):
+    shape / size are trained also on scans ray-cast in maps drawn from every floor plan of that type under the
+    data root (:func:`~semgraph.simulation.floorplan_laser.floorplan_laser_samples`,
+    :data:`FLOORPLAN_PLACES_PER_SPACE` places per space, labelled with the training floors' selected classes):
+    other buildings than the training one, none of them a COLD building; ``"auto"`` (default) is ``"OFFICE"``
+    when the data root has those plans and COLD scans only otherwise (recorded in ``info["laser_floorplans"]``);
+    ``"none"`` / None: COLD scans only (the rule before 2026-12-25).  The doorway model sees the COLD scans only.
     ``unscored_rooms``: how the connectivity counts the edges of training rooms without a category
     (:data:`~semgraph.ontology.learning.UNSCORED_ROOMS`: passed through, the default, or dropped as before
     2026-12-25).
     """
     stretch = _laser_stretch(laser_stretch)  # a bad value fails before any training
-    if laser_floorplans is not None and str(laser_floorplans).upper() not in BUILDING_TYPES:
-        raise ProtocolError(f"laser_floorplans must be None or one of {BUILDING_TYPES}, got {laser_floorplans!r}")
+    plan_type, plan_skipped = _laser_floorplan_type(laser_floorplans)  # a bad value fails before any training
     if unscored_rooms not in UNSCORED_ROOMS:
         raise ProtocolError(f"unscored_rooms must be one of {UNSCORED_ROOMS}, got {unscored_rooms!r}")
     if connectivity_alpha_by not in CONNECTIVITY_ALPHA_BY:
@@ -245,8 +247,8 @@ def train_protocol_models(
         mask = mask & (labels["shape"] != "") & (labels["size"] != "")
     geometry_info = {p: {**c.to_dict(), "description": c.describe()} for p, c in classes.items()}
     copies = _stretched_training_copies(samples, mask, building, classes, stretch, seed) if stretch.copies else None
-    plan_rows, plan_info = (_floorplan_training_rows(str(laser_floorplans).upper(), classes, n_beams, max_range, seed)
-                            if laser_floorplans is not None else (None, None))
+    plan_rows, plan_info = (_floorplan_training_rows(plan_type, classes, n_beams, max_range, seed)
+                            if plan_type is not None else (None, plan_skipped))
 
     def fit_laser(rows: np.ndarray) -> tuple[dict[str, Any], Any]:
         """Shape / size (and doorway) models on the training scans selected by the bool mask ``rows`` (plus
@@ -386,7 +388,7 @@ def _learned_connectivity(maps, categories, unscored_rooms: str, alpha_by: str) 
 
 
 #: bump when what :func:`train_protocol_models` produces changes (old cache entries are then not used)
-_MODELS_VERSION = 13  # 13: connectivity alpha chosen on other buildings, connectivity variants; 12: connectivity passes through uncategorised rooms; 11: mean-pooled readings; 10: per-category-scatter room category models; 9: room category models; 5: the doorway model and the joint-connectivity ontology are saved too; 6: room-extent models;
+_MODELS_VERSION = 14  # 14: floor-plan laser scans by default (laser_floorplans='auto'); 13: connectivity alpha chosen on other buildings, connectivity variants; 12: connectivity passes through uncategorised rooms; 11: mean-pooled readings; 10: per-category-scatter room category models; 9: room category models; 5: the doorway model and the joint-connectivity ontology are saved too; 6: room-extent models;
 # 7: extent training on cross-fitted runs, fused room-geometry models; 8: detector models learned from those runs
 
 
@@ -426,6 +428,22 @@ def _laser_stretch(factor: float) -> ScanStretch:
     return ScanStretch(max_factor=f, copies=0 if f == 1.0 else 3)
 
 
+def _laser_floorplan_type(value) -> tuple[str | None, dict | None]:
+    """``(building type or None, info when "auto" found no plans)`` of a ``laser_floorplans`` value."""
+    v = "none" if value is None else str(value)
+    if v.lower() == "auto":
+        root = data_root()
+        if root is not None and any((root / "floorplans" / "OFFICE").glob("*.xml")):
+            return "OFFICE", None
+        return None, {"building_type": None, "skipped": f"auto: no OFFICE floor plans under the data root ({root}); "
+                                                        "COLD scans only"}
+    if v.lower() == "none":
+        return None, None
+    if v.upper() not in BUILDING_TYPES:
+        raise ProtocolError(f"laser_floorplans must be one of {LASER_FLOORPLANS} (or None), got {value!r}")
+    return v.upper(), None
+
+
 #: places per floor-plan space with ``laser_floorplans`` (fixed before the first pipeline run, 2026-12-25: 1232
 #: scans from the 15 OFFICE plans against the 875 of the protocol's training floors, so neither source dominates)
 FLOORPLAN_PLACES_PER_SPACE = 2
@@ -450,8 +468,9 @@ def _floorplan_training_rows(building_type: str, classes: Mapping[str, GeometryC
     info = {"building_type": building_type, "plans": len(plans), "scans": len(s),
             "places_per_space": FLOORPLAN_PLACES_PER_SPACE,
             "description": (f"shape / size also trained on {len(s)} scans ray-cast in maps drawn from the "
-                            f"{len(plans)} {building_type} floor plans (walls on the outlines, doors at the portals; "
-                            "no furniture), labelled with the training floors' classes")}
+                            f"{len(plans)} {building_type} floor plans (the simulator's rasteriser: walls between spaces, "
+                            "doors at the portals, open between corridors; no furniture), labelled with the training "
+                            "floors' classes")}
     return (x, {"shape": s.shape, "size": s.size}, s.room), info
 
 
@@ -551,8 +570,8 @@ def protocol_models_cache_path(cache: str | Path | None = None, **kwargs) -> Pat
         "args": sorted(keyed.items()),
         "code": _tree_digest(PACKAGE_DIR, ("*.py", "*.yaml")),
         "data": _tree_digest(root / "cold", ("*",)) if root is not None else None,
-        **({"floorplans": _tree_digest(root / "floorplans", ("*",)) if root is not None else None}
-           if keyed.get("laser_floorplans") else {}),
+        **({"floorplans": _tree_digest(root / "floorplans", ("*",)) if root is not None and (root / "floorplans").is_dir()
+            else None} if str(keyed.get("laser_floorplans", "auto")).lower() != "none" else {}),
     }, default=str).encode()).hexdigest()[:16]
     folder = Path(cache) if cache is not None else _cache_dir()
     return folder / f"protocol_models_{key}.skops"

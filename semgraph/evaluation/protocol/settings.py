@@ -80,6 +80,12 @@ def category_extent_only_ablation_name(shrinkage: float, scatter: float | None =
     return f"room_category_extent_only_k{shrinkage:g}{_suffix(scatter)}"
 
 
+#: extra shape / size training scans of :func:`~semgraph.evaluation.protocol.models.train_protocol_models`:
+#: ``"auto"`` (the default since 2026-12-25: the OFFICE floor plans of the data root when it has them, chosen by
+#: the held-out folds, ``benchmarks/results/heldout_laser_floorplans_office.md``), a floor-plan building type,
+#: or ``"none"`` (COLD scans only, the rule before)
+LASER_FLOORPLANS = ("auto", "OFFICE", "SCHOOL", "none")
+
 #: how :func:`~semgraph.evaluation.protocol.models.train_protocol_models` chooses the connectivity
 #: pseudo-count: on other buildings (the OFFICE floor plans; the default since 2026-12-25) or by
 #: leave-one-floor-out on the training floors

@@ -73,6 +73,12 @@ def _default_suite_jobs(models, out: Path, stem: str, *, quick: bool, seed: int,
     return jobs
 
 
+def _plans_option(value) -> str:
+    """The CLI spelling of a ``laser_floorplans`` value: ``auto`` / ``none`` / ``OFFICE`` / ``SCHOOL``."""
+    v = "none" if value is None else str(value)
+    return v.lower() if v.lower() in ("auto", "none") else v.upper()
+
+
 def run_evaluation(
     out: str | Path,
     *,
@@ -96,7 +102,7 @@ def run_evaluation(
     shape_classes: str = "selected",
     count_model: str = "selected",
     laser_stretch: float = 1.0,
-    laser_floorplans: str | None = None,
+    laser_floorplans: str | None = "auto",
     unscored_rooms: str = "pass-through",
     connectivity_alpha_by: str = "other-buildings",
     history_note: str | None = None,
@@ -141,7 +147,8 @@ def run_evaluation(
                                   max_places_per_sequence=train_places, world="independent", world_model=world_model,
                                   size_classes=size_classes, shape_classes=shape_classes, count_model=count_model,
                                   **({"laser_stretch": float(laser_stretch)} if laser_stretch != 1.0 else {}),
-                                  **({"laser_floorplans": str(laser_floorplans).upper()} if laser_floorplans else {}),
+                                  **({"laser_floorplans": _plans_option(laser_floorplans)}
+                                     if _plans_option(laser_floorplans) != "auto" else {}),
                                   **({"unscored_rooms": unscored_rooms} if unscored_rooms != "pass-through" else {}),
                                   **({"connectivity_alpha_by": connectivity_alpha_by}
                                      if connectivity_alpha_by != "other-buildings" else {}),
@@ -203,7 +210,7 @@ def run_evaluation(
         (f" --shape-classes {shape_classes}" if shape_classes != "selected" else "") + \
         (f" --count-model {count_model}" if count_model != "selected" else "") + \
         (f" --laser-stretch {laser_stretch:g}" if laser_stretch != 1.0 else "") + \
-        (f" --laser-floorplans {str(laser_floorplans).upper()}" if laser_floorplans else "") + \
+        (f" --laser-floorplans {_plans_option(laser_floorplans)}" if _plans_option(laser_floorplans) != "auto" else "") + \
         (f" --unscored-rooms {unscored_rooms}" if unscored_rooms != "pass-through" else "") + \
         (f" --connectivity-alpha {connectivity_alpha_by}" if connectivity_alpha_by != "other-buildings" else "") + \
         (f" --seed {seed}" if seed else "") + (f" --max-steps {max_steps}" if max_steps and not quick else "")

@@ -112,8 +112,9 @@ def main(argv=None) -> int:
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--laser-stretch", type=float, help="the option: train shape / size also on stretched copies")
     g.add_argument("--shape-classes", choices=("selected-equivalent",), help="the option: shape classes")
-    g.add_argument("--laser-floorplans", choices=("OFFICE", "SCHOOL"),
-                   help="the option: train shape / size also on scans in maps drawn from the floor plans of this type")
+    g.add_argument("--laser-floorplans", choices=("OFFICE", "SCHOOL", "none"),
+                   help="the option: train shape / size also on scans in maps drawn from the floor plans of this type "
+                   "(none: COLD scans only -- the former rule, now that the default uses the OFFICE plans)")
     g.add_argument("--unscored-rooms", choices=("pass-through", "drop"),
                    help="the option: connectivity through training rooms without a category")
     p.add_argument("--correction", action="store_true",

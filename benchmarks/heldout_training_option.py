@@ -73,6 +73,13 @@ def compare(option_files: list[Path], baseline_files: list[Path], variants=COMPA
     return out
 
 
+def _table(variants: dict) -> list[str]:
+    """Markdown rows of :func:`compare`'s ``{variant: figures}``."""
+    return ["| variant | rooms | log loss, default | log loss, option | difference (± SE) |", "|---|---|---|---|---|",
+            *(f"| {v} | {r['n']} | {r['log_loss_default']:.3f} | {r['log_loss_option']:.3f} | "
+              f"{r['difference']:+.3f} ± {r['se']:.3f} ({r['clusters']} true rooms) |" for v, r in variants.items())]
+
+
 def to_markdown(rep: dict) -> str:
     full = rep["variants"].get("full", {})
     correction = bool(rep.get("correction"))
@@ -84,19 +91,11 @@ def to_markdown(rep: dict) -> str:
              f"Command: `{rep['command']}`. Option: `{rep['option']}`. Folds: models learned on two of Stockholm floors "
              "4/5/7, the pipeline run on sequences of the third (floor 6 not used); the default's fold files: "
              f"{', '.join(rep['baseline_files'])}. Log loss in nats over the mapped rooms of all folds; difference = "
-             "option minus default on the same rooms, SE from a bootstrap over true rooms.", "",
-             "| variant | rooms | log loss, default | log loss, option | difference (± SE) |", "|---|---|---|---|---|"]
-    for v, r in rep["variants"].items():
-        lines.append(f"| {v} | {r['n']} | {r['log_loss_default']:.3f} | {r['log_loss_option']:.3f} | "
-                     f"{r['difference']:+.3f} ± {r['se']:.3f} ({r['clusters']} true rooms) |")
+             "option minus default on the same rooms, SE from a bootstrap over true rooms.", "", *_table(rep["variants"])]
     for title, key in (("Floor folds only", "floor_folds"), ("Building fold only (trained on Saarbrücken, run on "
                                                              "Stockholm floors 4/5/7)", "building_fold")):
         if rep.get(key):
-            lines += ["", f"{title}:", "", "| variant | rooms | log loss, default | log loss, option | difference (± SE) |",
-                      "|---|---|---|---|---|"]
-            for v, r in rep[key].items():
-                lines.append(f"| {v} | {r['n']} | {r['log_loss_default']:.3f} | {r['log_loss_option']:.3f} | "
-                             f"{r['difference']:+.3f} ± {r['se']:.3f} ({r['clusters']} true rooms) |")
+            lines += ["", f"{title}:", "", *_table(rep[key])]
     if correction:
         lines += ["", "Rule (fixed before the run): the option corrects how the training data are read, and the "
                   "baseline folds ran the former rule; it is adopted unless `full` is higher by more than 2 SE. "

@@ -454,8 +454,9 @@ def _cross_markdown(c: dict, same: dict | None) -> list[str]:
               + ")" + ("; `shape_floorplans` / `size_floorplans` are trained on the same labels plus " + ", ".join(
                   f"{v['scans']} scans ({b}'s classes)" for b, v in c["floorplans"].items())
                   + f" ray-cast in maps drawn from the {next(iter(c['floorplans'].values()))['plans']} OFFICE floor plans "
-                  "of the data root (other buildings, none of them a COLD one; walls on the outlines, doors at the "
-                  f"portals, no furniture; {FLOORPLAN_PLACES} places per space)" if c.get("floorplans") else "")
+                  "of the data root (other buildings, none of them a COLD one; the simulator's rasteriser: walls "
+                  "between spaces, doors at the portals, open between corridors; no furniture; "
+                  f"{FLOORPLAN_PLACES} places per space)" if c.get("floorplans") else "")
               + ". Selection of the classifier: "
               "mean of both cross-building rates and Stockholm leave-one-floor-out (LOFO), so the cross-building "
               "rates took part in the choice.").format(*c["size_classes_m2"]["Stockholm"],

@@ -18,17 +18,16 @@ from threadpoolctl import threadpool_limits
 from semgraph.config import PACKAGE_DIR, DataNotFoundError, data_root
 from semgraph.datasets import cold
 from semgraph.datasets.cold_laser import cold_laser_samples
-from semgraph.datasets.floorplans import BUILDING_TYPES
 from semgraph.evaluation.protocol.settings import (
     CONNECTIVITY_ALPHA_BY,
     CONNECTIVITY_VARIANTS,
     DEFAULT_WORLD_MODEL,
-    LASER_FLOORPLANS,
     TRAIN_BUILDING,
     TRAIN_FLOORS,
     WORLDS,
     ProtocolError,
     ProtocolModels,
+    laser_floorplans_option,
 )
 from semgraph.evaluation.protocol.worlds import _train_sequences, training_world_rooms
 from semgraph.ontology import load_ontology, ontology_from_dict, ontology_to_dict, validate_ontology
@@ -153,7 +152,7 @@ def train_protocol_models(
     copies of every labelled scan in the training map stretched along its room's axes by factors
     log-uniform in ``[1 / laser_stretch, laser_stretch]`` (labels from the stretched outline,
     :mod:`semgraph.properties.scan_stretch`), to show the models other room proportions and sizes.
-    ``laser_floorplans`` (:data:`LASER_FLOORPLANS`): a floor-plan building type (``"OFFICE"`` / ``"SCHOOL"``):
+    ``laser_floorplans`` (:data:`~semgraph.evaluation.protocol.settings.LASER_FLOORPLANS`): a floor-plan building type (``"OFFICE"`` / ``"SCHOOL"``):
     shape / size are trained also on scans ray-cast in maps drawn from every floor plan of that type under the
     data root (:func:`~semgraph.simulation.floorplan_laser.floorplan_laser_samples`,
     :data:`FLOORPLAN_PLACES_PER_SPACE` places per space, labelled with the training floors' selected classes):
@@ -430,18 +429,14 @@ def _laser_stretch(factor: float) -> ScanStretch:
 
 def _laser_floorplan_type(value) -> tuple[str | None, dict | None]:
     """``(building type or None, info when "auto" found no plans)`` of a ``laser_floorplans`` value."""
-    v = "none" if value is None else str(value)
-    if v.lower() == "auto":
+    v = laser_floorplans_option(value)
+    if v == "auto":
         root = data_root()
         if root is not None and any((root / "floorplans" / "OFFICE").glob("*.xml")):
             return "OFFICE", None
         return None, {"building_type": None, "skipped": f"auto: no OFFICE floor plans under the data root ({root}); "
                                                         "COLD scans only"}
-    if v.lower() == "none":
-        return None, None
-    if v.upper() not in BUILDING_TYPES:
-        raise ProtocolError(f"laser_floorplans must be one of {LASER_FLOORPLANS} (or None), got {value!r}")
-    return v.upper(), None
+    return (None, None) if v == "none" else (v, None)
 
 
 #: places per floor-plan space with ``laser_floorplans`` (fixed before the first pipeline run, 2026-12-25: 1232

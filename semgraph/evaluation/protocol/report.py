@@ -43,14 +43,13 @@ def report_markdown(report: Mapping[str, Any]) -> str:
         lines.append("")
     m = report.get("models", {})
     if m:
+        plans = m.get("laser_floorplans") or {}
+        plans_text = plans.get("description") or plans.get("skipped")
         lines += [f"Knowledge and models: ontology `{m.get('ontology')}` ({m.get('ontology_source')}: learned tables "
                   f"from COLD {m.get('building')} {', '.join(m.get('floors', []))} on top of `office`), laser shape/size "
                   f"`{m.get('classifier')}` models on {m.get('train_scans')} simulated scans of {m.get('train_sequences')} "
                   f"training sequences ({m.get('n_beams')} beams, {m.get('max_range_m')} m)"
-                  + (f"; shape / size {(m.get('laser_floorplans') or {})['description'].split('shape / size ', 1)[-1]}"
-                     if (m.get("laser_floorplans") or {}).get("description") else
-                     f"; {(m.get('laser_floorplans') or {}).get('skipped')}" if (m.get("laser_floorplans") or {}).get("skipped")
-                     else "") + ".", ""]
+                  + (f"; {plans_text}" if plans_text else "") + ".", ""]
         det = m.get("detectors") or {}
         if det.get("model") == "learned":
             lines += ["Object-detector models (P(instance found | present), P(no false alarm) per room search): learned "

@@ -86,6 +86,20 @@ def category_extent_only_ablation_name(shrinkage: float, scatter: float | None =
 #: or ``"none"`` (COLD scans only, the rule before)
 LASER_FLOORPLANS = ("auto", "OFFICE", "SCHOOL", "none")
 
+
+def laser_floorplans_option(value) -> str:
+    """The one spelling of a ``laser_floorplans`` value, as on the command line: ``auto`` / ``none`` (also for
+    None) in lower case, a building type in upper case; raises :class:`ProtocolError` for anything else.
+
+    >>> laser_floorplans_option("office"), laser_floorplans_option(None), laser_floorplans_option("AUTO")
+    ('OFFICE', 'none', 'auto')
+    """
+    v = "none" if value is None else str(value)
+    v = v.lower() if v.lower() in ("auto", "none") else v.upper()
+    if v not in LASER_FLOORPLANS:
+        raise ProtocolError(f"laser_floorplans must be one of {LASER_FLOORPLANS} (or None), got {value!r}")
+    return v
+
 #: how :func:`~semgraph.evaluation.protocol.models.train_protocol_models` chooses the connectivity
 #: pseudo-count: on other buildings (the OFFICE floor plans; the default since 2026-12-25) or by
 #: leave-one-floor-out on the training floors

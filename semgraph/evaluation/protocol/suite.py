@@ -31,6 +31,7 @@ from semgraph.evaluation.protocol.settings import (
     TRAIN_BUILDING,
     ProtocolError,
     input_provenance,
+    laser_floorplans_option,
     room_geometry_source,
 )
 from semgraph.evaluation.protocol.worlds import (
@@ -71,12 +72,6 @@ def _default_suite_jobs(models, out: Path, stem: str, *, quick: bool, seed: int,
         jobs += [{"building": "Stockholm", "sequence": s, "models": models, "seed": seed, "max_steps": max_steps,
                   "world": "matched", "world_appearance": "typical", "test": MATCHED_TEST} for s in floor6]
     return jobs
-
-
-def _plans_option(value) -> str:
-    """The CLI spelling of a ``laser_floorplans`` value: ``auto`` / ``none`` / ``OFFICE`` / ``SCHOOL``."""
-    v = "none" if value is None else str(value)
-    return v.lower() if v.lower() in ("auto", "none") else v.upper()
 
 
 def run_evaluation(
@@ -135,6 +130,7 @@ def run_evaluation(
     except ValueError as exc:
         raise ProtocolError(str(exc)) from None
     floors = list(train_floors) if train_floors else default_train_floors(train_b)
+    plans = laser_floorplans_option(laser_floorplans)  # a bad value fails before any training
     custom = test_bs is not None or train_b != TRAIN_BUILDING or train_floors is not None
     if custom and not test_bs:
         raise ProtocolError(f"training on {train_b} {floors}: name the test building(s) (--test BUILDING)")
@@ -147,8 +143,7 @@ def run_evaluation(
                                   max_places_per_sequence=train_places, world="independent", world_model=world_model,
                                   size_classes=size_classes, shape_classes=shape_classes, count_model=count_model,
                                   **({"laser_stretch": float(laser_stretch)} if laser_stretch != 1.0 else {}),
-                                  **({"laser_floorplans": _plans_option(laser_floorplans)}
-                                     if _plans_option(laser_floorplans) != "auto" else {}),
+                                  **({"laser_floorplans": plans} if plans != "auto" else {}),
                                   **({"unscored_rooms": unscored_rooms} if unscored_rooms != "pass-through" else {}),
                                   **({"connectivity_alpha_by": connectivity_alpha_by}
                                      if connectivity_alpha_by != "other-buildings" else {}),
@@ -210,7 +205,7 @@ def run_evaluation(
         (f" --shape-classes {shape_classes}" if shape_classes != "selected" else "") + \
         (f" --count-model {count_model}" if count_model != "selected" else "") + \
         (f" --laser-stretch {laser_stretch:g}" if laser_stretch != 1.0 else "") + \
-        (f" --laser-floorplans {_plans_option(laser_floorplans)}" if _plans_option(laser_floorplans) != "auto" else "") + \
+        (f" --laser-floorplans {plans}" if plans != "auto" else "") + \
         (f" --unscored-rooms {unscored_rooms}" if unscored_rooms != "pass-through" else "") + \
         (f" --connectivity-alpha {connectivity_alpha_by}" if connectivity_alpha_by != "other-buildings" else "") + \
         (f" --seed {seed}" if seed else "") + (f" --max-steps {max_steps}" if max_steps and not quick else "")
